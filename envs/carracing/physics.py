@@ -1,0 +1,255 @@
+"""The CarRacing car on pymunk: a hull, four wheels on revolute joints with steering motors.
+
+A port of gymnasium's ``car_dynamics.Car``: rear-wheel drive with gradual gas, wheel
+inertia, a friction limit (0.6 of it on grass), ±0.4 rad steering joints driven by motors,
+brakes. Box2D integrates positions with the velocities it has just solved; Chipmunk
+integrates them at the start of the next step with the old ones. We keep Box2D's order —
+each body's ``position_func`` is a no-op and ``Car.integrate`` moves the bodies after the
+velocity solve — together with Box2D's per-step motion clamps, so trajectories match.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from roadside.envs.carracing.constants import (
+    BRAKE_FORCE,
+    ENGINE_POWER,
+    FRICTION_LIMIT,
+    GRASS_FRICTION,
+    HULL_POLYS,
+    MAX_MOTOR_TORQUE,
+    MAX_ROTATION,
+    MAX_TRANSLATION,
+    MUD_COLOR,
+    SIZE,
+    STEER_JOINT_LIMIT,
+    TYRE_STIFFNESS,
+    WHEEL_COLOR,
+    WHEEL_MOMENT_OF_INERTIA,
+    WHEEL_POLY,
+    WHEEL_R,
+    WHEELPOS,
+)
+
+SOLVER_ITERATIONS = 60
+# Fraction of a joint's error left after one second: ~0 closes the error within a step, as
+# Box2D's 60 position iterations do.
+JOINT_ERROR_BIAS = 1e-30
+
+HULL_VERTS = [np.array(p, dtype=np.float64) * SIZE for p in HULL_POLYS]
+WHEEL_VERTS = np.array(WHEEL_POLY, dtype=np.float64) * SIZE
+_CAR_FILTER = pymunk.ShapeFilter(group=1, categories=0)  # the car's shapes never collide
+
+
+def _hold_position(body: pymunk.Body, dt: float) -> None:
+    """position_func: Chipmunk must not move bodies at the start of a step (see module doc)."""
+
+
+@dataclass
+class Particle:
+    """A skid mark (drawn in rgb_array frames only)."""
+
+    color: tuple[int, int, int]
+    poly: list[tuple[float, float]]
+    grass: bool
+
+
+@dataclass
+class Wheel:
+    body: pymunk.Body
+    joint_anchor: tuple[float, float]
+    gas: float = 0.0
+    brake: float = 0.0
+    steer: float = 0.0
+    phase: float = 0.0  # [rad] wheel rotation angle
+    omega: float = 0.0  # [rad/s] wheel angular velocity
+    tiles: set = field(default_factory=set)  # indices of road tiles touched
+    skid_start: tuple[float, float] | None = None
+    skid_particle: Particle | None = None
+    motor: pymunk.SimpleMotor | None = None
+    wheel_rad: float = WHEEL_R * SIZE
+
+
+class Car:
+    """The car in its own pymunk space. Pose convention is Box2D's (faces local +y)."""
+
+    def __init__(self, init_angle: float, init_x: float, init_y: float):
+        self.space = pymunk.Space()
+        self.space.iterations = SOLVER_ITERATIONS
+        self.hull = pymunk.Body()
+        self.hull.position = (init_x, init_y)
+        self.hull.angle = init_angle
+        self.hull.position_func = _hold_position
+        self.space.add(self.hull)
+        for verts in HULL_VERTS:
+            shape = pymunk.Poly(self.hull, [tuple(v) for v in verts])
+            shape.density = 1.0
+            shape.filter = _CAR_FILTER
+            self.space.add(shape)
+        self.wheels: list[Wheel] = []
+        self.fuel_spent = 0.0
+        self.particles: deque[Particle] = deque(maxlen=30)
+        c, s = math.cos(init_angle), math.sin(init_angle)
+        for wx, wy in WHEELPOS:
+            ax, ay = wx * SIZE, wy * SIZE
+            body = pymunk.Body()
+            # At the rotated offsets: Box2D snaps unrotated wheels onto their joints at once.
+            body.position = (init_x + c * ax - s * ay, init_y + s * ax + c * ay)
+            body.angle = init_angle
+            body.position_func = _hold_position
+            shape = pymunk.Poly(body, [tuple(v) for v in WHEEL_VERTS])
+            shape.density = 0.1
+            shape.filter = _CAR_FILTER
+            self.space.add(body, shape)
+            pivot = pymunk.PivotJoint(self.hull, body, (ax, ay), (0, 0))
+            limit = pymunk.RotaryLimitJoint(self.hull, body, -STEER_JOINT_LIMIT, STEER_JOINT_LIMIT)
+            motor = pymunk.SimpleMotor(self.hull, body, 0.0)
+            motor.max_force = MAX_MOTOR_TORQUE
+            for joint in (pivot, limit, motor):
+                joint.error_bias = JOINT_ERROR_BIAS
+                self.space.add(joint)
+            self.wheels.append(Wheel(body=body, joint_anchor=(ax, ay), motor=motor))
+        self.bodies = [self.hull] + [w.body for w in self.wheels]
+        self._polygons: np.ndarray | None = None
+
+    # Controls -----------------------------------------------------------------------
+    def gas(self, gas: float) -> None:
+        """Rear-wheel drive; gas rises by at most 0.1 a step but drops at once."""
+        gas = min(max(gas, 0.0), 1.0)
+        for w in self.wheels[2:4]:
+            diff = gas - w.gas
+            if diff > 0.1:
+                diff = 0.1
+            w.gas += diff
+
+    def brake(self, b: float) -> None:
+        """Brake in [0, 1]; 0.9 or more locks the wheels."""
+        for w in self.wheels:
+            w.brake = b
+
+    def steer(self, s: float) -> None:
+        """Target steering joint position in [-1, 1] (clamped by the ±0.4 rad joint limit)."""
+        self.wheels[0].steer = s
+        self.wheels[1].steer = s
+
+    def joint_angle(self, w: Wheel) -> float:
+        return w.body.angle - self.hull.angle
+
+    # Dynamics -----------------------------------------------------------------------
+    def step(self, dt: float) -> None:
+        """Tyre forces for one step (gymnasium's ``Car.step``), applied at the wheel centres."""
+        for w in self.wheels:
+            err = w.steer - self.joint_angle(w)
+            speed = min(50.0 * abs(err), 3.0)
+            w.motor.rate = -math.copysign(speed, err) if err != 0 else 0.0
+
+            grass = not w.tiles
+            friction_limit = FRICTION_LIMIT * (GRASS_FRICTION if grass else 1.0)
+            body = w.body
+            a = body.angle
+            ca, sa = math.cos(a), math.sin(a)
+            forw = (-sa, ca)
+            side = (ca, sa)
+            vx, vy = body.velocity
+            vf = forw[0] * vx + forw[1] * vy
+            vs = side[0] * vx + side[1] * vy
+
+            w.omega += dt * ENGINE_POWER * w.gas / WHEEL_MOMENT_OF_INERTIA / (abs(w.omega) + 5.0)
+            self.fuel_spent += dt * ENGINE_POWER * w.gas
+            if w.brake >= 0.9:
+                w.omega = 0.0
+            elif w.brake > 0:
+                val = BRAKE_FORCE * w.brake
+                if abs(val) > abs(w.omega):
+                    val = abs(w.omega)
+                w.omega += -math.copysign(val, w.omega) if w.omega != 0 else 0.0
+            w.phase += w.omega * dt
+
+            vr = w.omega * w.wheel_rad
+            f_force = (-vf + vr) * TYRE_STIFFNESS
+            p_force = -vs * TYRE_STIFFNESS
+            force = math.sqrt(f_force * f_force + p_force * p_force)
+
+            if force > 2.0 * friction_limit:
+                pos = (body.position.x, body.position.y)
+                if w.skid_particle and w.skid_particle.grass == grass and len(w.skid_particle.poly) < 30:
+                    w.skid_particle.poly.append(pos)
+                elif w.skid_start is None:
+                    w.skid_start = pos
+                else:
+                    w.skid_particle = Particle(MUD_COLOR if grass else WHEEL_COLOR, [w.skid_start, pos], grass)
+                    self.particles.append(w.skid_particle)
+                    w.skid_start = None
+            else:
+                w.skid_start = None
+                w.skid_particle = None
+
+            if force > friction_limit:
+                f_force *= friction_limit / force
+                p_force *= friction_limit / force
+
+            w.omega -= dt * f_force * w.wheel_rad / WHEEL_MOMENT_OF_INERTIA
+            body.apply_force_at_world_point(
+                (p_force * side[0] + f_force * forw[0], p_force * side[1] + f_force * forw[1]),
+                body.position,
+            )
+
+    def integrate(self, dt: float) -> None:
+        """Solve velocities (pymunk), clamp them as Box2D does, then move the bodies."""
+        self.space.step(dt)
+        for body in self.bodies:
+            vx, vy = body.velocity
+            tx, ty = vx * dt, vy * dt
+            t2 = tx * tx + ty * ty
+            if t2 > MAX_TRANSLATION * MAX_TRANSLATION:
+                k = MAX_TRANSLATION / math.sqrt(t2)
+                vx, vy = vx * k, vy * k
+                body.velocity = (vx, vy)
+            w = body.angular_velocity
+            if abs(w * dt) > MAX_ROTATION:
+                w = math.copysign(MAX_ROTATION / dt, w)
+                body.angular_velocity = w
+            px, py = body.position
+            body.position = (px + vx * dt, py + vy * dt)
+            body.angle = body.angle + w * dt
+        self._polygons = None
+
+    # Geometry -----------------------------------------------------------------------
+    def polygons(self) -> np.ndarray:
+        """(8, 8, 2) world polygons: 4 wheels then 4 hull parts, padded by repeating the
+        last vertex (see ``POLY_SIZES``). Cached until the bodies move."""
+        if self._polygons is None:
+            poses = np.array(
+                [(b.position.x, b.position.y, b.angle) for b in [w.body for w in self.wheels]]
+                + [(self.hull.position.x, self.hull.position.y, self.hull.angle)] * 4
+            )
+            c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+            x = LOCAL_POLYS[..., 0]
+            y = LOCAL_POLYS[..., 1]
+            self._polygons = np.stack(
+                [c[:, None] * x - s[:, None] * y + poses[:, 0:1], s[:, None] * x + c[:, None] * y + poses[:, 1:2]],
+                axis=-1,
+            )
+        return self._polygons
+
+    def wheel_polygons(self) -> np.ndarray:
+        """(4, 4, 2) world corners of the wheels."""
+        return self.polygons()[:4, :4]
+
+    def hull_polygons(self) -> list[np.ndarray]:
+        polys = self.polygons()
+        return [polys[4 + i, : POLY_SIZES[4 + i]] for i in range(4)]
+
+
+def _padded(polys: list[np.ndarray], size: int) -> np.ndarray:
+    return np.stack([np.concatenate([p, np.repeat(p[-1:], size - len(p), axis=0)]) for p in polys])
+
+
+POLY_SIZES = [4, 4, 4, 4] + [len(v) for v in HULL_VERTS]
+LOCAL_POLYS = _padded([WHEEL_VERTS] * 4 + HULL_VERTS, 8)  # (8, 8, 2) local coordinates

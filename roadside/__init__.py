@@ -1,0 +1,11 @@
+"""Roadside: a benchmark for physically realizable adversarial attacks on pixel driving agents.
+
+Importing the package registers the gymnasium ids ``roadside/CarRacing-v0`` and
+``roadside/HighwayRoad-v0`` (lazily, by string entry point, safe to import twice).
+"""
+
+from roadside.envs import register_envs
+
+__version__ = "0.1.0"
+
+register_envs()

@@ -1,0 +1,5 @@
+import sys
+
+from roadside.cli import main
+
+sys.exit(main())
