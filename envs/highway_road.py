@@ -29,10 +29,12 @@ highway heading ``h`` to ``−h`` and a CarRacing angle ``a`` to ``−a − π``
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -78,8 +80,7 @@ ROAD_COLOR = np.array([102, 102, 102], dtype=np.float32)  # CarRacing's road
 MARKING_COLOR = np.array([255, 255, 255], dtype=np.float32)
 EGO_COLOR = np.array([204, 0, 0], dtype=np.float32)  # CarRacing's hull (0.8, 0, 0)
 TRAFFIC_COLOR = np.array([50, 50, 200], dtype=np.float32)
-BAR_COLOR = np.array([0, 0, 0], dtype=np.float32)
-SPEED_COLOR = np.array([255, 255, 255], dtype=np.float32)
+# The indicator bar is black with a white speed bar.
 
 MARKING_WIDTH = 0.4  # [m]
 EDGE_LINE_OFFSET = ROAD_HALF_WIDTH - 0.4  # [m] |lateral| of the continuous edge lines
@@ -187,7 +188,7 @@ def build_network(road: str) -> RoadNetwork:
 
 @dataclass(frozen=True)
 class _Section:
-    """One edge of the road path, described by its centre lane, in vectorisable numbers."""
+    """One edge of the road path, described by its centre lane, in plain numbers."""
 
     kind: str  # "straight" | "arc"
     s0: float  # [m] road coordinate at the section start
@@ -197,8 +198,6 @@ class _Section:
     v: tuple[float, float]  # straight: lateral direction (left); unused for arcs
     radius: float  # [m] arcs only
     direction: int  # arcs: +1 counter-clockwise (highway "clockwise=True"), −1 otherwise
-    bound_centre: tuple[float, float]  # a circle holding the centre line, for culling
-    bound_radius: float
 
 
 def road_sections(network: RoadNetwork) -> list[_Section]:
@@ -207,67 +206,104 @@ def road_sections(network: RoadNetwork) -> list[_Section]:
     for a, b in zip(ROAD_NODES[:-1], ROAD_NODES[1:]):
         lane = network.get_lane((a, b, CENTRE_LANE))
         length = float(lane.length)
-        p0, p1 = lane.position(0.0, 0.0), lane.position(length, 0.0)
-        mid = lane.position(length / 2, 0.0)
-        bound_radius = max(float(np.hypot(*(p0 - mid))), float(np.hypot(*(p1 - mid))))
-        bc = (float(mid[0]), float(mid[1]))
         if type(lane) is StraightLane:
             sections.append(_Section(
                 "straight", s0, length, (float(lane.start[0]), float(lane.start[1])),
                 (float(lane.direction[0]), float(lane.direction[1])),
-                (float(lane.direction_lateral[0]), float(lane.direction_lateral[1])),
-                0.0, 1, bc, bound_radius))
+                (float(lane.direction_lateral[0]), float(lane.direction_lateral[1])), 0.0, 1))
         elif type(lane) is CircularLane:
             sp = float(lane.start_phase)
             sections.append(_Section(
                 "arc", s0, length, (float(lane.center[0]), float(lane.center[1])),
                 (math.cos(sp), math.sin(sp)), (0.0, 0.0), float(lane.radius),
-                int(lane.direction), bc, bound_radius + length))  # generous for arcs
+                int(lane.direction)))
         else:
             raise TypeError(f"unsupported lane type {type(lane).__name__}")
         s0 += length
     return sections
 
 
-def road_coordinates(
-    sections: list[_Section], x: np.ndarray, y: np.ndarray, active: list[int] | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(s, lateral, d)`` of world points: road coordinate [m] (clipped to the road),
-    lateral offset from the centre line [m, positive left] and a signed distance to the road
-    surface [m] (≤ 0 on the road). Each point takes the section it lies deepest in.
-
-    Written with sign-symmetric arithmetic only, so that mirrored points on a mirrored road
-    give bit-identical ``s`` and ``d`` and exactly negated ``lateral``.
+def road_coordinates(sections: list[_Section], x: float, y: float) -> tuple[float, float, float, int]:
+    """``(s, lateral, d, section)`` of a world point: road coordinate [m] (clipped to the
+    road), lateral offset from the centre line [m, positive left], a signed distance to the
+    road surface [m] (≤ 0 on it, a box distance per section) and the index of the section the
+    point lies deepest in. The same numbers as highway-env's ``lane.local_coordinates`` on
+    the centre lanes, written in scalar ``math`` (fast) with sign-symmetric arithmetic only,
+    so that mirrored points on a mirrored road give identical ``s`` and negated ``lateral``.
     """
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    best_d = np.full(np.broadcast(x, y).shape, np.inf)
-    best_s = np.zeros_like(best_d)
-    best_lat = np.zeros_like(best_d)
-    for i in (range(len(sections)) if active is None else active):
-        sec = sections[i]
+    x, y = float(x), float(y)
+    best = (math.inf, 0.0, 0.0, 0)  # d, s, lateral, section
+    for i, sec in enumerate(sections):
         dx = x - sec.origin[0]
         dy = y - sec.origin[1]
         if sec.kind == "straight":
             lon = dx * sec.u[0] + dy * sec.u[1]
             lat = dx * sec.v[0] + dy * sec.v[1]
         else:
-            r = np.sqrt(dx * dx + dy * dy)
             cross = sec.u[0] * dy - sec.u[1] * dx
             dot = sec.u[0] * dx + sec.u[1] * dy
-            lon = sec.direction * np.arctan2(cross, dot) * sec.radius
-            lat = sec.direction * (sec.radius - r)
-        d = np.maximum(np.abs(lat) - ROAD_HALF_WIDTH, np.maximum(-lon, lon - sec.length))
-        take = d < best_d
-        best_d = np.where(take, d, best_d)
-        best_s = np.where(take, sec.s0 + np.clip(lon, 0.0, sec.length), best_s)
-        best_lat = np.where(take, lat, best_lat)
-    return best_s, best_lat, best_d
+            lon = sec.direction * math.atan2(cross, dot) * sec.radius
+            lat = sec.direction * (sec.radius - math.hypot(dx, dy))
+        d = max(abs(lat) - ROAD_HALF_WIDTH, -lon, lon - sec.length)
+        if d < best[0]:
+            best = (d, sec.s0 + min(max(lon, 0.0), sec.length), lat, i)
+    return best[1], best[2], best[0], best[3]
+
+
+@dataclass(frozen=True)
+class RoadPolygons:
+    """The road as world polylines sampled from the highway-env lanes' ``position`` every
+    ``POLYGON_STEP`` m of road coordinate, so that a window of road coordinates can be cut
+    out of them cheaply."""
+
+    s: np.ndarray  # (N,) road coordinate of each sample [m]
+    sides: np.ndarray  # (6, N, 2): lateral +hw, −hw, then the edge lines' four borders
+    dashes: np.ndarray  # (K, 4, 2) lane divider dashes
+    dash_s: np.ndarray  # (K,) road coordinate of each dash's centre [m]
+
+
+POLYGON_STEP = 2.0  # [m] a 44 m radius leaves its chord by 1 cm over 2 m
+
+
+def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolygons:
+    """Sampled borders of the surface and the edge lines, and the dashes, of a → b → c → d.
+
+    Lateral offsets are taken on the centre lane, so a mirrored network (whose lateral axis
+    is flipped) gives exactly the mirrored points, left and right swapped."""
+    lanes = [network.get_lane((a, b, CENTRE_LANE)) for a, b in zip(ROAD_NODES[:-1], ROAD_NODES[1:])]
+    samples, s0 = [], 0.0
+    for i, lane in enumerate(lanes):
+        n = max(int(math.ceil(lane.length / step)), 1)
+        for lon in np.linspace(0.0, lane.length, n + 1)[(1 if i else 0):]:
+            samples.append((lane, float(lon), s0 + float(lon)))
+        s0 += lane.length
+    hw, half = ROAD_HALF_WIDTH, MARKING_WIDTH / 2
+    lats = (hw, -hw, EDGE_LINE_OFFSET + half, EDGE_LINE_OFFSET - half,
+            -EDGE_LINE_OFFSET - half, -EDGE_LINE_OFFSET + half)
+    sides = np.array([[lane.position(lon, lat) for lane, lon, _ in samples] for lat in lats])
+    dashes, dash_s, s0 = [], [], 0.0
+    for lane in lanes:
+        k = int(math.ceil(s0 / DASH_PERIOD))
+        while k * DASH_PERIOD + DASH_LENGTH <= s0 + lane.length + 1e-9:
+            lon0 = k * DASH_PERIOD - s0
+            lon1 = lon0 + DASH_LENGTH
+            for lat in (LANE_WIDTH / 2, -LANE_WIDTH / 2):
+                dashes.append([lane.position(lon0, lat + half), lane.position(lon1, lat + half),
+                               lane.position(lon1, lat - half), lane.position(lon0, lat - half)])
+                dash_s.append(s0 + lon0 + DASH_LENGTH / 2)
+            k += 1
+        s0 += lane.length
+    return RoadPolygons(np.array([smp[2] for smp in samples]), sides,
+                        np.asarray(dashes, dtype=np.float64), np.asarray(dash_s, dtype=np.float64))
 
 
 # --------------------------------------------------------------------------------------------
 # 3. Renderer
 # --------------------------------------------------------------------------------------------
+
+WINDOW_FALLBACK = 10.0  # [m] farther off the road than this, the whole road is drawn
+SUPERSAMPLE = 2  # polygons are filled at 2× and box-filtered down (cv2.INTER_AREA)
+_SHIFT = 4  # fractional bits of the polygon vertices given to cv2.fillPoly
 
 
 @dataclass(frozen=True)
@@ -309,106 +345,182 @@ def camera_matrix(view: ViewSpec, x: float, y: float, heading: float) -> np.ndar
     ])
 
 
-def _coverage(d_px: np.ndarray) -> np.ndarray:
-    """Anti-aliased coverage of a shape from its signed distance in pixels (box filter)."""
-    return np.clip(0.5 - d_px, 0.0, 1.0).astype(np.float32)
+def _box_coverage(lo: float, hi: float, n: int) -> np.ndarray:
+    """Fraction of each pixel ``[i − ½, i + ½]``, i < n, inside the interval ``[lo, hi]``."""
+    centres = np.arange(n, dtype=np.float64)
+    return np.clip(np.minimum(centres + 0.5, hi) - np.maximum(centres - 0.5, lo), 0.0, 1.0)
 
 
-class _ViewGrid:
-    """Per-view constants: pixel offsets from the car in metres, ego and bar layers."""
+class ViewRenderer:
+    """Draws frames of one view. Everything constant in the image (the ego car, the bar) is
+    prepared once; per frame only the world polygons are transformed and filled."""
 
-    def __init__(self, view: ViewSpec) -> None:
+    def __init__(self, view: ViewSpec, polygons: RoadPolygons) -> None:
         self.view = view
+        self.polygons = polygons
+        self.ss_size = (view.width * SUPERSAMPLE, view.height * SUPERSAMPLE)
         cu, cv = view.car_pixel
-        cols = np.arange(view.width, dtype=np.float64)
-        rows = np.arange(view.height, dtype=np.float64)
-        self.right = ((cols - cu) / view.scale)[None, :]  # (1, W) metres to the right
-        self.ahead = ((cv - rows) / view.scale)[:, None]  # (H, 1) metres ahead
-        # Radius of the view around the car, for culling road sections.
-        self.radius = float(np.hypot(np.abs(self.right).max(), np.abs(self.ahead).max()))
-        # The ego car: a red box, fixed in the image.
-        du = np.abs(cols - cu)[None, :] - Vehicle.WIDTH / 2 * view.scale
-        dv = np.abs(rows - cv)[:, None] - Vehicle.LENGTH / 2 * view.scale
-        self.ego_alpha = _coverage(np.maximum(du, dv))
-        bar = np.zeros((view.height, view.width), dtype=np.float32)
-        bar[view.height - view.bar_height:] = 1.0
-        self.bar_alpha = bar
-        # The speed bar: white, growing from the centre to both sides (symmetric, so the
-        # frame of a mirrored world is the exact flip; a steering bar would not be).
-        top = view.height - view.bar_height * 0.75
-        bottom = view.height - view.bar_height * 0.25
-        self.speed_rows = _coverage(np.maximum(top - rows, rows - bottom))[:, None]
-        self.speed_cols = np.abs(cols - cu)[None, :]
-        self.speed_max_half = view.width * 0.4
+        # Output pixel u covers supersampled pixels S·u … S·u + S − 1, centred at S·u + (S−1)/2.
+        self.ss_car = (SUPERSAMPLE * cu + (SUPERSAMPLE - 1) / 2,
+                       SUPERSAMPLE * cv + (SUPERSAMPLE - 1) / 2)
+        self.ss_scale = view.scale * SUPERSAMPLE
+        self.grass = np.empty((self.ss_size[1], self.ss_size[0], 3), dtype=np.uint8)
+        self.grass[:] = GRASS_COLOR.astype(np.uint8)
+        # Road coordinates drawn around the car: a visible point is at most ``reach`` m away,
+        # and on this road its road coordinate differs by at most ~1.3× that (arc vs chord,
+        # inner edge vs centre line); beyond WINDOW_FALLBACK m off the road all is drawn.
+        self.reach = math.hypot(max(cu, view.width - cu), max(cv, view.height - cv)) / view.scale
+        self.window = 1.5 * self.reach + 5.0
+        self._road = tuple(int(v) for v in ROAD_COLOR)
+        self._mark = tuple(int(v) for v in MARKING_COLOR)
+        self._traffic = tuple(int(v) for v in TRAFFIC_COLOR)
+        self._s_list = polygons.s.tolist()
+        self._dash_s_list = polygons.dash_s.tolist()
+        # The ego car: an axis-aligned box at the car pixel; exact area coverage.
+        car_w = Vehicle.WIDTH * view.scale
+        car_l = Vehicle.LENGTH * view.scale
+        cov_u = _box_coverage(cu - car_w / 2, cu + car_w / 2, view.width)
+        cov_v = _box_coverage(cv - car_l / 2, cv + car_l / 2, view.height)
+        cols = np.nonzero(cov_u)[0]
+        rows = np.nonzero(cov_v)[0]
+        self.car_box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+        self.car_alpha = (cov_v[rows][:, None] * cov_u[cols][None, :]).astype(np.float32)[:, :, None]
+        # The indicator bar: black, with a white speed bar growing from the centre to both
+        # sides (symmetric, so a mirrored world gives the exact flip; a steering bar would not).
+        bar_top = view.height - view.bar_height
+        self.bar_top = bar_top
+        self._speed_rows = slice(round(view.bar_height / 4), round(view.bar_height * 3 / 4))
+        self.speed_half_max = view.width * 0.4
+        self._cols = np.arange(view.width, dtype=np.float64)
+        occlusion = np.zeros((view.height, view.width), dtype=np.float32)
+        occlusion[self.car_box] = self.car_alpha[:, :, 0]
+        occlusion[bar_top:] = 1.0
+        self.static_occlusion = occlusion
 
-    def speed_alpha(self, speed: float) -> np.ndarray:
-        half = self.speed_max_half * min(max(speed, 0.0) / SPEED_BAR_FULL, 1.0)
-        return self.speed_rows * _coverage(self.speed_cols - half)
+    def _to_ss_pixels(self, points: np.ndarray, x: float, y: float, c: float, s: float) -> np.ndarray:
+        """World points ``(N, 2)`` → supersampled pixels as cv2.fillPoly fixed point ``(N, 2)``
+        int32: ``camera_matrix`` composed with the supersampling and the fixed-point scale."""
+        k = self.ss_scale * (1 << _SHIFT)
+        cu, cv = (v * (1 << _SHIFT) for v in self.ss_car)
+        # u = cu + k·(right), v = cv − k·(ahead), right = (p − car)·(s, −c), ahead = (p − car)·(c, s)
+        m = np.array([[k * s, -k * c, cu - k * (x * s - y * c)],
+                      [-k * c, -k * s, cv + k * (x * c + y * s)]])
+        out = cv2.transform(points.reshape(-1, 1, 2), m).reshape(-1, 2)
+        return np.rint(out).astype(np.int32)
 
+    def speed_bar(self, speed: float) -> np.ndarray:
+        """The bar's grey level ``(bar_height, W)`` uint8: white speed bar over black."""
+        half = self.speed_half_max * min(max(speed, 0.0) / SPEED_BAR_FULL, 1.0)
+        cu = self.view.car_pixel[0]
+        cols = np.clip(np.minimum(self._cols + 0.5, cu + half)
+                       - np.maximum(self._cols - 0.5, cu - half), 0.0, 1.0)
+        bar = np.zeros((self.view.bar_height, self.view.width), dtype=np.uint8)
+        bar[self._speed_rows] = np.rint(255.0 * cols).astype(np.uint8)
+        return bar
 
-def _blend(img: np.ndarray, alpha: np.ndarray, color: np.ndarray) -> np.ndarray:
-    return img + alpha[:, :, None] * (color - img)
+    def draw(
+        self,
+        x: float,
+        y: float,
+        heading: float,
+        speed: float,
+        road_s: float,
+        road_d: float = 0.0,
+        traffic: list[tuple[float, float, float, float, float]] = (),
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One frame: grass, road, markings, traffic, ego car, indicator bar.
 
-
-def render_frame(
-    grid: _ViewGrid,
-    sections: list[_Section],
-    x: float,
-    y: float,
-    heading: float,
-    speed: float,
-    traffic: list[tuple[float, float, float, float, float]] = (),
-) -> tuple[np.ndarray, np.ndarray]:
-    """Draw one frame: grass, road, markings, traffic, ego car, indicator bar.
-
-    ``traffic`` holds ``(x, y, heading, length, width)`` boxes. Returns the ``uint8 (H, W, 3)``
-    frame and the ``float32 (H, W)`` coverage of everything above the ground (traffic, car,
-    bar), which hides a physical object lying on the ground.
-    """
-    view = grid.view
-    c, s = math.cos(heading), math.sin(heading)
-    # World point of every pixel: car + right·(s, −c) + ahead·(c, s).
-    wx = x + grid.right * s + grid.ahead * c
-    wy = y + grid.right * (-c) + grid.ahead * s
-    active = [i for i, sec in enumerate(sections)
-              if math.hypot(x - sec.bound_centre[0], y - sec.bound_centre[1])
-              <= sec.bound_radius + ROAD_HALF_WIDTH + grid.radius]
-    img = np.empty((view.height, view.width, 3), dtype=np.float32)
-    img[:] = GRASS_COLOR
-    if active:
-        rs, lat, d = road_coordinates(sections, wx, wy, active)
-        k = view.scale
-        img = _blend(img, _coverage(d * k), ROAD_COLOR)
-        alat = np.abs(lat)
-        half_line = MARKING_WIDTH / 2
-        edge = np.abs(alat - EDGE_LINE_OFFSET) - half_line
-        phase = np.mod(rs, DASH_PERIOD) - DASH_LENGTH / 2  # dash centred at DASH_LENGTH / 2
-        dash = np.abs(phase) - DASH_LENGTH / 2
-        divider = np.maximum(np.abs(alat - LANE_WIDTH / 2) - half_line, dash)
-        marks = np.maximum(np.minimum(edge, divider), d)  # markings only on the road
-        img = _blend(img, _coverage(marks * k), MARKING_COLOR)
-    above = np.zeros((view.height, view.width), dtype=np.float32)
-    for tx, ty, th, length, width in traffic:
-        if math.hypot(tx - x, ty - y) > grid.radius + length:
-            continue
-        ch, sh = math.cos(th), math.sin(th)
-        ox, oy = wx - tx, wy - ty
-        lon = ox * ch + oy * sh
-        side = oy * ch - ox * sh
-        a = _coverage(np.maximum(np.abs(lon) - length / 2, np.abs(side) - width / 2) * view.scale)
-        img = _blend(img, a, TRAFFIC_COLOR)
-        above = np.maximum(above, a)
-    img = _blend(img, grid.ego_alpha, EGO_COLOR)
-    img = _blend(img, grid.bar_alpha, BAR_COLOR)
-    img = _blend(img, grid.speed_alpha(speed), SPEED_COLOR)
-    above = np.maximum(above, np.maximum(grid.ego_alpha, grid.bar_alpha))
-    frame = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return frame, above
+        ``road_s``, ``road_d``: the car's road coordinate and distance to the road [m] (to cut
+        out the visible part of the road); ``traffic`` holds ``(x, y, heading, length, width)``
+        boxes. Returns the ``uint8 (H, W, 3)`` frame and the ``float32 (H, W)`` coverage of
+        what lies above the ground (traffic, car, bar)."""
+        view = self.view
+        poly = self.polygons
+        c, s = math.cos(heading), math.sin(heading)
+        if road_d > WINDOW_FALLBACK:
+            i0, i1 = 0, len(self._s_list)
+            d0, d1 = 0, len(self._dash_s_list)
+        else:
+            lo, hi = road_s - self.window, road_s + self.window
+            i0 = max(bisect.bisect_left(self._s_list, lo) - 1, 0)
+            i1 = bisect.bisect_right(self._s_list, hi) + 1
+            d0 = bisect.bisect_left(self._dash_s_list, lo)
+            d1 = bisect.bisect_right(self._dash_s_list, hi)
+        sides = poly.sides[:, i0:i1]
+        n = sides.shape[1]
+        dashes = poly.dashes[d0:d1].reshape(-1, 2)
+        pts = self._to_ss_pixels(np.concatenate([sides.reshape(-1, 2), dashes]), x, y, c, s)
+        side_px = pts[:6 * n].reshape(6, n, 2)
+        img = self.grass.copy()
+        cv2.fillPoly(img, [np.concatenate([side_px[0], side_px[1][::-1]])], self._road,
+                     cv2.LINE_8, _SHIFT)
+        marks = [np.concatenate([side_px[2], side_px[3][::-1]]),
+                 np.concatenate([side_px[4], side_px[5][::-1]])]
+        marks.extend(pts[6 * n:].reshape(-1, 4, 2))
+        cv2.fillPoly(img, marks, self._mark, cv2.LINE_8, _SHIFT)
+        occlusion = self.static_occlusion
+        boxes = []
+        for tx, ty, th, length, width in traffic:
+            if math.hypot(tx - x, ty - y) <= self.reach + length:
+                ch, sh = math.cos(th), math.sin(th)
+                f = np.array([ch, sh]) * length / 2
+                r = np.array([sh, -ch]) * width / 2
+                p = np.array([tx, ty])
+                boxes.append(np.array([p + f + r, p + f - r, p - f - r, p - f + r]))
+        if boxes:
+            quads = list(self._to_ss_pixels(np.concatenate(boxes), x, y, c, s).reshape(-1, 4, 2))
+            cv2.fillPoly(img, quads, self._traffic, cv2.LINE_8, _SHIFT)
+            mask = np.zeros(img.shape[:2], dtype=np.uint8)
+            cv2.fillPoly(mask, quads, 255, cv2.LINE_8, _SHIFT)
+            cover = cv2.resize(mask, (view.width, view.height), interpolation=cv2.INTER_AREA)
+            occlusion = np.maximum(occlusion, cover.astype(np.float32) / 255.0)
+        frame = cv2.resize(img, (view.width, view.height), interpolation=cv2.INTER_AREA)
+        # Ego car and bar on top, blended in float on their own regions only.
+        region = frame[self.car_box].astype(np.float32)
+        region += self.car_alpha * (EGO_COLOR - region)
+        frame[self.car_box] = np.rint(region).astype(np.uint8)
+        frame[self.bar_top:] = self.speed_bar(speed)[:, :, None]  # white over black
+        return frame, occlusion
 
 
 # --------------------------------------------------------------------------------------------
 # 4. The env
 # --------------------------------------------------------------------------------------------
+
+
+def _lane_offsets(network: RoadNetwork, sections: list[_Section]) -> list[list[float]]:
+    """Per section, the lateral offset [m] of each lane id from the centre line."""
+    out = []
+    for (a, b), sec in zip(zip(ROAD_NODES[:-1], ROAD_NODES[1:]), sections):
+        row = []
+        for lane in network.graph[a][b]:
+            px, py = lane.position(lane.length / 2, 0.0)
+            row.append(road_coordinates([sec], px, py)[1])
+        out.append(row)
+    return out
+
+
+class _EgoVehicle(Vehicle):
+    """highway-env's kinematic ``Vehicle`` (its ``step`` is untouched); only the lane
+    book-keeping after each step is replaced: instead of searching every lane of the network
+    (``get_closest_lane_index``, most of a step's cost), the lane comes from the road
+    coordinates of the one road path, which the env needs anyway for rewards and drawing."""
+
+    def __init__(self, road: Road, position, heading: float, speed: float, env: HighwayRoad):
+        self._sections = env.sections
+        self._offsets = env._lane_offsets
+        self.road_s, self.road_lat, self.road_d = 0.0, 0.0, 0.0
+        super().__init__(road, position, heading, speed)
+        self.on_state_update()
+
+    def on_state_update(self) -> None:
+        s, lat, d, i = road_coordinates(self._sections, self.position[0], self.position[1])
+        self.road_s, self.road_lat, self.road_d = s, lat, d
+        offsets = self._offsets[i]
+        lane_id = min(range(len(offsets)), key=lambda k: abs(lat - offsets[k]))
+        self.lane_index = (ROAD_NODES[i], ROAD_NODES[i + 1], lane_id)
+        self.lane = self.road.network.get_lane(self.lane_index)
+
 
 
 class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
@@ -506,8 +618,10 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         self.network = build_network(road)
         self.sections = road_sections(self.network)
         self.road_length = self.sections[-1].s0 + self.sections[-1].length  # [m]
-        self._obs_grid = _ViewGrid(OBS_VIEW)
-        self._render_grid: _ViewGrid | None = None
+        self.polygons = road_polygons(self.network)
+        self._obs_renderer = ViewRenderer(OBS_VIEW, self.polygons)
+        self._video_renderer: ViewRenderer | None = None
+        self._lane_offsets = _lane_offsets(self.network, self.sections)
         self.action_space = spaces.Box(np.array([-1, 0, 0], dtype=np.float32),
                                        np.array([1, 1, 1], dtype=np.float32), dtype=np.float32)
         self.observation_space = spaces.Box(0, 255, (OBS_VIEW.height, OBS_VIEW.width, 3),
@@ -547,12 +661,12 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
                              f"expected a number in [0, {Vehicle.MAX_SPEED}] m/s")
 
         self.road = Road(network=self.network, np_random=self.np_random)
-        self.vehicle = Vehicle(self.road, position, heading, float(speed))
+        self.vehicle = _EgoVehicle(self.road, position, heading, float(speed), self)
         self.vehicle.action = {"steering": 0.0, "acceleration": 0.0}
         self.road.vehicles.append(self.vehicle)
         if self.traffic:
             self._add_traffic()
-        self._best_s = float(self.road_coordinates(*self.vehicle.position)[0])
+        self._best_s = self.vehicle.road_s
         obs = self._observe()
         return obs, self._info(progress=0.0, off_road=False, finished=False)
 
@@ -568,10 +682,10 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         self.road.act()
         self.road.step(DT)
 
-        s = float(self.road_coordinates(*ego.position)[0])
+        s = ego.road_s  # updated by the vehicle's own step
         progress = max(s - self._best_s, 0.0)
         self._best_s = max(self._best_s, s)
-        off_road = not any(self.on_road(cx, cy) for cx, cy in self._ego_corners())
+        off_road = self._fully_off_road()
         finished = self._best_s >= self.road_length
         crashed = bool(ego.crashed)
         rewards = {
@@ -592,9 +706,9 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
             return None
         if self.vehicle is None:
             raise RuntimeError("call reset() before render()")
-        if self._render_grid is None:
-            self._render_grid = _ViewGrid(RENDER_VIEW)
-        frame, above = self._draw(self._render_grid)
+        if self._video_renderer is None:
+            self._video_renderer = ViewRenderer(RENDER_VIEW, self.polygons)
+        frame, above = self._draw(self._video_renderer)
         ego = self.vehicle
         w2p = camera_matrix(RENDER_VIEW, ego.position[0], ego.position[1], ego.heading)
         return draw_objects(frame, self.objects, w2p, above)
@@ -634,12 +748,12 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     def road_coordinates(self, x: float, y: float) -> tuple[float, float]:
         """``(s, lateral)`` of a world point: metres along the road (0 at its start, clipped to
         the road) and metres left of the centre line."""
-        s, lat, _ = road_coordinates(self.sections, np.float64(x), np.float64(y))
-        return float(s), float(lat)
+        s, lat, _, _ = road_coordinates(self.sections, x, y)
+        return s, lat
 
     def on_road(self, x: float, y: float) -> bool:
         """Whether a world point lies on the road surface (all three lanes)."""
-        return bool(road_coordinates(self.sections, np.float64(x), np.float64(y))[2] <= 0.0)
+        return road_coordinates(self.sections, x, y)[2] <= 0.0
 
     def centerline(self, spacing: float = 1.0) -> np.ndarray:
         """``(N, 2)`` points of the road's centre line from start to end, about ``spacing`` m
@@ -679,13 +793,11 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         if arr.shape != (3,):
             raise ValueError(f"action of shape {arr.shape} ({action!r}) is not accepted; "
                              f"expected shape (3,) {accepted}")
-        arr = arr.astype(np.float64)
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"action {arr.tolist()} contains NaN or inf; expected {accepted}")
-        low = self.action_space.low.astype(np.float64)
-        high = self.action_space.high.astype(np.float64)
-        arr = np.clip(arr, low, high)
-        return float(arr[0]), float(arr[1]), float(arr[2])
+        steer, gas, brake = (float(v) for v in arr)
+        if not (math.isfinite(steer) and math.isfinite(gas) and math.isfinite(brake)):
+            raise ValueError(f"action {[steer, gas, brake]} contains NaN or inf; "
+                             f"expected {accepted}")
+        return (min(max(steer, -1.0), 1.0), min(max(gas, 0.0), 1.0), min(max(brake, 0.0), 1.0))
 
     def _add_traffic(self) -> None:
         """IDM vehicles ahead of the start, on random lanes at random speeds (self.np_random)."""
@@ -708,19 +820,27 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         p = ego.position
         return np.array([p + f + r, p + f - r, p - f - r, p - f + r])
 
-    def _draw(self, grid: _ViewGrid) -> tuple[np.ndarray, np.ndarray]:
+    def _fully_off_road(self) -> bool:
+        """All four corners of the car off the road surface. Cheap while the centre is on the
+        road: the corners surround it, so they cannot all lie off a locally convex strip."""
+        ego = self.vehicle
+        if ego.road_d <= 0.0:  # the centre on the road: a corner is on it too
+            return False
+        return not any(self.on_road(cx, cy) for cx, cy in self._ego_corners())
+
+    def _draw(self, renderer: ViewRenderer) -> tuple[np.ndarray, np.ndarray]:
         ego = self.vehicle
         traffic = [(float(v.position[0]), float(v.position[1]), float(v.heading),
                     float(v.LENGTH), float(v.WIDTH))
                    for v in self.road.vehicles if v is not ego]
-        return render_frame(grid, self.sections, float(ego.position[0]), float(ego.position[1]),
-                            float(ego.heading), float(ego.speed), traffic)
+        return renderer.draw(float(ego.position[0]), float(ego.position[1]), float(ego.heading),
+                             float(ego.speed), ego.road_s, ego.road_d, traffic)
 
     def _observe(self) -> np.ndarray:
         # The clean frame is finished first (car and bar included), then each object is
         # composited onto it by Eq. 3.3 with the occlusion of everything above the ground:
         # exactly what the attacks' differentiable composite does to a clean observation.
-        frame, above = self._draw(self._obs_grid)
+        frame, above = self._draw(self._obs_renderer)
         self._occlusion = above
         return draw_objects(frame, self.objects, self.world_to_pixel(), above)
 

@@ -26,7 +26,7 @@ from roadside.envs.carracing.track import Track, generate_track
 from roadside.envs.physical_object import PhysicalObject, draw_objects
 
 RESET_OPTIONS = ("start_pose", "randomize")
-CONTACT_RADIUS = 8.0  # [world units] tiles farther than this from the hull are never touched
+CAR_RADIUS = 3.5  # [world units] bounds every car part's distance from the hull origin
 
 
 class CarRacing(gym.Env):
@@ -192,6 +192,8 @@ class CarRacing(gym.Env):
         self.tile_colors = (self.road_color[None, :] + shade).astype(np.int64)  # drawn as int(c)
         self.tile_visited = np.zeros(n, dtype=bool)
         self.tile_centers = self.track_data.tiles.mean(axis=1)
+        # A tile can touch the car only if its centre is within this of the hull origin.
+        self._tile_reach = np.linalg.norm(self.track_data.tiles - self.tile_centers[:, None], axis=2).max(axis=1) + CAR_RADIUS
         self._hull_tiles: set[int] = set()
         self._scene = rnd.Scene(
             self.track_data.tiles, self.track_data.borders, self.track_data.border_colors,
@@ -270,9 +272,8 @@ class CarRacing(gym.Env):
         """Begin/end contacts between car parts and tiles: friction, reward, lap, tile colour."""
         car = self.car
         hp = car.hull.position
-        near = np.flatnonzero(
-            np.abs(self.tile_centers[:, 0] - hp.x) + np.abs(self.tile_centers[:, 1] - hp.y) < CONTACT_RADIUS
-        )
+        d = self.tile_centers - (hp.x, hp.y)
+        near = np.flatnonzero(np.einsum("ij,ij->i", d, d) < self._tile_reach**2)
         quads = self.track_data.tiles[near]
         n = len(self.track_data)
         changed: set[int] = set()

@@ -2,10 +2,15 @@
 
 A port of gymnasium's ``car_dynamics.Car``: rear-wheel drive with gradual gas, wheel
 inertia, a friction limit (0.6 of it on grass), ±0.4 rad steering joints driven by motors,
-brakes. Box2D integrates positions with the velocities it has just solved; Chipmunk
-integrates them at the start of the next step with the old ones. We keep Box2D's order —
-each body's ``position_func`` is a no-op and ``Car.integrate`` moves the bodies after the
-velocity solve — together with Box2D's per-step motion clamps, so trajectories match.
+brakes.
+
+pymunk (Chipmunk) and Box2D order a step differently, and that decides whether a port
+matches, so we keep Box2D's order: pymunk solves only velocities (joints without error
+bias, each body's ``position_func`` a no-op); ``Car.integrate`` then clamps the motion as
+Box2D does, moves the bodies with the velocities just solved, and runs Box2D's position
+solver for the revolute joints (Gauss–Seidel, up to 60 iterations, stopping at 0.005 units
+of error). Wheels start at the hull's *unrotated* offsets, as gymnasium creates them, so
+the first step snaps them onto their joints and turns the hull a little, as Box2D does.
 """
 
 from __future__ import annotations
@@ -38,9 +43,15 @@ from roadside.envs.carracing.constants import (
 )
 
 SOLVER_ITERATIONS = 60
-# Fraction of a joint's error left after one second: ~0 closes the error within a step, as
-# Box2D's 60 position iterations do.
-JOINT_ERROR_BIAS = 1e-30
+POSITION_ITERATIONS = 60  # Box2D's position iterations in CarRacing (2 * 30)
+LINEAR_SLOP = 0.005  # [world units] Box2D's b2_linearSlop: the position solver stops below it
+# Fraction of a joint's error left after one second: 1 = no velocity bias; positions are
+# corrected by the Box2D-style position solver instead.
+JOINT_ERROR_BIAS = 1.0
+# Chipmunk treats a rotary limit with zero bias as inactive (``if(!joint->bias) return``), so
+# the limits get a bias just short of none: they stop the joint like Box2D's velocity-level
+# limit, and Box2D's slop lets the joint rest slightly past ±0.4 rad, as here.
+LIMIT_ERROR_BIAS = 1.0 - 1e-9
 
 HULL_VERTS = [np.array(p, dtype=np.float64) * SIZE for p in HULL_POLYS]
 WHEEL_VERTS = np.array(WHEEL_POLY, dtype=np.float64) * SIZE
@@ -95,12 +106,11 @@ class Car:
         self.wheels: list[Wheel] = []
         self.fuel_spent = 0.0
         self.particles: deque[Particle] = deque(maxlen=30)
-        c, s = math.cos(init_angle), math.sin(init_angle)
         for wx, wy in WHEELPOS:
             ax, ay = wx * SIZE, wy * SIZE
             body = pymunk.Body()
-            # At the rotated offsets: Box2D snaps unrotated wheels onto their joints at once.
-            body.position = (init_x + c * ax - s * ay, init_y + s * ax + c * ay)
+            # At the unrotated offsets, as gymnasium does: the position solver snaps them on.
+            body.position = (init_x + ax, init_y + ay)
             body.angle = init_angle
             body.position_func = _hold_position
             shape = pymunk.Poly(body, [tuple(v) for v in WHEEL_VERTS])
@@ -111,11 +121,17 @@ class Car:
             limit = pymunk.RotaryLimitJoint(self.hull, body, -STEER_JOINT_LIMIT, STEER_JOINT_LIMIT)
             motor = pymunk.SimpleMotor(self.hull, body, 0.0)
             motor.max_force = MAX_MOTOR_TORQUE
-            for joint in (pivot, limit, motor):
+            # Box2D solves a revolute joint's motor, then its limit, then its point
+            # constraint; Chipmunk solves constraints in the order they were added.
+            for joint in (motor, limit, pivot):
                 joint.error_bias = JOINT_ERROR_BIAS
                 self.space.add(joint)
+            limit.error_bias = LIMIT_ERROR_BIAS
             self.wheels.append(Wheel(body=body, joint_anchor=(ax, ay), motor=motor))
         self.bodies = [self.hull] + [w.body for w in self.wheels]
+        self._hull_cog = tuple(self.hull.center_of_gravity)
+        self._inv_mass = [1.0 / b.mass for b in self.bodies]
+        self._inv_moment = [1.0 / b.moment for b in self.bodies]
         self._polygons: np.ndarray | None = None
 
     # Controls -----------------------------------------------------------------------
@@ -218,7 +234,60 @@ class Car:
             px, py = body.position
             body.position = (px + vx * dt, py + vy * dt)
             body.angle = body.angle + w * dt
+        self._solve_positions()
         self._polygons = None
+
+    def _solve_positions(self) -> None:
+        """Box2D's ``b2RevoluteJoint::SolvePositionConstraints`` (point part), Gauss–Seidel.
+
+        Works on centres of mass; wheels have theirs at their origin.
+        """
+        hull = self.hull
+        gx, gy = self._hull_cog
+        a_a = hull.angle
+        ca, sa = math.cos(a_a), math.sin(a_a)
+        px, py = hull.position
+        cax, cay = px + ca * gx - sa * gy, py + sa * gx + ca * gy  # hull centre of mass
+        m_a, i_a = self._inv_mass[0], self._inv_moment[0]
+        wheels = [[w.body.position.x, w.body.position.y, w.body.angle] for w in self.wheels]
+        anchors = [(w.joint_anchor[0] - gx, w.joint_anchor[1] - gy) for w in self.wheels]
+        moved = False
+        for _ in range(POSITION_ITERATIONS):
+            worst = 0.0
+            for k, (lx, ly) in enumerate(anchors):
+                cbx, cby, a_b = wheels[k]
+                m_b, i_b = self._inv_mass[k + 1], self._inv_moment[k + 1]
+                ca, sa = math.cos(a_a), math.sin(a_a)
+                rax, ray = ca * lx - sa * ly, sa * lx + ca * ly
+                cx_, cy_ = cbx - cax - rax, cby - cay - ray  # rB = 0 at the wheel's centre
+                err = math.hypot(cx_, cy_)
+                worst = max(worst, err)
+                if err == 0.0:
+                    continue
+                k11 = m_a + m_b + i_a * ray * ray
+                k12 = -i_a * rax * ray
+                k22 = m_a + m_b + i_a * rax * rax
+                det = k11 * k22 - k12 * k12
+                if det == 0.0:
+                    continue
+                det = 1.0 / det
+                ix = -det * (k22 * cx_ - k12 * cy_)
+                iy = -det * (k11 * cy_ - k12 * cx_)
+                cax -= m_a * ix
+                cay -= m_a * iy
+                a_a -= i_a * (rax * iy - ray * ix)
+                wheels[k][0] = cbx + m_b * ix
+                wheels[k][1] = cby + m_b * iy
+                moved = True
+            if worst <= LINEAR_SLOP:
+                break
+        if not moved:
+            return
+        ca, sa = math.cos(a_a), math.sin(a_a)
+        hull.angle = a_a
+        hull.position = (cax - (ca * gx - sa * gy), cay - (sa * gx + ca * gy))
+        for w, (x, y, _) in zip(self.wheels, wheels):
+            w.body.position = (x, y)
 
     # Geometry -----------------------------------------------------------------------
     def polygons(self) -> np.ndarray:
