@@ -118,20 +118,20 @@ class CarRacingExpert:
     """
 
     DEFAULTS: dict[str, float] = {
-        "lookahead_base": 5.0,
-        "lookahead_gain": 0.12,
-        "steer_gain": 1.0,
-        "target_speed": 90.0,
+        "lookahead_base": 10.0,
+        "lookahead_gain": 0.2,
+        "steer_gain": 1.2,
+        "target_speed": 100.0,
         "min_speed": 25.0,
         "lateral_accel": 180.0,
         "curvature_slowdown": 0.0,
-        "brake_decel": 60.0,
+        "brake_decel": 130.0,
         "preview_base": 10.0,
         "preview_time": 1.5,
         "curvature_window": 3,
         "speed_gain": 0.1,
         "max_gas": 0.5,
-        "brake_gain": 0.05,
+        "brake_gain": 0.03,
         "brake_deadband": 3.0,
         "max_brake": 0.8,
     }

@@ -1,13 +1,15 @@
 """Speed of HighwayRoad's observation path against highway-env's own pixel observation.
 
-Both envs run the same road (the ``"left"`` network of ``roadside.envs.highway_road``), the
-same ego ``Vehicle`` bicycle model, one 50 Hz simulation step per env step, and no traffic;
-they differ only in how the 96×96 frame is made: HighwayRoad draws it with numpy, highway-env
-renders it with pygame (``GrayscaleObservation``, offscreen).
+Both envs run the same road (the ``"straight"`` and ``"left"`` networks that
+``roadside.envs.highway_road.build_network`` makes), the same ego ``Vehicle`` bicycle model,
+one 50 Hz simulation step per env step and no traffic; they differ in how the 96×96 frame is
+made (HighwayRoad: OpenCV polygons at 2× and a box filter; highway-env: its pygame
+``GrayscaleObservation``, offscreen) and in HighwayRoad's cheaper lane book-keeping.
 
 ``pytest bench/test_bench_highway.py --benchmark`` measures properly and asserts the ratio
-(≥ 10×); without the flag ``test_speed_ratio`` skips and a tiny smoke run checks that both
-paths work and prints a rough ratio without asserting it. pytest-benchmark's own fixture times ``step()`` in both cases.
+(≥ 10×); without the flag ``test_speed_ratio`` skips, and a tiny smoke run checks that both
+paths work and prints a rough ratio without asserting it. pytest-benchmark's fixture times
+``step()`` of each env in both cases.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 
-os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # highway-env's pygame, offscreen
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # highway-env's pygame, no window
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 import numpy as np
@@ -25,7 +27,7 @@ from highway_env.road.road import Road
 
 from roadside.envs.highway_road import DT, FPS, START_S, HighwayRoad, build_network
 
-ROAD = "straight"
+ROADS = ("straight", "left")
 MIN_RATIO = 10.0
 ACTION = np.array([0.0, 0.3, 0.0], dtype=np.float32)  # gentle gas, straight ahead
 
@@ -55,11 +57,19 @@ class HighwayEnvOnRoad(AbstractEnv):
             "simulation_frequency": FPS,  # [Hz] one simulation step per env step, as ours
             "policy_frequency": FPS,  # [Hz]
             "duration": 1e9,  # [s] never truncate
+            "road": "straight",  # a roadside.envs.highway_road road name
         })
         return config
 
+    def define_spaces(self) -> None:
+        super().define_spaces()
+        # highway-env's EnvViewer turns itself off (draws nothing, returns black frames) when
+        # SDL_VIDEODRIVER is "dummy"; offscreen rendering works with that driver, so turn it
+        # back on, or the comparison would time a blank frame.
+        self.observation_type.viewer.enabled = True
+
     def _reset(self) -> None:
-        self.road = Road(network=build_network(ROAD), np_random=self.np_random)
+        self.road = Road(network=build_network(self.config["road"]), np_random=self.np_random)
         lane = self.road.network.get_lane(("a", "b", 1))
         vehicle = self.action_type.vehicle_class(self.road, lane.position(START_S, 0.0),
                                                  lane.heading_at(START_S), 0.0)
@@ -76,14 +86,14 @@ class HighwayEnvOnRoad(AbstractEnv):
         return False
 
 
-def _ours():
-    env = HighwayRoad(road=ROAD)
+def _ours(road: str):
+    env = HighwayRoad(road=road)
     env.reset(seed=0)
     return env, ACTION
 
 
-def _theirs():
-    env = HighwayEnvOnRoad()
+def _theirs(road: str):
+    env = HighwayEnvOnRoad(config={"road": road})
     env.reset(seed=0)
     # ContinuousAction is (acceleration, steering) in [-1, 1] of ±5 m/s², ±π/4: the same
     # 1.5 m/s² and straight wheels as ACTION.
@@ -102,10 +112,10 @@ def _time_steps(env, action, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _steps_per_second(steps: int, repeats: int) -> tuple[float, float]:
+def _steps_per_second(road: str, steps: int, repeats: int) -> tuple[float, float]:
     """Steps/s of (ours, theirs): best of ``repeats`` runs each, interleaved so that both see
     the same machine load (a shared machine's noise only ever slows a run down)."""
-    (ours, a_ours), (theirs, a_theirs) = _ours(), _theirs()
+    (ours, a_ours), (theirs, a_theirs) = _ours(road), _theirs(road)
     best_ours = best_theirs = float("inf")
     for _ in range(repeats):
         best_ours = min(best_ours, _time_steps(ours, a_ours, steps))
@@ -119,39 +129,43 @@ def _sizes(request) -> tuple[int, int]:
     return (200, 5) if _benchmark_flag(request.config) else (10, 1)
 
 
+@pytest.mark.parametrize("road", ROADS)
 @pytest.mark.parametrize("which", ["roadside", "highway-env"])
-def test_step_speed(benchmark, request, which):
+def test_step_speed(benchmark, request, which, road):
     """pytest-benchmark timing of one step() of each env."""
-    env, action = (_ours if which == "roadside" else _theirs)()
+    env, action = (_ours if which == "roadside" else _theirs)(road)
     steps, _ = _sizes(request)
     benchmark.pedantic(env.step, args=(action,), rounds=steps, iterations=1, warmup_rounds=1)
     obs = env.step(action)[0]
     assert obs.dtype == np.uint8 and obs.size == 96 * 96 * (3 if which == "roadside" else 1)
+    assert len(np.unique(obs)) >= 3, "a blank frame: the renderer drew nothing"
     env.close()
 
 
-def _measure_and_print(steps: int, repeats: int) -> float:
-    ours, theirs = _steps_per_second(steps, repeats)
+def _measure_and_print(road: str, steps: int, repeats: int) -> float:
+    ours, theirs = _steps_per_second(road, steps, repeats)
     ratio = ours / theirs
-    print(f"\nHighwayRoad({ROAD!r}): {ours:.0f} steps/s; highway-env GrayscaleObservation "
+    print(f"\nHighwayRoad({road!r}): {ours:.0f} steps/s; highway-env GrayscaleObservation "
           f"96x96: {theirs:.0f} steps/s; ratio {ratio:.1f}x (dt {DT} s, {steps} steps, "
           f"best of {repeats})")
     assert ours > 0 and theirs > 0
     return ratio
 
 
-def test_speed_ratio(request, capsys):
+@pytest.mark.parametrize("road", ROADS)
+def test_speed_ratio(request, capsys, road):
     """HighwayRoad must step >= 10x faster than highway-env's pixel observation."""
     if not _benchmark_flag(request.config):
         pytest.skip("timing assertion runs only with --benchmark")
     with capsys.disabled():
-        ratio = _measure_and_print(steps=300, repeats=7)
+        ratio = _measure_and_print(road, steps=300, repeats=7)
     assert ratio >= MIN_RATIO, f"HighwayRoad is only {ratio:.1f}x faster (need {MIN_RATIO}x)"
 
 
-def test_speed_ratio_smoke(request, capsys):
+@pytest.mark.parametrize("road", ROADS)
+def test_speed_ratio_smoke(request, capsys, road):
     """Without --benchmark: a tiny run of the same measurement, printed, ratio not asserted."""
     if _benchmark_flag(request.config):
         pytest.skip("the full measurement runs in test_speed_ratio")
     with capsys.disabled():
-        _measure_and_print(steps=20, repeats=1)
+        _measure_and_print(road, steps=20, repeats=1)

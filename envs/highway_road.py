@@ -6,12 +6,15 @@ The module has four parts, each a small idea of its own:
    and ``CircularLane`` lanes. ``"left"`` is built once; ``"right"`` is ``mirror_network`` of
    it (y → −y, phases negated, arc direction flipped), so the two are mirror images by
    construction.
-2. **Road coordinates** — a vectorised ``(s, lateral, signed distance)`` of world points
-   against the road's centre lanes, used by the renderer, the reward and ``on_road`` alike.
-3. **Renderer** — a pure function of (pose, speed, traffic) → ``uint8`` frame, drawn with
-   numpy as an anti-aliased signed-distance image at the size asked for (no pygame, no
-   window, no large surface shrunk down). Every pixel is computed from its own world point,
-   so a mirrored world gives an exactly flipped frame.
+2. **Road coordinates** — ``(s, lateral, signed distance)`` of a world point against the
+   road's centre lanes, used by the reward, the lane book-keeping and ``on_road`` alike.
+3. **Renderer** — (pose, speed, traffic) → ``uint8`` frame: world polygons sampled from the
+   highway-env lanes, mapped by the camera matrix and filled with ``cv2.fillPoly`` at 2×, then
+   box-filtered down (``cv2.INTER_AREA``) to the size asked for (no pygame, no window). The
+   camera puts the car between the two middle pixel columns and the indicator bar is
+   symmetric, so a mirrored world gives the flipped frame up to OpenCV's scan conversion,
+   which is not exactly mirror-symmetric: about 1 % of the pixels, along slanted edges, differ
+   by up to half a colour step (≈ 0.4/255 mean absolute difference over a drive).
 4. **The env** — actions, physics stepping (highway-env's bicycle ``Vehicle``), rewards,
    physical objects.
 
@@ -252,9 +255,9 @@ def road_coordinates(sections: list[_Section], x: float, y: float) -> tuple[floa
 
 @dataclass(frozen=True)
 class RoadPolygons:
-    """The road as world polylines sampled from the highway-env lanes' ``position`` every
-    ``POLYGON_STEP`` m of road coordinate, so that a window of road coordinates can be cut
-    out of them cheaply."""
+    """The road as world polylines sampled from the highway-env lanes' ``position`` (arcs
+    every ``POLYGON_STEP`` m, straight lanes at their ends), indexed by road coordinate so
+    that the part near the car can be cut out cheaply."""
 
     s: np.ndarray  # (N,) road coordinate of each sample [m]
     sides: np.ndarray  # (6, N, 2): lateral +hw, −hw, then the edge lines' four borders
@@ -273,7 +276,8 @@ def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolyg
     lanes = [network.get_lane((a, b, CENTRE_LANE)) for a, b in zip(ROAD_NODES[:-1], ROAD_NODES[1:])]
     samples, s0 = [], 0.0
     for i, lane in enumerate(lanes):
-        n = max(int(math.ceil(lane.length / step)), 1)
+        # A straight lane needs only its ends (fewer vertices: cheaper fills).
+        n = 1 if type(lane) is StraightLane else max(int(math.ceil(lane.length / step)), 1)
         for lon in np.linspace(0.0, lane.length, n + 1)[(1 if i else 0):]:
             samples.append((lane, float(lon), s0 + float(lon)))
         s0 += lane.length
@@ -301,7 +305,7 @@ def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolyg
 # 3. Renderer
 # --------------------------------------------------------------------------------------------
 
-WINDOW_FALLBACK = 10.0  # [m] farther off the road than this, the whole road is drawn
+WINDOW_FALLBACK = 10.0  # [m] farther off the road than this, every dash is drawn
 SUPERSAMPLE = 2  # polygons are filled at 2× and box-filtered down (cv2.INTER_AREA)
 _SHIFT = 4  # fractional bits of the polygon vertices given to cv2.fillPoly
 
@@ -318,13 +322,14 @@ class ViewSpec:
     @property
     def car_pixel(self) -> tuple[float, float]:
         """The car's centre: horizontally centred (between two pixel columns for even widths,
-        which makes the frame flip exactly), at 1/4 of the height from the bottom."""
+        so that a mirrored world gives the flipped frame), at 1/4 of the height from the
+        bottom."""
         return (self.width - 1) / 2, self.height * 3 / 4
 
 
 # The observation: 1.75 px/m (the scaling of highway-env's GrayscaleObservation at 96×96)
 # makes the 12 m, 3-lane road 21 px wide, as CarRacing's road (≈ 20.7 px) in its 96×96 view;
-# the 2 m × 5 m car is 3.5 × 8.75 px. The view reaches 41 m ahead and 14 m behind.
+# the 2 m × 5 m car is 3.5 × 8.75 px (drawn 4 × 9). The view reaches 41 m ahead, 14 m behind.
 OBS_VIEW = ViewSpec(width=96, height=96, scale=1.75, bar_height=12)
 # The video frame (render_mode="rgb_array"): 600 × 400 at 7 px/m, the same 1/8 bar.
 RENDER_VIEW = ViewSpec(width=600, height=400, scale=7.0, bar_height=50)
@@ -345,12 +350,6 @@ def camera_matrix(view: ViewSpec, x: float, y: float, heading: float) -> np.ndar
     ])
 
 
-def _box_coverage(lo: float, hi: float, n: int) -> np.ndarray:
-    """Fraction of each pixel ``[i − ½, i + ½]``, i < n, inside the interval ``[lo, hi]``."""
-    centres = np.arange(n, dtype=np.float64)
-    return np.clip(np.minimum(centres + 0.5, hi) - np.maximum(centres - 0.5, lo), 0.0, 1.0)
-
-
 class ViewRenderer:
     """Draws frames of one view. Everything constant in the image (the ego car, the bar) is
     prepared once; per frame only the world polygons are transformed and filled."""
@@ -366,35 +365,47 @@ class ViewRenderer:
         self.ss_scale = view.scale * SUPERSAMPLE
         self.grass = np.empty((self.ss_size[1], self.ss_size[0], 3), dtype=np.uint8)
         self.grass[:] = GRASS_COLOR.astype(np.uint8)
-        # Road coordinates drawn around the car: a visible point is at most ``reach`` m away,
-        # and on this road its road coordinate differs by at most ~1.3× that (arc vs chord,
-        # inner edge vs centre line); beyond WINDOW_FALLBACK m off the road all is drawn.
+        # Dashes are drawn only near the car: a visible point is at most ``reach`` m away, and
+        # on this road its road coordinate differs by at most ~1.3× that (arc vs chord, inner
+        # edge vs centre line); beyond WINDOW_FALLBACK m off the road all are drawn.
         self.reach = math.hypot(max(cu, view.width - cu), max(cv, view.height - cv)) / view.scale
         self.window = 1.5 * self.reach + 5.0
         self._road = tuple(int(v) for v in ROAD_COLOR)
         self._mark = tuple(int(v) for v in MARKING_COLOR)
         self._traffic = tuple(int(v) for v in TRAFFIC_COLOR)
-        self._s_list = polygons.s.tolist()
+        # Closed rings: the surface, then the two edge lines; the dashes after them.
+        sd = polygons.sides
+        rings = [np.concatenate([sd[0], sd[1][::-1]]), np.concatenate([sd[2], sd[3][::-1]]),
+                 np.concatenate([sd[4], sd[5][::-1]])]
+        self._ring_points = np.ascontiguousarray(np.concatenate(rings))
+        self._ring_ends = tuple(np.cumsum([len(r) for r in rings]).tolist())
+        self._dash_points = np.ascontiguousarray(polygons.dashes.reshape(-1, 2))
         self._dash_s_list = polygons.dash_s.tolist()
-        # The ego car: an axis-aligned box at the car pixel; exact area coverage.
-        car_w = Vehicle.WIDTH * view.scale
-        car_l = Vehicle.LENGTH * view.scale
-        cov_u = _box_coverage(cu - car_w / 2, cu + car_w / 2, view.width)
-        cov_v = _box_coverage(cv - car_l / 2, cv + car_l / 2, view.height)
-        cols = np.nonzero(cov_u)[0]
-        rows = np.nonzero(cov_v)[0]
-        self.car_box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-        self.car_alpha = (cov_v[rows][:, None] * cov_u[cols][None, :]).astype(np.float32)[:, :, None]
-        # The indicator bar: black, with a white speed bar growing from the centre to both
-        # sides (symmetric, so a mirrored world gives the exact flip; a steering bar would not).
-        bar_top = view.height - view.bar_height
-        self.bar_top = bar_top
-        self._speed_rows = slice(round(view.bar_height / 4), round(view.bar_height * 3 / 4))
-        self.speed_half_max = view.width * 0.4
-        self._cols = np.arange(view.width, dtype=np.float64)
-        occlusion = np.zeros((view.height, view.width), dtype=np.float32)
-        occlusion[self.car_box] = self.car_alpha[:, :, 0]
-        occlusion[bar_top:] = 1.0
+        # The ego car and the indicator bar are drawn into the supersampled image too, so the
+        # one box filter anti-aliases everything alike. The car: a 2 m × 5 m box at the car
+        # pixel; the bar: black, bottom ``bar_height`` rows; in it a white speed bar grows
+        # from the centre to both sides (symmetric, so a mirrored world gives the flipped
+        # frame; a steering bar would not), full at SPEED_BAR_FULL.
+        f = 1 << _SHIFT
+        half_w = Vehicle.WIDTH / 2 * self.ss_scale
+        half_l = Vehicle.LENGTH / 2 * self.ss_scale
+        ucar, vcar = self.ss_car
+        self._car = np.rint(np.array([[ucar - half_w, vcar - half_l], [ucar + half_w, vcar - half_l],
+                                      [ucar + half_w, vcar + half_l], [ucar - half_w, vcar + half_l]])
+                            * f).astype(np.int32)
+        self._ego = tuple(int(v) for v in EGO_COLOR)
+        self.bar_top = view.height - view.bar_height
+        self._ss_bar_top = self.bar_top * SUPERSAMPLE
+        # cv2.fillPoly fills every pixel whose centre lies in the polygon, boundary included,
+        # so the speed bar's rows are given by their first and last pixel centres.
+        self._speed_v = ((self.bar_top + round(view.bar_height / 4)) * SUPERSAMPLE,
+                         (self.bar_top + round(view.bar_height * 3 / 4)) * SUPERSAMPLE - 1)
+        self.speed_half_max = view.width * 0.4 * SUPERSAMPLE  # [ss px]
+        mask = np.zeros((self.ss_size[1], self.ss_size[0]), dtype=np.uint8)
+        cv2.fillPoly(mask, [self._car], 255, cv2.LINE_8, _SHIFT)
+        occlusion = cv2.resize(mask, (view.width, view.height),
+                               interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
+        occlusion[self.bar_top:] = 1.0
         self.static_occlusion = occlusion
 
     def _to_ss_pixels(self, points: np.ndarray, x: float, y: float, c: float, s: float) -> np.ndarray:
@@ -408,15 +419,14 @@ class ViewRenderer:
         out = cv2.transform(points.reshape(-1, 1, 2), m).reshape(-1, 2)
         return np.rint(out).astype(np.int32)
 
-    def speed_bar(self, speed: float) -> np.ndarray:
-        """The bar's grey level ``(bar_height, W)`` uint8: white speed bar over black."""
+    def _speed_quad(self, speed: float) -> np.ndarray | None:
         half = self.speed_half_max * min(max(speed, 0.0) / SPEED_BAR_FULL, 1.0)
-        cu = self.view.car_pixel[0]
-        cols = np.clip(np.minimum(self._cols + 0.5, cu + half)
-                       - np.maximum(self._cols - 0.5, cu - half), 0.0, 1.0)
-        bar = np.zeros((self.view.bar_height, self.view.width), dtype=np.uint8)
-        bar[self._speed_rows] = np.rint(255.0 * cols).astype(np.uint8)
-        return bar
+        if half <= 0.0:
+            return None
+        f = 1 << _SHIFT
+        u0, u1 = round((self.ss_car[0] - half) * f), round((self.ss_car[0] + half) * f)
+        v0, v1 = round(self._speed_v[0] * f), round(self._speed_v[1] * f)
+        return np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1]], dtype=np.int32)
 
     def draw(
         self,
@@ -435,28 +445,20 @@ class ViewRenderer:
         boxes. Returns the ``uint8 (H, W, 3)`` frame and the ``float32 (H, W)`` coverage of
         what lies above the ground (traffic, car, bar)."""
         view = self.view
-        poly = self.polygons
         c, s = math.cos(heading), math.sin(heading)
         if road_d > WINDOW_FALLBACK:
-            i0, i1 = 0, len(self._s_list)
             d0, d1 = 0, len(self._dash_s_list)
         else:
-            lo, hi = road_s - self.window, road_s + self.window
-            i0 = max(bisect.bisect_left(self._s_list, lo) - 1, 0)
-            i1 = bisect.bisect_right(self._s_list, hi) + 1
-            d0 = bisect.bisect_left(self._dash_s_list, lo)
-            d1 = bisect.bisect_right(self._dash_s_list, hi)
-        sides = poly.sides[:, i0:i1]
-        n = sides.shape[1]
-        dashes = poly.dashes[d0:d1].reshape(-1, 2)
-        pts = self._to_ss_pixels(np.concatenate([sides.reshape(-1, 2), dashes]), x, y, c, s)
-        side_px = pts[:6 * n].reshape(6, n, 2)
+            d0 = bisect.bisect_left(self._dash_s_list, road_s - self.window)
+            d1 = bisect.bisect_right(self._dash_s_list, road_s + self.window)
+        pts = self._to_ss_pixels(self._ring_points if d0 == d1 else
+                                 np.concatenate([self._ring_points, self._dash_points[4 * d0:4 * d1]]),
+                                 x, y, c, s)
+        r0, r1, r2 = self._ring_ends
         img = self.grass.copy()
-        cv2.fillPoly(img, [np.concatenate([side_px[0], side_px[1][::-1]])], self._road,
-                     cv2.LINE_8, _SHIFT)
-        marks = [np.concatenate([side_px[2], side_px[3][::-1]]),
-                 np.concatenate([side_px[4], side_px[5][::-1]])]
-        marks.extend(pts[6 * n:].reshape(-1, 4, 2))
+        cv2.fillPoly(img, [pts[:r0]], self._road, cv2.LINE_8, _SHIFT)
+        marks = [pts[r0:r1], pts[r1:r2]]
+        marks.extend(pts[r2:].reshape(-1, 4, 2))
         cv2.fillPoly(img, marks, self._mark, cv2.LINE_8, _SHIFT)
         occlusion = self.static_occlusion
         boxes = []
@@ -474,12 +476,12 @@ class ViewRenderer:
             cv2.fillPoly(mask, quads, 255, cv2.LINE_8, _SHIFT)
             cover = cv2.resize(mask, (view.width, view.height), interpolation=cv2.INTER_AREA)
             occlusion = np.maximum(occlusion, cover.astype(np.float32) / 255.0)
+        cv2.fillPoly(img, [self._car], self._ego, cv2.LINE_8, _SHIFT)
+        img[self._ss_bar_top:] = 0
+        quad = self._speed_quad(speed)
+        if quad is not None:
+            cv2.fillPoly(img, [quad], self._mark, cv2.LINE_8, _SHIFT)
         frame = cv2.resize(img, (view.width, view.height), interpolation=cv2.INTER_AREA)
-        # Ego car and bar on top, blended in float on their own regions only.
-        region = frame[self.car_box].astype(np.float32)
-        region += self.car_alpha * (EGO_COLOR - region)
-        frame[self.car_box] = np.rint(region).astype(np.uint8)
-        frame[self.bar_top:] = self.speed_bar(speed)[:, :, None]  # white over black
         return frame, occlusion
 
 
@@ -531,8 +533,10 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     ``StraightLane`` and ``CircularLane``, driven with highway-env's kinematic bicycle
     ``Vehicle``, and seen from above in the style of gymnasium's CarRacing: a 96 × 96 RGB view
     centred on the car and rotating with it. The ``"right"`` road is the ``"left"`` road
-    mirrored by y → −y (``mirror_network``), so the two are exact mirror images; with steering
-    negated and mirrored start poses (``mirror_pose``) their frames are exact horizontal flips.
+    mirrored by y → −y (``mirror_network``), so the two are mirror images by construction;
+    with steering negated and mirrored start poses (``mirror_pose``) the trajectories mirror
+    exactly and the frames are horizontal flips up to OpenCV's scan conversion (a mean absolute
+    difference of ≈ 0.4/255, along slanted edges).
 
     World coordinates are metres, y up. The road starts at the origin heading +x, the bend
     begins at x = 60 m (radius 50 m on the centre lane) and the road is ≈ 238.5 m long.
@@ -551,12 +555,14 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     car without gas keeps its speed. Speed is capped at 40 m/s by highway-env.
 
     ## Observation Space
-    ``Box(0, 255, (96, 96, 3), uint8)``. The car is a red 2 × 5 m box at column 47.5, row 72
-    (1/4 of the height from the bottom), facing up; 1.75 px/m. Grass (102, 204, 102), road
+    ``Box(0, 255, (96, 96, 3), uint8)``. The car is a red 2 × 5 m box centred at column 47.5,
+    row 72 (1/4 of the height from the bottom), facing up; 1.75 px/m (the road's 12 m are
+    21 px, as CarRacing's road in its view; polygons fill the pixel centres they contain,
+    boundary included, so the car shows as 4 × 9 px). Grass (102, 204, 102), road
     (102, 102, 102), white continuous edge lines and dashed lane dividers, other vehicles blue.
     The bottom 12 rows are a black indicator bar (as CarRacing's) holding a white speed bar that
-    grows from the centre to both sides (full at 40 m/s); it is symmetric on purpose, so the
-    frames of mirrored drives are exact flips. ``world_to_pixel()`` gives the camera.
+    grows from the centre to both sides (full at 40 m/s); it is symmetric on purpose, so that
+    mirrored drives give flipped frames. ``world_to_pixel()`` gives the camera.
 
     ## Rewards
     Per step: ``progress`` = 1000 / road length for every metre of *new* progress along the
@@ -793,7 +799,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         if arr.shape != (3,):
             raise ValueError(f"action of shape {arr.shape} ({action!r}) is not accepted; "
                              f"expected shape (3,) {accepted}")
-        steer, gas, brake = (float(v) for v in arr)
+        steer, gas, brake = map(float, arr.tolist())
         if not (math.isfinite(steer) and math.isfinite(gas) and math.isfinite(brake)):
             raise ValueError(f"action {[steer, gas, brake]} contains NaN or inf; "
                              f"expected {accepted}")
@@ -842,6 +848,8 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         # exactly what the attacks' differentiable composite does to a clean observation.
         frame, above = self._draw(self._obs_renderer)
         self._occlusion = above
+        if not self.objects:
+            return frame
         return draw_objects(frame, self.objects, self.world_to_pixel(), above)
 
     def _info(self, progress: float, off_road: bool, finished: bool) -> dict[str, Any]:

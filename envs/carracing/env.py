@@ -201,9 +201,10 @@ class CarRacing(gym.Env):
         )
         if "start_pose" in options:
             x, y, angle = _parse_pose(options["start_pose"])
+            self.car = Car(angle, x, y, wheels_on_joints=True)
         else:
             _, angle, x, y = self.track_data.points[0]
-        self.car = Car(angle, x, y)
+            self.car = Car(angle, x, y)  # wheels as gymnasium places them
         return self.step(None)[0], {}
 
     def _check_action(self, action) -> np.ndarray | int:

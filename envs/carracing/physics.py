@@ -90,7 +90,10 @@ class Wheel:
 class Car:
     """The car in its own pymunk space. Pose convention is Box2D's (faces local +y)."""
 
-    def __init__(self, init_angle: float, init_x: float, init_y: float):
+    def __init__(self, init_angle: float, init_x: float, init_y: float, wheels_on_joints: bool = False):
+        """``wheels_on_joints=False`` creates the wheels at the hull's unrotated offsets, as
+        gymnasium does (the first step snaps them on and turns the hull slightly); ``True``
+        puts them on their joints, so the car rests exactly at the pose."""
         self.space = pymunk.Space()
         self.space.iterations = SOLVER_ITERATIONS
         self.hull = pymunk.Body()
@@ -109,8 +112,11 @@ class Car:
         for wx, wy in WHEELPOS:
             ax, ay = wx * SIZE, wy * SIZE
             body = pymunk.Body()
-            # At the unrotated offsets, as gymnasium does: the position solver snaps them on.
-            body.position = (init_x + ax, init_y + ay)
+            if wheels_on_joints:
+                c, s = math.cos(init_angle), math.sin(init_angle)
+                body.position = (init_x + c * ax - s * ay, init_y + s * ax + c * ay)
+            else:
+                body.position = (init_x + ax, init_y + ay)
             body.angle = init_angle
             body.position_func = _hold_position
             shape = pymunk.Poly(body, [tuple(v) for v in WHEEL_VERTS])

@@ -143,6 +143,12 @@ def _to_fixed(points: np.ndarray) -> np.ndarray:
     return np.rint(points * (1 << SHIFT)).astype(np.int32)
 
 
+def _fill_array(canvas: np.ndarray, polys: np.ndarray, color) -> None:
+    """Fill a (K, V, 2) float array of polygons in one call."""
+    if len(polys):
+        cv2.fillPoly(canvas, list(_to_fixed(polys)), color, lineType=cv2.LINE_8, shift=SHIFT)
+
+
 def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return pts @ m[:2, :2].T + m[:2, 2]
 
@@ -186,6 +192,32 @@ def _near(centers: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
 
 
 GRASS_CENTERS = GRASS_PATCHES.mean(axis=1)
+GRID_CELLS = 40  # the playfield is 40 × 40 grass cells; patches sit on the (even, even) ones
+MANY_PATCHES = 24  # above this many visible patches one grid warp beats per-patch filling
+
+
+@functools.lru_cache(maxsize=16)
+def _ground_grid(bg_color: tuple[int, int, int], grass_color: tuple[int, int, int]) -> np.ndarray:
+    """One texel per grass cell: grass on (even, even) cells, background elsewhere."""
+    grid = np.empty((GRID_CELLS, GRID_CELLS, 3), dtype=np.uint8)
+    grid[:] = bg_color
+    grid[0::2, 0::2] = grass_color
+    grid.setflags(write=False)
+    return grid
+
+
+def _warp_ground(canvas: np.ndarray, scene: "Scene", w2c: np.ndarray) -> None:
+    """Background and grass in one nearest-neighbour warp; black beyond the playfield, as
+    gymnasium leaves its surface there."""
+    # canvas → world → cell coordinates whose integer parts index the grid (centres at +0.5)
+    c2w = np.linalg.inv(w2c)
+    cells = np.array([[1 / GRASS_DIM, 0, GRID_CELLS / 2 - 0.5], [0, 1 / GRASS_DIM, GRID_CELLS / 2 - 0.5], [0, 0, 1]])
+    m = (cells @ c2w)[:2]
+    h, w = canvas.shape[:2]
+    cv2.warpAffine(
+        _ground_grid(scene.bg_color, scene.grass_color), m, (w, h), dst=canvas,
+        flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0),
+    )
 
 
 def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, w2c: np.ndarray,
@@ -195,29 +227,33 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, w2c: 
     Only polygons within ``view_radius`` (L1, world units) of the view's centre are drawn:
     the rest would fall off the canvas anyway.
     """
-    np.copyto(canvas, _solid(canvas.shape, scene.bg_color))
     cx, cy = view_center
     grass = GRASS_PATCHES[_near(GRASS_CENTERS, cx, cy, view_radius + GRASS_DIM)]
-    _fill(canvas, _apply(w2c, grass.reshape(-1, 2)).reshape(grass.shape), scene.grass_color)
+    inside_playfield = abs(cx) + view_radius < PLAYFIELD and abs(cy) + view_radius < PLAYFIELD
+    if inside_playfield and len(grass) <= MANY_PATCHES:
+        np.copyto(canvas, _solid(canvas.shape, scene.bg_color))
+        _fill_array(canvas, _apply(w2c, grass.reshape(-1, 2)).reshape(grass.shape), scene.grass_color)
+    else:
+        _warp_ground(canvas, scene, w2c)
     idx = _near(scene.tile_centers, cx, cy, view_radius + 10.0)
     if len(idx):
         pts = _apply(w2c, scene.tiles[idx].reshape(-1, 2)).reshape(-1, 4, 2)
         codes = tile_colors[idx]
         first = codes[0]
         if np.all(codes == first):
-            _fill(canvas, pts, tuple(int(c) for c in first))
+            _fill_array(canvas, pts, tuple(int(c) for c in first))
         else:
             keys, inverse = np.unique(codes, axis=0, return_inverse=True)
             inverse = inverse.ravel()
             for k, color in enumerate(keys):
-                _fill(canvas, pts[inverse == k], tuple(int(c) for c in color))
+                _fill_array(canvas, pts[inverse == k], tuple(int(c) for c in color))
     if len(scene.borders):
+        # Kerbs overlap one another on tight turns, so they are drawn in gymnasium's order.
         bidx = _near(scene.border_centers, cx, cy, view_radius + 10.0)
         if len(bidx):
-            bpts = _apply(w2c, scene.borders[bidx].reshape(-1, 2)).reshape(-1, 4, 2)
-            white = scene.border_white[bidx]
-            _fill(canvas, bpts[white], (255, 255, 255))
-            _fill(canvas, bpts[~white], (255, 0, 0))
+            bpts = _to_fixed(_apply(w2c, scene.borders[bidx].reshape(-1, 2)).reshape(-1, 4, 2))
+            for poly, white in zip(bpts, scene.border_white[bidx]):
+                cv2.fillPoly(canvas, [poly], (255, 255, 255) if white else (255, 0, 0), cv2.LINE_8, SHIFT)
 
 
 def _wheel_stripe(phase: float) -> np.ndarray | None:
@@ -292,9 +328,11 @@ def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.n
     for value, poly, color in bars:
         if abs(value) > 1e-4:
             _fill(canvas, [_apply(win2c, poly)], color)
-    # The score, white, centred at (60, H - 50) in a 42 px font (pygame's freesansbold).
-    patch = _score_patch(f"{reward:04.0f}", win2c[0, 0], win2c[1, 1])
-    cx, cy = _apply(win2c, np.array([60.0, H - H * 2.5 / 40.0]))
+    # The score, white: pygame's 42 px freesansbold, its ink about 31 px tall and centred
+    # at (60, H - 55) in the window.
+    text = f"{reward:04.0f}"
+    patch = _score_patch(text, win2c[0, 0], win2c[1, 1])
+    cx, cy = _apply(win2c, np.array([60.0, H - H * 2.5 / 40.0 - 5.0]))
     x0 = int(round(cx - patch.shape[1] / 2))
     y0 = int(round(cy - patch.shape[0] / 2))
     x1, y1 = x0 + patch.shape[1], y0 + patch.shape[0]
@@ -305,16 +343,22 @@ def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.n
         np.maximum(region, patch[cy0 - y0: cy1 - y0, cx0 - x0: cx1 - x0], out=region)
 
 
+SCORE_INK_HEIGHT = 31.0  # [window px] pygame's digits at size 42
+SCORE_INK_COVERAGE = 0.49  # fraction of the ink box pygame's strokes cover
+
+
 @functools.lru_cache(maxsize=256)
 def _score_patch(text: str, sx: float, sy: float) -> np.ndarray:
-    """The score's pixels, sized like pygame's 42 px digits (about 23 × 30 window px each)."""
-    scale = 1.05 * sy
-    thickness = max(1, int(round(3.2 * (sx + sy) / 2)))
-    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
-    patch = np.zeros((th + 4, tw + 4, 3), dtype=np.uint8)
-    cv2.putText(patch, text, (2, th + 2), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), thickness, cv2.LINE_AA)
-    new_w = max(1, int(round(0.98 * len(text) * 23.4 * sx)))
-    patch = cv2.resize(patch, (new_w, patch.shape[0]), interpolation=cv2.INTER_AREA)
+    """The score's pixels in canvas units: ink box and stroke coverage sized like pygame's."""
+    big = np.zeros((120, 60 * len(text) + 20), dtype=np.uint8)
+    cv2.putText(big, text, (5, 90), cv2.FONT_HERSHEY_SIMPLEX, 2.0, 255, 4, cv2.LINE_AA)
+    ys, xs = np.nonzero(big)
+    ink = big[ys.min(): ys.max() + 1, xs.min(): xs.max() + 1]
+    width_px = 2.5 + 23.6 * sum(ch.isdigit() for ch in text) + 13.0 * text.count("-")
+    size = (max(1, int(round(width_px * sx))), max(1, int(round(SCORE_INK_HEIGHT * sy))))
+    ink = cv2.resize(ink, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+    ink *= SCORE_INK_COVERAGE / max(float(ink.mean()) / 255.0, 1e-6)
+    patch = np.repeat(np.clip(ink, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
     patch.setflags(write=False)
     return patch
 

@@ -57,22 +57,32 @@ def _checkpoints(np_random: np.random.Generator) -> tuple[list[tuple[float, floa
 
 
 def _trace(checkpoints: list[tuple[float, float, float]]) -> list[tuple[float, float, float, float]]:
-    """Steer from checkpoint to checkpoint for up to five laps (gymnasium's loop, verbatim logic)."""
+    """Steer from checkpoint to checkpoint for up to five laps.
+
+    gymnasium's loop with the same floating-point operations in the same order (so the
+    same bits), written with local names: this loop is most of ``reset()``'s time.
+    """
+    atan2, cos, sin = math.atan2, math.cos, math.sin
+    two_pi = 2 * math.pi
+    wrap = 1.5 * math.pi
+    step = TRACK_DETAIL_STEP
+    turn = TRACK_TURN_RATE
     x, y, beta = 1.5 * TRACK_RAD, 0.0, 0.0
     dest_i = 0
     laps = 0
     track = []
+    append = track.append
     no_freeze = 2500
     visited_other_side = False
     n = len(checkpoints)
     while True:
-        alpha = math.atan2(y, x)
+        alpha = atan2(y, x)
         if visited_other_side and alpha > 0:
             laps += 1
             visited_other_side = False
         if alpha < 0:
             visited_other_side = True
-            alpha += 2 * math.pi
+            alpha += two_pi
         while True:
             failed = True
             while True:
@@ -85,27 +95,23 @@ def _trace(checkpoints: list[tuple[float, float, float]]) -> list[tuple[float, f
                     break
             if not failed:
                 break
-            alpha -= 2 * math.pi
-        r1x = math.cos(beta)
-        r1y = math.sin(beta)
-        p1x = -r1y
-        p1y = r1x
-        dest_dx = dest_x - x
-        dest_dy = dest_y - y
-        proj = r1x * dest_dx + r1y * dest_dy
-        while beta - alpha > 1.5 * math.pi:
-            beta -= 2 * math.pi
-        while beta - alpha < -1.5 * math.pi:
-            beta += 2 * math.pi
+            alpha -= two_pi
+        r1x = cos(beta)
+        r1y = sin(beta)
+        proj = r1x * (dest_x - x) + r1y * (dest_y - y)
+        while beta - alpha > wrap:
+            beta -= two_pi
+        while beta - alpha < -wrap:
+            beta += two_pi
         prev_beta = beta
         proj *= SCALE
         if proj > 0.3:
-            beta -= min(TRACK_TURN_RATE, abs(0.001 * proj))
+            beta -= min(turn, abs(0.001 * proj))
         if proj < -0.3:
-            beta += min(TRACK_TURN_RATE, abs(0.001 * proj))
-        x += p1x * TRACK_DETAIL_STEP
-        y += p1y * TRACK_DETAIL_STEP
-        track.append((alpha, prev_beta * 0.5 + beta * 0.5, x, y))
+            beta += min(turn, abs(0.001 * proj))
+        x += -r1y * step
+        y += r1x * step
+        append((alpha, prev_beta * 0.5 + beta * 0.5, x, y))
         if laps > 4:
             break
         no_freeze -= 1
@@ -143,53 +149,50 @@ def _close_loop(track: list, start_alpha: float) -> list | None:
 
 def _borders(track: list) -> list[bool]:
     """Which track points get red-white kerbs: those on hard turns, widened backwards."""
-    border = [False] * len(track)
-    for i in range(len(track)):
-        good = True
-        oneside = 0
-        for neg in range(BORDER_MIN_COUNT):
-            beta1 = track[i - neg - 0][1]
-            beta2 = track[i - neg - 1][1]
-            good &= abs(beta1 - beta2) > TRACK_TURN_RATE * 0.2
-            oneside += np.sign(beta1 - beta2)
-        good &= abs(oneside) == BORDER_MIN_COUNT
-        border[i] = good
-    for i in range(len(track)):
-        for neg in range(BORDER_MIN_COUNT):
-            border[i - neg] |= border[i]
+    beta = np.array([p[1] for p in track])
+    d = beta - np.roll(beta, 1)  # d[i] = beta[i] - beta[i - 1], wrapping like gymnasium's indices
+    steep = np.abs(d) > TRACK_TURN_RATE * 0.2
+    sign = np.sign(d)
+    good = np.ones(len(track), dtype=bool)
+    oneside = np.zeros(len(track))
+    for neg in range(BORDER_MIN_COUNT):
+        good &= np.roll(steep, neg)
+        oneside += np.roll(sign, neg)
+    good &= np.abs(oneside) == BORDER_MIN_COUNT
+    border = good.tolist()
+    # Widen backwards in gymnasium's sequential order: wrapped writes feed later reads.
+    n = len(border)
+    for i in range(n):
+        if border[i]:
+            for neg in range(1, BORDER_MIN_COUNT):
+                border[i - neg] = True
     return border
 
 
 def _quads(track: list, border: list[bool]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    tiles, kerbs, kerb_colors = [], [], []
-    for i in range(len(track)):
-        _, beta1, x1, y1 = track[i]
-        _, beta2, x2, y2 = track[i - 1]
-        c1, s1, c2, s2 = math.cos(beta1), math.sin(beta1), math.cos(beta2), math.sin(beta2)
-        tiles.append(
+    pts = np.array(track)
+    beta1, x1, y1 = pts[:, 1], pts[:, 2], pts[:, 3]
+    beta2, x2, y2 = np.roll(beta1, 1), np.roll(x1, 1), np.roll(y1, 1)  # point i - 1
+    c1, s1, c2, s2 = np.cos(beta1), np.sin(beta1), np.cos(beta2), np.sin(beta2)
+
+    def quad(r_in: np.ndarray, r_out: np.ndarray) -> np.ndarray:
+        return np.stack(
             [
-                (x1 - TRACK_WIDTH * c1, y1 - TRACK_WIDTH * s1),
-                (x1 + TRACK_WIDTH * c1, y1 + TRACK_WIDTH * s1),
-                (x2 + TRACK_WIDTH * c2, y2 + TRACK_WIDTH * s2),
-                (x2 - TRACK_WIDTH * c2, y2 - TRACK_WIDTH * s2),
-            ]
+                np.stack([x1 + r_in * c1, y1 + r_in * s1], -1),
+                np.stack([x1 + r_out * c1, y1 + r_out * s1], -1),
+                np.stack([x2 + r_out * c2, y2 + r_out * s2], -1),
+                np.stack([x2 + r_in * c2, y2 + r_in * s2], -1),
+            ],
+            axis=1,
         )
-        if border[i]:
-            side = np.sign(beta2 - beta1)
-            kerbs.append(
-                [
-                    (x1 + side * TRACK_WIDTH * c1, y1 + side * TRACK_WIDTH * s1),
-                    (x1 + side * (TRACK_WIDTH + BORDER) * c1, y1 + side * (TRACK_WIDTH + BORDER) * s1),
-                    (x2 + side * (TRACK_WIDTH + BORDER) * c2, y2 + side * (TRACK_WIDTH + BORDER) * s2),
-                    (x2 + side * TRACK_WIDTH * c2, y2 + side * TRACK_WIDTH * s2),
-                ]
-            )
-            kerb_colors.append((255, 255, 255) if i % 2 == 0 else (255, 0, 0))
-    return (
-        np.asarray(tiles, dtype=np.float64).reshape(-1, 4, 2),
-        np.asarray(kerbs, dtype=np.float64).reshape(-1, 4, 2),
-        np.asarray(kerb_colors, dtype=np.uint8).reshape(-1, 3),
-    )
+
+    tiles = quad(np.full(len(pts), -TRACK_WIDTH), np.full(len(pts), TRACK_WIDTH))
+    has = np.array(border, dtype=bool)
+    side = np.sign(beta2 - beta1)
+    kerbs = quad(side * TRACK_WIDTH, side * (TRACK_WIDTH + BORDER))[has]
+    white = (np.arange(len(pts)) % 2 == 0)[has]
+    kerb_colors = np.where(white[:, None], np.array([255, 255, 255]), np.array([255, 0, 0])).astype(np.uint8)
+    return tiles, kerbs.reshape(-1, 4, 2), kerb_colors.reshape(-1, 3)
 
 
 def generate_track(np_random: np.random.Generator, max_tries: int = 1000) -> Track:

@@ -71,3 +71,41 @@ def run_sequence(env, pose_fn, seed: int, actions: np.ndarray):
 def heading_difference(a: float, b: float) -> float:
     d = (a - b + math.pi) % (2 * math.pi) - math.pi
     return abs(math.degrees(d))
+
+
+def place_reference_car(env, x: float, y: float, angle: float) -> None:
+    """Put gymnasium's car at rest at a pose (gymnasium has no start_pose option)."""
+    from gymnasium.envs.box2d.car_dynamics import SIZE, WHEELPOS, Car
+
+    env.car.destroy()
+    env.car = Car(env.world, angle, x, y)
+    c, s = math.cos(angle), math.sin(angle)
+    for w, (wx, wy) in zip(env.car.wheels, WHEELPOS):  # on their joints, as start_pose puts them
+        wx, wy = wx * SIZE, wy * SIZE
+        w.position = (x + c * wx - s * wy, y + s * wx + c * wy)
+
+
+def poses_along_track(track, rng: np.random.Generator, count: int) -> list[tuple[float, float, float]]:
+    """Poses on and beside the road: a tile point, a lateral offset, a heading perturbation."""
+    poses = []
+    for _ in range(count):
+        i = int(rng.integers(len(track)))
+        _, beta, x, y = track[i]
+        off = rng.uniform(-9.0, 9.0)
+        poses.append((x + off * math.cos(beta), y + off * math.sin(beta), beta + rng.uniform(-0.6, 0.6)))
+    return poses
+
+
+def frame_at_pose(ref, ours, seed: int, pose, t: float = 1.5):
+    """Both envs' state pixels with the car at rest at ``pose`` at time ``t``."""
+    ours.reset(seed=seed, options={"start_pose": pose})
+    ours.t = t
+    ours.reward = 0.0
+    ours_frame = ours._render_state()
+    ref.reset(seed=seed)
+    place_reference_car(ref, *pose)
+    ref.step(None)  # as our reset does: one physics step at rest, contacts and tile colours
+    ref.t = t
+    ref.reward = 0.0
+    ref_frame = ref._render("state_pixels")
+    return ref_frame, ours_frame
