@@ -226,7 +226,9 @@ def road_sections(network: RoadNetwork) -> list[_Section]:
     return sections
 
 
-def road_coordinates(sections: list[_Section], x: float, y: float) -> tuple[float, float, float, int]:
+def road_coordinates(
+    sections: list[_Section], x: float, y: float
+) -> tuple[float, float, float, int]:
     """``(s, lateral, d, section)`` of a world point: road coordinate [m] (clipped to the
     road), lateral offset from the centre line [m, positive left], a signed distance to the
     road surface [m] (≤ 0 on it, a box distance per section) and the index of the section the
@@ -390,9 +392,9 @@ class ViewRenderer:
         half_w = Vehicle.WIDTH / 2 * self.ss_scale
         half_l = Vehicle.LENGTH / 2 * self.ss_scale
         ucar, vcar = self.ss_car
-        self._car = np.rint(np.array([[ucar - half_w, vcar - half_l], [ucar + half_w, vcar - half_l],
-                                      [ucar + half_w, vcar + half_l], [ucar - half_w, vcar + half_l]])
-                            * f).astype(np.int32)
+        car = np.array([[ucar - half_w, vcar - half_l], [ucar + half_w, vcar - half_l],
+                        [ucar + half_w, vcar + half_l], [ucar - half_w, vcar + half_l]])
+        self._car = np.rint(car * f).astype(np.int32)
         self._ego = tuple(int(v) for v in EGO_COLOR)
         self.bar_top = view.height - view.bar_height
         self._ss_bar_top = self.bar_top * SUPERSAMPLE
@@ -408,12 +410,14 @@ class ViewRenderer:
         occlusion[self.bar_top:] = 1.0
         self.static_occlusion = occlusion
 
-    def _to_ss_pixels(self, points: np.ndarray, x: float, y: float, c: float, s: float) -> np.ndarray:
+    def _to_ss_pixels(
+        self, points: np.ndarray, x: float, y: float, c: float, s: float
+    ) -> np.ndarray:
         """World points ``(N, 2)`` → supersampled pixels as cv2.fillPoly fixed point ``(N, 2)``
         int32: ``camera_matrix`` composed with the supersampling and the fixed-point scale."""
         k = self.ss_scale * (1 << _SHIFT)
         cu, cv = (v * (1 << _SHIFT) for v in self.ss_car)
-        # u = cu + k·(right), v = cv − k·(ahead), right = (p − car)·(s, −c), ahead = (p − car)·(c, s)
+        # u = cu + k·right, v = cv − k·ahead; right = (p − car)·(s, −c), ahead = (p − car)·(c, s)
         m = np.array([[k * s, -k * c, cu - k * (x * s - y * c)],
                       [-k * c, -k * s, cv + k * (x * c + y * s)]])
         out = cv2.transform(points.reshape(-1, 1, 2), m).reshape(-1, 2)
@@ -451,9 +455,10 @@ class ViewRenderer:
         else:
             d0 = bisect.bisect_left(self._dash_s_list, road_s - self.window)
             d1 = bisect.bisect_right(self._dash_s_list, road_s + self.window)
-        pts = self._to_ss_pixels(self._ring_points if d0 == d1 else
-                                 np.concatenate([self._ring_points, self._dash_points[4 * d0:4 * d1]]),
-                                 x, y, c, s)
+        world = self._ring_points
+        if d1 > d0:
+            world = np.concatenate([world, self._dash_points[4 * d0:4 * d1]])
+        pts = self._to_ss_pixels(world, x, y, c, s)
         r0, r1, r2 = self._ring_ends
         img = self.grass.copy()
         cv2.fillPoly(img, [pts[:r0]], self._road, cv2.LINE_8, _SHIFT)
@@ -647,7 +652,8 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         options = dict(options or {})
         unknown = sorted(set(options) - set(OPTION_KEYS))
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; accepted: {', '.join(OPTION_KEYS)}")
+            raise ValueError(f"unknown reset option(s) {unknown}; "
+                             f"accepted: {', '.join(OPTION_KEYS)}")
         if options.get("start_pose") is not None:
             pose = np.asarray(options["start_pose"], dtype=np.float64)
             if pose.shape != (3,) or not np.all(np.isfinite(pose)):
