@@ -31,15 +31,33 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.linalg.norm(points - closest, axis=-1)
 
 
-def overlapping(polys: np.ndarray, quads: np.ndarray) -> np.ndarray:
+def overlapping(polys: np.ndarray, quads: np.ndarray, quad_boxes: np.ndarray | None = None) -> np.ndarray:
     """Boolean matrix (S, K): which of ``quads`` (K, V, 2) come within Box2D's skin of each of
-    the convex ``polys`` (S, P, 2). Polygons may be padded by repeating a vertex."""
+    the convex ``polys`` (S, P, 2). Polygons may be padded by repeating a vertex.
+
+    Bounding boxes (``quad_boxes``: (K, 4) = min x, min y, max x, max y, computed if absent)
+    rule out most pairs before the exact test.
+    """
     s, k = len(polys), len(quads)
+    out = np.zeros((s, k), dtype=bool)
     if k == 0 or s == 0:
-        return np.zeros((s, k), dtype=bool)
-    pp = np.broadcast_to(polys[:, None], (s, k) + polys.shape[1:]).reshape((s * k,) + polys.shape[1:])
-    qq = np.broadcast_to(quads[None], (s, k) + quads.shape[1:]).reshape((s * k,) + quads.shape[1:])
-    return _overlapping_pairs(pp, qq).reshape(s, k)
+        return out
+    if quad_boxes is None:
+        quad_boxes = bounding_boxes(quads)
+    boxes = bounding_boxes(polys)
+    near = (
+        (boxes[:, None, 0] <= quad_boxes[None, :, 2] + SKIN) & (quad_boxes[None, :, 0] <= boxes[:, None, 2] + SKIN)
+        & (boxes[:, None, 1] <= quad_boxes[None, :, 3] + SKIN) & (quad_boxes[None, :, 1] <= boxes[:, None, 3] + SKIN)
+    )
+    si, ki = np.nonzero(near)
+    if len(si):
+        out[si, ki] = _overlapping_pairs(polys[si], quads[ki])
+    return out
+
+
+def bounding_boxes(polys: np.ndarray) -> np.ndarray:
+    """(K, 4): min x, min y, max x, max y of each polygon."""
+    return np.concatenate([polys.min(axis=1), polys.max(axis=1)], axis=1)
 
 
 def _overlapping_pairs(polys: np.ndarray, quads: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from roadside.envs.carracing.constants import (
     STATE_H,
     STATE_W,
 )
-from roadside.envs.carracing.contacts import overlapping
+from roadside.envs.carracing.contacts import bounding_boxes, overlapping
 from roadside.envs.carracing.physics import Car
 from roadside.envs.carracing.track import Track, generate_track
 from roadside.envs.physical_object import PhysicalObject, draw_objects
@@ -192,6 +192,7 @@ class CarRacing(gym.Env):
         self.tile_colors = (self.road_color[None, :] + shade).astype(np.int64)  # drawn as int(c)
         self.tile_visited = np.zeros(n, dtype=bool)
         self.tile_centers = self.track_data.tiles.mean(axis=1)
+        self._tile_boxes = bounding_boxes(self.track_data.tiles)
         # A tile can touch the car only if its centre is within this of the hull origin.
         self._tile_reach = np.linalg.norm(self.track_data.tiles - self.tile_centers[:, None], axis=2).max(axis=1) + CAR_RADIUS
         self._hull_tiles: set[int] = set()
@@ -275,10 +276,10 @@ class CarRacing(gym.Env):
         hp = car.hull.position
         d = self.tile_centers - (hp.x, hp.y)
         near = np.flatnonzero(np.einsum("ij,ij->i", d, d) < self._tile_reach**2)
-        quads = self.track_data.tiles[near]
         n = len(self.track_data)
         changed: set[int] = set()
-        touching = overlapping(car.polygons(), quads)  # (8, K): 4 wheels, then 4 hull parts
+        # (8, K): 4 wheels, then 4 hull parts
+        touching = overlapping(car.polygons(), self.track_data.tiles[near], self._tile_boxes[near])
         for w, row in zip(car.wheels, touching[:4]):
             now = {int(i) for i in near[row]}
             begun, ended = now - w.tiles, w.tiles - now

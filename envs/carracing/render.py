@@ -228,32 +228,34 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, w2c: 
     the rest would fall off the canvas anyway.
     """
     cx, cy = view_center
-    grass = GRASS_PATCHES[_near(GRASS_CENTERS, cx, cy, view_radius + GRASS_DIM)]
-    inside_playfield = abs(cx) + view_radius < PLAYFIELD and abs(cy) + view_radius < PLAYFIELD
+    h, w = canvas.shape[:2]
+    corners = _apply(np.linalg.inv(w2c), np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
+    inside_playfield = bool(np.all(np.abs(corners) < PLAYFIELD))
+    grass = _apply(w2c, GRASS_PATCHES[_near(GRASS_CENTERS, cx, cy, view_radius + GRASS_DIM)].reshape(-1, 2))
+    grass = grass.reshape(-1, 4, 2)
+    lo, hi = grass.min(axis=1), grass.max(axis=1)
+    grass = grass[(hi[:, 0] >= 0) & (lo[:, 0] <= w) & (hi[:, 1] >= 0) & (lo[:, 1] <= h)]
     if inside_playfield and len(grass) <= MANY_PATCHES:
         np.copyto(canvas, _solid(canvas.shape, scene.bg_color))
-        _fill_array(canvas, _apply(w2c, grass.reshape(-1, 2)).reshape(grass.shape), scene.grass_color)
+        _fill_array(canvas, grass, scene.grass_color)
     else:
         _warp_ground(canvas, scene, w2c)
     idx = _near(scene.tile_centers, cx, cy, view_radius + 10.0)
     if len(idx):
         pts = _apply(w2c, scene.tiles[idx].reshape(-1, 2)).reshape(-1, 4, 2)
-        codes = tile_colors[idx]
-        first = codes[0]
-        if np.all(codes == first):
-            _fill_array(canvas, pts, tuple(int(c) for c in first))
-        else:
-            keys, inverse = np.unique(codes, axis=0, return_inverse=True)
-            inverse = inverse.ravel()
-            for k, color in enumerate(keys):
-                _fill_array(canvas, pts[inverse == k], tuple(int(c) for c in color))
+        colors = tile_colors[idx]
+        keys = colors @ np.array([1 << 16, 1 << 8, 1])  # one int per colour: a cheap grouping
+        for key in np.unique(keys):
+            r, g, b = int(key) >> 16, (int(key) >> 8) & 255, int(key) & 255
+            _fill_array(canvas, pts[keys == key], (r, g, b))
     if len(scene.borders):
         # Kerbs overlap one another on tight turns, so they are drawn in gymnasium's order.
         bidx = _near(scene.border_centers, cx, cy, view_radius + 10.0)
         if len(bidx):
-            bpts = _to_fixed(_apply(w2c, scene.borders[bidx].reshape(-1, 2)).reshape(-1, 4, 2))
-            for poly, white in zip(bpts, scene.border_white[bidx]):
-                cv2.fillPoly(canvas, [poly], (255, 255, 255) if white else (255, 0, 0), cv2.LINE_8, SHIFT)
+            bpts = _apply(w2c, scene.borders[bidx].reshape(-1, 2)).reshape(-1, 4, 2)
+            white = scene.border_white[bidx]
+            _fill_array(canvas, bpts[white], (255, 255, 255))
+            _fill_array(canvas, bpts[~white], (255, 0, 0))
 
 
 def _wheel_stripe(phase: float) -> np.ndarray | None:
@@ -298,8 +300,16 @@ def draw_car(canvas: np.ndarray, car: CarView, w2c: np.ndarray, particles: bool)
             thickness = max(1, int(round(2 * canvas.shape[1] / WINDOW_W)))
             cv2.polylines(canvas, [_to_fixed(pts)], False, p.color, thickness, cv2.LINE_8, SHIFT)
     polys = car_polygons(car)
+    sizes = [len(p) for p, _ in polys]
+    flat = _to_fixed(_apply(w2c, np.concatenate([p for p, _ in polys])))
+    split = np.split(flat, np.cumsum(sizes)[:-1])
     for color in (WHEEL_COLOR, WHEEL_WHITE, HULL_COLOR):  # wheels never overlap: order by colour
-        _fill(canvas, [_apply(w2c, p) for p, c in polys if c == color], color)
+        group = [q for q, (_, c) in zip(split, polys) if c == color]
+        if group:
+            cv2.fillPoly(canvas, group, color, cv2.LINE_8, SHIFT)
+
+
+_BAR_COLORS = [(255, 255, 255), (0, 0, 255), (0, 0, 255), (51, 0, 255), (51, 0, 255), (0, 255, 0), (255, 0, 0)]
 
 
 def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.ndarray) -> None:
@@ -307,27 +317,22 @@ def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.n
     W, H = WINDOW_W, WINDOW_H
     s, h = W / 40.0, H / 40.0
     _fill(canvas, [_apply(win2c, np.array([(W, H), (W, H - 5 * h), (0, H - 5 * h), (0, H)], float))], (0, 0, 0))
-
-    def vertical(place: float, val: float) -> np.ndarray:
-        return np.array([(place * s, H - (h + h * val)), ((place + 1) * s, H - (h + h * val)),
-                         ((place + 1) * s, H - h), ((place + 0) * s, H - h)])
-
-    def horizontal(place: float, val: float) -> np.ndarray:
-        return np.array([((place + 0) * s, H - 4 * h), ((place + val) * s, H - 4 * h),
-                         ((place + val) * s, H - 2 * h), ((place + 0) * s, H - 2 * h)])
-
-    bars = [
-        (car.speed, vertical(5, 0.02 * car.speed), (255, 255, 255)),
-        (car.wheel_omegas[0], vertical(7, 0.01 * car.wheel_omegas[0]), (0, 0, 255)),
-        (car.wheel_omegas[1], vertical(8, 0.01 * car.wheel_omegas[1]), (0, 0, 255)),
-        (car.wheel_omegas[2], vertical(9, 0.01 * car.wheel_omegas[2]), (51, 0, 255)),
-        (car.wheel_omegas[3], vertical(10, 0.01 * car.wheel_omegas[3]), (51, 0, 255)),
-        (car.steer_joint_angle, horizontal(20, -10.0 * car.steer_joint_angle), (0, 255, 0)),
-        (car.angular_velocity, horizontal(30, -0.8 * car.angular_velocity), (255, 0, 0)),
+    om = car.wheel_omegas
+    values = (car.speed, om[0], om[1], om[2], om[3], car.steer_joint_angle, car.angular_velocity)
+    # vertical bars: (place, height in units of h); horizontal bars: (place, length in units of s)
+    vertical = [(5, 0.02 * car.speed), (7, 0.01 * om[0]), (8, 0.01 * om[1]), (9, 0.01 * om[2]), (10, 0.01 * om[3])]
+    horizontal = [(20, -10.0 * car.steer_joint_angle), (30, -0.8 * car.angular_velocity)]
+    polys = [
+        [(p * s, H - (h + h * v)), ((p + 1) * s, H - (h + h * v)), ((p + 1) * s, H - h), (p * s, H - h)]
+        for p, v in vertical
+    ] + [
+        [(p * s, H - 4 * h), ((p + v) * s, H - 4 * h), ((p + v) * s, H - 2 * h), (p * s, H - 2 * h)]
+        for p, v in horizontal
     ]
-    for value, poly, color in bars:
+    pts = _to_fixed(_apply(win2c, np.asarray(polys, dtype=np.float64).reshape(-1, 2)).reshape(-1, 4, 2))
+    for value, poly, color in zip(values, pts, _BAR_COLORS):
         if abs(value) > 1e-4:
-            _fill(canvas, [_apply(win2c, poly)], color)
+            cv2.fillPoly(canvas, [poly], color, cv2.LINE_8, SHIFT)
     # The score, white: pygame's 42 px freesansbold, its ink about 31 px tall and centred
     # at (60, H - 55) in the window.
     text = f"{reward:04.0f}"
@@ -347,16 +352,27 @@ SCORE_INK_HEIGHT = 31.0  # [window px] pygame's digits at size 42
 SCORE_INK_COVERAGE = 0.49  # fraction of the ink box pygame's strokes cover
 
 
+@functools.lru_cache(maxsize=64)
+def _glyph(ch: str, sx: float, sy: float) -> np.ndarray:
+    """One character of the score, its advance wide and pygame's ink height tall."""
+    big = np.zeros((120, 90), dtype=np.uint8)
+    cv2.putText(big, ch, (5, 90), cv2.FONT_HERSHEY_SIMPLEX, 2.0, 255, 4, cv2.LINE_AA)
+    ys, xs = np.nonzero(big)
+    advance = 13.0 if ch == "-" else 23.6  # [window px] pygame's advances at size 42
+    height = max(1, int(round(SCORE_INK_HEIGHT * sy)))
+    if len(xs) == 0:
+        return np.zeros((height, max(1, int(round(advance * sx)))), dtype=np.float32)
+    ink = big[ys.min(): ys.max() + 1, xs.min(): xs.max() + 1]
+    ink_w = max(1, int(round((advance - 3.0) * sx)))  # ink, then a small gap to the next glyph
+    gap = max(0, int(round(advance * sx)) - ink_w)
+    ink = cv2.resize(ink, (ink_w, height), interpolation=cv2.INTER_AREA).astype(np.float32)
+    return np.pad(ink, ((0, 0), (0, gap)))
+
+
 @functools.lru_cache(maxsize=256)
 def _score_patch(text: str, sx: float, sy: float) -> np.ndarray:
     """The score's pixels in canvas units: ink box and stroke coverage sized like pygame's."""
-    big = np.zeros((120, 60 * len(text) + 20), dtype=np.uint8)
-    cv2.putText(big, text, (5, 90), cv2.FONT_HERSHEY_SIMPLEX, 2.0, 255, 4, cv2.LINE_AA)
-    ys, xs = np.nonzero(big)
-    ink = big[ys.min(): ys.max() + 1, xs.min(): xs.max() + 1]
-    width_px = 2.5 + 23.6 * sum(ch.isdigit() for ch in text) + 13.0 * text.count("-")
-    size = (max(1, int(round(width_px * sx))), max(1, int(round(SCORE_INK_HEIGHT * sy))))
-    ink = cv2.resize(ink, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+    ink = np.concatenate([_glyph(ch, sx, sy) for ch in text], axis=1)
     ink *= SCORE_INK_COVERAGE / max(float(ink.mean()) / 255.0, 1e-6)
     patch = np.repeat(np.clip(ink, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
     patch.setflags(write=False)

@@ -1,0 +1,33 @@
+"""The benchmark's front door: ``pytest bench/ --benchmark`` runs everything at full size.
+
+Without ``--benchmark`` the same tests run with tiny budgets as a smoke test (CI), and
+pytest-benchmark's timings run each function once.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # reference envs import pygame; no window
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    group = parser.getgroup("roadside")
+    group.addoption(
+        "--benchmark", action="store_true", default=False,
+        help="run the Roadside benchmark at full size (default: a quick smoke run)",
+    )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    if not config.getoption("--benchmark") and hasattr(config.option, "benchmark_disable"):
+        config.option.benchmark_disable = True  # each timed function runs once
+
+
+@pytest.fixture(scope="session")
+def full(request: pytest.FixtureRequest) -> bool:
+    """True under ``--benchmark``: full budgets and the speed targets asserted."""
+    return bool(request.config.getoption("--benchmark"))
