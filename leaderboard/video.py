@@ -1,0 +1,37 @@
+"""Writing videos: frames (H, W, 3) uint8 RGB → an MP4, atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+
+def write_mp4(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
+    """Encode ``frames`` (mp4v) to a temporary file beside ``path``, then rename it into place."""
+    if not frames:
+        raise ValueError("no frames to write")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h, w = frames[0].shape[:2]
+    fd, tmp = tempfile.mkstemp(suffix=".mp4", dir=path.parent)
+    os.close(fd)
+    try:
+        writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+        if not writer.isOpened():
+            raise RuntimeError(f"OpenCV cannot write MP4 files here (tried {tmp})")
+        for frame in frames:
+            if frame.shape[:2] != (h, w):
+                raise ValueError(f"frame shape {frame.shape} differs from the first frame's {(h, w)}")
+            writer.write(cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR))
+        writer.release()
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
