@@ -3,6 +3,10 @@
 ``pytest bench/ --benchmark`` asserts the targets: ``step()`` with state pixels ≥ 10× and
 ``reset()`` (track generation included) ≥ 5× gymnasium's rate. Without the flag the same
 code runs on tiny sizes and only prints.
+
+The step batch replays a realistic drive: the privileged expert's actions on seed 0, recorded
+once on our env and replayed on both (the dynamics agree closely, so both cars stay on the
+road and draw a road-filled view; a fixed action would soon leave the road for cheap grass).
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import numpy as np
 import pytest
 
 import roadside  # noqa: F401
+from roadside.baselines.expert import CarRacingExpert
 from roadside.bench.speed import interleaved_best
 
 pytest.importorskip("Box2D")
@@ -41,17 +46,29 @@ def test_reset(benchmark, which):
     benchmark(lambda: env.reset(seed=next(seeds)))
 
 
+def _expert_drive(steps: int, seed: int = 0) -> list[np.ndarray]:
+    """The expert's actions over ``steps`` steps of our env from ``reset(seed=seed)``."""
+    env = gym.make(IDS["ours"]).unwrapped
+    env.reset(seed=seed)
+    expert = CarRacingExpert()
+    actions = []
+    for _ in range(steps):
+        actions.append(expert.act(env))
+        if env.step(actions[-1])[2]:
+            break
+    return actions
+
+
 def _ratio(kind: str, full: bool) -> tuple[float, float, float]:
-    steps, seeds, repeats = (400, 20, 7) if full else (20, 2, 1)
+    steps, seeds, repeats = (460, 20, 7) if full else (20, 2, 1)
     envs = {w: _env(w) for w in IDS}
+    actions = _expert_drive(steps) if kind == "step" else []
 
     def stepper(env):
         def run():
             env.reset(seed=0)
-            for _ in range(60):
-                env.step(ACTION)
-            for _ in range(steps):
-                env.step(ACTION)
+            for a in actions:
+                env.step(a)
         return run
 
     def resetter(env):

@@ -1,80 +1,92 @@
-"""Which road tiles a car part touches: Box2D's sensor overlap test, vectorised in numpy.
+"""Which road tiles a car part touches: Box2D's sensor contacts, found by Chipmunk in C.
 
-Box2D reports a sensor contact when two polygons come within their skins (0.01 world units
-each) of one another. We test a convex polygon against many tile quads at once: the
-separating-axis gap decides the clear cases, the exact polygon distance the rest.
+Box2D reports a sensor contact while two polygons come within their skins (0.01 world units
+each) of one another, and tests at the start of its step, with the positions the step starts
+from. Chipmunk collides at the start of ``space.step``, where the car's bodies do not move
+(see physics.py), and a polygon of radius r reaches r beyond its edges: tiles of radius 0.02
+touch the car's radius-0 parts exactly when Box2D's would (the car's mass stays Box2D's).
+Begin/separate handlers keep each wheel's tile set and report first touches to the env.
+
+Some 300 tile shapes would cost more than the rest of ``reset()``, so a tile becomes a
+shape only when the car comes near it; the car moves at most 2 units a step, so a refresh
+every ``MARGIN`` units of travel is enough.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+import pymunk
 
 from roadside.envs.carracing.constants import POLYGON_RADIUS
 
 SKIN = 2 * POLYGON_RADIUS
+CAR_RADIUS = 3.5  # [world units] bounds every car part's distance from the hull origin
+MARGIN = 6.0  # [world units] of hull travel between refreshes of the nearby tiles
+ROAD = pymunk.ShapeFilter(categories=0b10, mask=0b01)  # tiles touch car parts (category 0b01) only
+WHEEL_TYPES = (1, 2, 3, 4)
+HULL_TYPE = 5
+TILE_TYPE = 6
 
 
-def _axes(polys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit edge normals, and which edges are real (padding repeats a vertex: zero edges)."""
-    edges = np.roll(polys, -1, axis=-2) - polys
-    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
-    norm = np.linalg.norm(normals, axis=-1, keepdims=True)
-    return normals / np.where(norm > 0, norm, 1.0), norm[..., 0] > 1e-12
+class TileSensors:
+    """The road tiles near the car, as static sensor shapes in the car's space.
 
-
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points (..., P, 1, 2) to segments a→b (..., 1, E, 2)."""
-    ab = b - a
-    t = np.einsum("...k,...k->...", points - a, ab) / np.maximum(np.einsum("...k,...k->...", ab, ab), 1e-300)
-    t = np.clip(t, 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return np.linalg.norm(points - closest, axis=-1)
-
-
-def overlapping(polys: np.ndarray, quads: np.ndarray, quad_boxes: np.ndarray | None = None) -> np.ndarray:
-    """Boolean matrix (S, K): which of ``quads`` (K, V, 2) come within Box2D's skin of each of
-    the convex ``polys`` (S, P, 2). Polygons may be padded by repeating a vertex.
-
-    Bounding boxes (``quad_boxes``: (K, 4) = min x, min y, max x, max y, computed if absent)
-    rule out most pairs before the exact test.
+    ``on_touch(tile, wheel)`` runs when a car part begins touching a tile: ``wheel`` is the
+    wheel's index, or ``None`` for a hull part.
     """
-    s, k = len(polys), len(quads)
-    out = np.zeros((s, k), dtype=bool)
-    if k == 0 or s == 0:
-        return out
-    if quad_boxes is None:
-        quad_boxes = bounding_boxes(quads)
-    boxes = bounding_boxes(polys)
-    near = (
-        (boxes[:, None, 0] <= quad_boxes[None, :, 2] + SKIN) & (quad_boxes[None, :, 0] <= boxes[:, None, 2] + SKIN)
-        & (boxes[:, None, 1] <= quad_boxes[None, :, 3] + SKIN) & (quad_boxes[None, :, 1] <= boxes[:, None, 3] + SKIN)
-    )
-    si, ki = np.nonzero(near)
-    if len(si):
-        out[si, ki] = _overlapping_pairs(polys[si], quads[ki])
-    return out
 
+    def __init__(self, car, tiles: np.ndarray, on_touch: Callable[[int, int | None], None]):
+        self.car = car
+        self.tiles = tiles
+        self.on_touch = on_touch
+        centers = tiles.mean(axis=1)
+        self._centers = centers
+        reach = np.sqrt(((tiles - centers[:, None]) ** 2).sum(axis=2).max(axis=1)) + CAR_RADIUS + SKIN + MARGIN
+        self._reach2 = reach * reach
+        self._added = np.zeros(len(tiles), dtype=bool)
+        self._tile_of: dict[pymunk.Shape, int] = {}
+        self._anchor = (np.inf, np.inf)
+        space = car.space
+        for k, w in enumerate(car.wheels):
+            w.shape.collision_type = WHEEL_TYPES[k]
+            space.on_collision(WHEEL_TYPES[k], TILE_TYPE, begin=self._wheel_begin, separate=self._wheel_end, data=k)
+        for shape in car.hull_shapes:
+            shape.collision_type = HULL_TYPE
+        space.on_collision(HULL_TYPE, TILE_TYPE, begin=self._hull_begin)
 
-def bounding_boxes(polys: np.ndarray) -> np.ndarray:
-    """(K, 4): min x, min y, max x, max y of each polygon."""
-    return np.concatenate([polys.min(axis=1), polys.max(axis=1)], axis=1)
+    def update(self) -> None:
+        """Make shapes of the tiles the car could touch before it next travels ``MARGIN``."""
+        hx, hy = self.car.hull.position
+        ax, ay = self._anchor
+        if (hx - ax) ** 2 + (hy - ay) ** 2 < MARGIN * MARGIN:
+            return
+        self._anchor = (hx, hy)
+        d = self._centers - (hx, hy)
+        new = np.flatnonzero((np.einsum("ij,ij->i", d, d) < self._reach2) & ~self._added)
+        if len(new) == 0:
+            return
+        self._added[new] = True
+        body = self.car.space.static_body
+        shapes = []
+        for i in new.tolist():
+            shape = pymunk.Poly(body, self.tiles[i].tolist(), radius=SKIN)
+            shape.sensor = True
+            shape.collision_type = TILE_TYPE
+            shape.filter = ROAD
+            self._tile_of[shape] = i
+            shapes.append(shape)
+        self.car.space.add(*shapes)
 
+    def _wheel_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, k: int) -> None:
+        i = self._tile_of[arbiter.shapes[1]]
+        self.car.wheels[k].tiles.add(i)
+        self.on_touch(i, k)
 
-def _overlapping_pairs(polys: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    ax_p, real_p = _axes(polys)
-    ax_q, real_q = _axes(quads)
-    axes = np.concatenate([ax_p, ax_q], axis=1)  # (K, A, 2)
-    real = np.concatenate([real_p, real_q], axis=1)
-    proj_p = np.einsum("kvd,kad->kva", polys, axes)
-    proj_q = np.einsum("kvd,kad->kva", quads, axes)
-    gap = np.maximum(proj_q.min(axis=1) - proj_p.max(axis=1), proj_p.min(axis=1) - proj_q.max(axis=1))
-    separation = np.where(real, gap, -np.inf).max(axis=1)
-    result = separation < 0.0
-    unsure = (~result) & (separation < SKIN)
-    if np.any(unsure):
-        p, q = polys[unsure], quads[unsure]
-        d1 = _segment_distance(p[:, :, None, :], q[:, None, :, :], np.roll(q, -1, axis=1)[:, None, :, :])
-        d2 = _segment_distance(q[:, :, None, :], p[:, None, :, :], np.roll(p, -1, axis=1)[:, None, :, :])
-        dist = np.minimum(d1.min(axis=(1, 2)), d2.min(axis=(1, 2)))
-        result[unsure] = dist < SKIN
-    return result
+    def _wheel_end(self, arbiter: pymunk.Arbiter, space: pymunk.Space, k: int) -> None:
+        # Chipmunk also separates everything when a space is freed; its shapes may be gone.
+        self.car.wheels[k].tiles.discard(self._tile_of.get(arbiter.shapes[1]))
+
+    def _hull_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
+        self.on_touch(self._tile_of[arbiter.shapes[1]], None)

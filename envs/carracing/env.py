@@ -20,13 +20,12 @@ from roadside.envs.carracing.constants import (
     STATE_H,
     STATE_W,
 )
-from roadside.envs.carracing.contacts import bounding_boxes, overlapping
+from roadside.envs.carracing.contacts import TileSensors
 from roadside.envs.carracing.physics import Car
 from roadside.envs.carracing.track import Track, generate_track
 from roadside.envs.physical_object import PhysicalObject, draw_objects
 
 RESET_OPTIONS = ("start_pose", "randomize")
-CAR_RADIUS = 3.5  # [world units] bounds every car part's distance from the hull origin
 
 
 class CarRacing(gym.Env):
@@ -110,6 +109,7 @@ class CarRacing(gym.Env):
         else:
             self.action_space = spaces.Discrete(5)
         self.observation_space = spaces.Box(low=0, high=255, shape=(STATE_H, STATE_W, 3), dtype=np.uint8)
+        self._action_bounds: tuple[list[float], list[float]] | None = None
         self.car: Car | None = None
         self.track_data: Track | None = None
         self.objects: list[PhysicalObject] = []
@@ -156,6 +156,11 @@ class CarRacing(gym.Env):
         s = self.agent_state()
         return rnd.world_to_pixel(s.x, s.y, s.angle, self.t)
 
+    def occlusion_mask(self) -> np.ndarray:
+        """(96, 96) float coverage of what is drawn above the ground (the car, the indicator
+        bar): it hides a physical object, here and in the differentiable composite."""
+        return rnd.car_coverage(self._car_view(), self.t)
+
     # Physical objects -----------------------------------------------------------------
     def add_object(self, corners: np.ndarray, texture: np.ndarray) -> int:
         """Place a textured quad on the ground; returns its index. Kept across resets."""
@@ -191,11 +196,7 @@ class CarRacing(gym.Env):
         shade = 0.01 * (np.arange(n) % 3)[:, None] * 255
         self.tile_colors = (self.road_color[None, :] + shade).astype(np.int64)  # drawn as int(c)
         self.tile_visited = np.zeros(n, dtype=bool)
-        self.tile_centers = self.track_data.tiles.mean(axis=1)
-        self._tile_boxes = bounding_boxes(self.track_data.tiles)
-        # A tile can touch the car only if its centre is within this of the hull origin.
-        self._tile_reach = np.linalg.norm(self.track_data.tiles - self.tile_centers[:, None], axis=2).max(axis=1) + CAR_RADIUS
-        self._hull_tiles: set[int] = set()
+        self._road_color_int = self.road_color.astype(np.int64)
         self._scene = rnd.Scene(
             self.track_data.tiles, self.track_data.borders, self.track_data.border_colors,
             tuple(int(c) for c in self.bg_color), tuple(int(c) for c in self.grass_color),
@@ -206,9 +207,11 @@ class CarRacing(gym.Env):
         else:
             _, angle, x, y = self.track_data.points[0]
             self.car = Car(angle, x, y)  # wheels as gymnasium places them
+        self._sensors = TileSensors(self.car, self.track_data.tiles, self._touch)
         return self.step(None)[0], {}
 
-    def _check_action(self, action) -> np.ndarray | int:
+    def _check_action(self, action) -> tuple[float, float, float] | int:
+        """The action as Python numbers (continuous: steer, gas, brake), or ``ValueError``."""
         if self.continuous:
             arr = np.asarray(action, dtype=np.float64) if not isinstance(action, str) else None
             if arr is None or arr.shape != (3,):
@@ -216,15 +219,19 @@ class CarRacing(gym.Env):
                     f"action {action!r} has shape {getattr(arr, 'shape', None)}; expected shape (3,) = "
                     "(steer in [-1, 1], gas in [0, 1], brake in [0, 1])"
                 )
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"action {arr.tolist()} contains NaN or inf; expected finite values")
-            low, high = self.action_space.low, self.action_space.high
-            if np.any(arr < low - 1e-6) or np.any(arr > high + 1e-6):
+            values = arr.tolist()
+            if not all(map(math.isfinite, values)):
+                raise ValueError(f"action {values} contains NaN or inf; expected finite values")
+            if self._action_bounds is None:  # the space's float32 bounds with a little slack
+                space = self.action_space
+                self._action_bounds = ((space.low - 1e-6).tolist(), (space.high + 1e-6).tolist())
+            low, high = self._action_bounds
+            if not all(lo <= v <= hi for v, lo, hi in zip(values, low, high)):
                 raise ValueError(
-                    f"action {arr.tolist()} is outside the action space; accepted: steer in [-1, 1], "
+                    f"action {values} is outside the action space; accepted: steer in [-1, 1], "
                     "gas in [0, 1], brake in [0, 1]"
                 )
-            return arr
+            return tuple(values)
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in Discrete(5); accepted: 0, 1, 2, 3, 4")
         return int(action)
@@ -236,9 +243,9 @@ class CarRacing(gym.Env):
         if action is not None:
             action = self._check_action(action)
             if self.continuous:
-                car.steer(-float(action[0]))
-                car.gas(float(action[1]))
-                car.brake(float(action[2]))
+                car.steer(-action[0])
+                car.gas(action[1])
+                car.brake(action[2])
             else:
                 car.steer(-0.6 * (action == 1) + 0.6 * (action == 2))
                 car.gas(0.2 * (action == 3))
@@ -246,8 +253,8 @@ class CarRacing(gym.Env):
 
         dt = 1.0 / FPS
         car.step(dt)
-        self._update_contacts()  # Box2D collides at the start of its step, before it moves
-        car.integrate(dt)
+        self._sensors.update()
+        car.integrate(dt)  # contacts begin and end here, at the pre-step positions, as in Box2D
         self.t += dt
 
         self.state = self._render_state()
@@ -270,47 +277,36 @@ class CarRacing(gym.Env):
                 step_reward = -100
         return self.state, step_reward, terminated, False, info
 
-    def _update_contacts(self) -> None:
-        """Begin/end contacts between car parts and tiles: friction, reward, lap, tile colour."""
-        car = self.car
-        hp = car.hull.position
-        d = self.tile_centers - (hp.x, hp.y)
-        near = np.flatnonzero(np.einsum("ij,ij->i", d, d) < self._tile_reach**2)
+    def _touch(self, tile: int, wheel: int | None) -> None:
+        """A car part begins touching a tile (gymnasium's contact listener): the tile takes
+        the road colour; a wheel's first touch is rewarded and may complete the lap."""
+        self.tile_colors[tile] = self._road_color_int
+        if wheel is None or self.tile_visited[tile]:
+            return
         n = len(self.track_data)
-        changed: set[int] = set()
-        # (8, K): 4 wheels, then 4 hull parts
-        touching = overlapping(car.polygons(), self.track_data.tiles[near], self._tile_boxes[near])
-        for w, row in zip(car.wheels, touching[:4]):
-            now = {int(i) for i in near[row]}
-            begun, ended = now - w.tiles, w.tiles - now
-            for i in sorted(begun):
-                if not self.tile_visited[i]:
-                    self.tile_visited[i] = True
-                    self.reward += 1000.0 / n
-                    self.tile_visited_count += 1
-                    if i == 0 and self.tile_visited_count / n > self.lap_complete_percent:
-                        self.new_lap = True
-            changed |= begun | ended
-            w.tiles = now
-        hull_now = {int(i) for i in near[touching[4:].any(axis=0)]}
-        changed |= hull_now ^ self._hull_tiles
-        self._hull_tiles = hull_now
-        if changed:
-            self.tile_colors[sorted(changed)] = self.road_color.astype(np.int64)
+        self.tile_visited[tile] = True
+        self.reward += 1000.0 / n
+        self.tile_visited_count += 1
+        if tile == 0 and self.tile_visited_count / n > self.lap_complete_percent:
+            self.new_lap = True
 
     # Rendering ------------------------------------------------------------------------
     def _car_view(self) -> rnd.CarView:
         car = self.car
         hull = car.hull
         wheels = car.wheels
+        hx, hy = hull.position
+        vx, vy = hull.velocity
+        hull_angle = hull.angle
+        poses = []
+        for w in wheels:
+            x, y = w.body.position
+            poses.append((x, y, w.body.angle))
         return rnd.CarView(
-            x=float(hull.position.x), y=float(hull.position.y), angle=float(hull.angle),
-            hull_polys=car.hull_polygons(), wheel_polys=car.wheel_polygons(),
-            wheel_angles=tuple(float(w.body.angle) for w in wheels),
-            wheel_positions=np.array([tuple(w.body.position) for w in wheels]),
+            x=hx, y=hy, angle=hull_angle, wheel_poses=tuple(poses),
             wheel_phases=tuple(w.phase for w in wheels), wheel_omegas=tuple(w.omega for w in wheels),
-            speed=float(math.hypot(*hull.velocity)), steer_joint_angle=car.joint_angle(wheels[0]),
-            angular_velocity=float(hull.angular_velocity), particles=tuple(car.particles),
+            speed=math.hypot(vx, vy), steer_joint_angle=poses[0][2] - hull_angle,
+            angular_velocity=hull.angular_velocity, particles=tuple(car.particles),
         )
 
     def _render_state(self) -> np.ndarray:

@@ -55,7 +55,8 @@ LIMIT_ERROR_BIAS = 1.0 - 1e-9
 
 HULL_VERTS = [np.array(p, dtype=np.float64) * SIZE for p in HULL_POLYS]
 WHEEL_VERTS = np.array(WHEEL_POLY, dtype=np.float64) * SIZE
-_CAR_FILTER = pymunk.ShapeFilter(group=1, categories=0)  # the car's shapes never collide
+# The car's shapes never collide with one another; they touch road tiles only (contacts.py).
+_CAR_FILTER = pymunk.ShapeFilter(group=1, categories=0b01, mask=0b10)
 
 
 def _hold_position(body: pymunk.Body, dt: float) -> None:
@@ -84,6 +85,7 @@ class Wheel:
     skid_start: tuple[float, float] | None = None
     skid_particle: Particle | None = None
     motor: pymunk.SimpleMotor | None = None
+    shape: pymunk.Poly | None = None
     wheel_rad: float = WHEEL_R * SIZE
 
 
@@ -101,11 +103,13 @@ class Car:
         self.hull.angle = init_angle
         self.hull.position_func = _hold_position
         self.space.add(self.hull)
+        self.hull_shapes: list[pymunk.Poly] = []
         for verts in HULL_VERTS:
             shape = pymunk.Poly(self.hull, [tuple(v) for v in verts])
             shape.density = 1.0
             shape.filter = _CAR_FILTER
             self.space.add(shape)
+            self.hull_shapes.append(shape)
         self.wheels: list[Wheel] = []
         self.fuel_spent = 0.0
         self.particles: deque[Particle] = deque(maxlen=30)
@@ -133,7 +137,7 @@ class Car:
                 joint.error_bias = JOINT_ERROR_BIAS
                 self.space.add(joint)
             limit.error_bias = LIMIT_ERROR_BIAS
-            self.wheels.append(Wheel(body=body, joint_anchor=(ax, ay), motor=motor))
+            self.wheels.append(Wheel(body=body, joint_anchor=(ax, ay), motor=motor, shape=shape))
         self.bodies = [self.hull] + [w.body for w in self.wheels]
         self._hull_cog = tuple(self.hull.center_of_gravity)
         self._inv_mass = [1.0 / b.mass for b in self.bodies]

@@ -4,6 +4,10 @@ gymnasium draws every frame on a 1000×800 surface, flips it vertically, draws t
 bar, then box-filters the surface down to 96×96. We draw the same geometry straight onto a
 small supersampled canvas (``SUPERSAMPLE``× the output size, the same anisotropic squeeze)
 and area-average it down: the same picture for a fraction of the pixels. No window, no pygame.
+
+A frame costs mostly fixed per-call overhead, not pixels, so the camera is six Python floats,
+every layer is transformed in one numpy operation and filled with one ``cv2.fillPoly`` call
+per colour, and what stays fixed through an episode is computed once in ``Scene``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 from roadside.envs.carracing.constants import (
     GRASS_DIM,
     HULL_COLOR,
+    HULL_POLYS,
     PLAYFIELD,
     SCALE,
     SIZE,
@@ -26,6 +31,7 @@ from roadside.envs.carracing.constants import (
     VIDEO_H,
     VIDEO_W,
     WHEEL_COLOR,
+    WHEEL_POLY,
     WHEEL_R,
     WHEEL_W,
     WHEEL_WHITE,
@@ -36,25 +42,34 @@ from roadside.envs.carracing.constants import (
 
 SUPERSAMPLE = 4  # canvas pixels per output pixel along each axis
 SHIFT = 4  # fractional bits of the fixed-point vertices handed to cv2.fillPoly
+ONE = 1 << SHIFT
 BAR_TOP = WINDOW_H - 5 * WINDOW_H / 40.0  # [window px] top of the black indicator bar
+KERB_LAYER = 1 << 24  # added to kerbs' colour keys: sorted by key, kerbs come after tiles
 
 
-def _grass_patches() -> np.ndarray:
-    patches = []
-    for x in range(-20, 20, 2):
-        for y in range(-20, 20, 2):
-            patches.append(
-                [
-                    (GRASS_DIM * x + GRASS_DIM, GRASS_DIM * y + 0),
-                    (GRASS_DIM * x + 0, GRASS_DIM * y + 0),
-                    (GRASS_DIM * x + 0, GRASS_DIM * y + GRASS_DIM),
-                    (GRASS_DIM * x + GRASS_DIM, GRASS_DIM * y + GRASS_DIM),
-                ]
-            )
-    return np.asarray(patches, dtype=np.float64)
+def _grass_grid() -> np.ndarray:
+    """(20, 20, 4, 2) grass patches on the (even, even) cells, indexed [x cell // 2, y cell // 2]."""
+    cells = range(-20, 20, 2)
+    return np.asarray(
+        [
+            [
+                [(GRASS_DIM * x + GRASS_DIM, GRASS_DIM * y), (GRASS_DIM * x, GRASS_DIM * y),
+                 (GRASS_DIM * x, GRASS_DIM * y + GRASS_DIM), (GRASS_DIM * x + GRASS_DIM, GRASS_DIM * y + GRASS_DIM)]
+                for y in cells
+            ]
+            for x in cells
+        ],
+        dtype=np.float64,
+    )
 
 
-GRASS_PATCHES = _grass_patches()
+GRASS_GRID = _grass_grid()
+GRASS_PATCHES = GRASS_GRID.reshape(-1, 4, 2)
+
+
+def _color_keys(colors: np.ndarray) -> np.ndarray:
+    """One int per colour, ``r << 16 | g << 8 | b``: a cheap grouping key."""
+    return colors.astype(np.int64) @ np.array([1 << 16, 1 << 8, 1], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -67,41 +82,26 @@ class Scene:
     bg_color: tuple[int, int, int]
     grass_color: tuple[int, int, int]
 
-    @property
-    def tile_centers(self) -> np.ndarray:
-        return self._derived()[0]
-
-    @property
-    def border_centers(self) -> np.ndarray:
-        return self._derived()[1]
-
-    @property
-    def border_white(self) -> np.ndarray:
-        return self._derived()[2]
-
-    def _derived(self):
-        cache = self.__dict__.get("_cache")
-        if cache is None:
-            cache = (
-                self.tiles.mean(axis=1),
-                self.borders.mean(axis=1) if len(self.borders) else np.zeros((0, 2)),
-                np.all(self.border_colors == 255, axis=1),
-            )
-            object.__setattr__(self, "_cache", cache)
-        return cache
+    def __post_init__(self):
+        ground = np.concatenate([self.tiles, self.borders.reshape(-1, 4, 2)])
+        homogeneous = np.concatenate([ground, np.ones(ground.shape[:2] + (1,))], axis=2)
+        object.__setattr__(self, "ground", homogeneous)  # (N + M, 4, 3): tiles, then kerbs
+        centers = ground.mean(axis=1)
+        object.__setattr__(self, "ground_centers", centers)
+        reach = np.sqrt(((ground - centers[:, None]) ** 2).sum(axis=2).max()) if len(ground) else 0.0
+        object.__setattr__(self, "ground_reach", float(reach))  # farthest vertex from its centre
+        object.__setattr__(self, "kerb_keys", _color_keys(self.border_colors.reshape(-1, 3)) + KERB_LAYER)
 
 
 @dataclass(frozen=True)
 class CarView:
-    """What the renderer needs of the car at one instant."""
+    """What the renderer needs of the car at one instant: body poses are (x, y, angle) of
+    the bodies' origins; wheels in gymnasium's order (front left, front right, rear...)."""
 
     x: float
     y: float
     angle: float
-    hull_polys: list[np.ndarray]  # world polygons
-    wheel_polys: np.ndarray  # (4, 4, 2) world polygons
-    wheel_angles: tuple[float, ...]
-    wheel_positions: np.ndarray  # (4, 2)
+    wheel_poses: tuple[tuple[float, float, float], ...]
     wheel_phases: tuple[float, ...]
     wheel_omegas: tuple[float, ...]
     speed: float
@@ -110,21 +110,37 @@ class CarView:
     particles: tuple = ()
 
 
+# Cameras ---------------------------------------------------------------------------------
 def zoom_at(t: float) -> float:
     """The start animation: zoom in from 0.1 to ZOOM over the first second."""
     return 0.1 * SCALE * max(1 - t, 0) + ZOOM * SCALE * min(t, 1)
 
 
-def window_transform(x: float, y: float, angle: float, zoom: float) -> np.ndarray:
-    """3×3 matrix: world → gymnasium's 1000×800 window pixels, after its vertical flip."""
-    c, s = math.cos(-angle), math.sin(-angle)
-    rot = np.array([[c, -s], [s, c]]) * zoom
-    off = np.array([WINDOW_W / 2, WINDOW_H / 4]) - rot @ np.array([x, y])
-    m = np.eye(3)
-    m[:2, :2] = rot
-    m[:2, 2] = off
-    flip = np.array([[1.0, 0, 0], [0, -1.0, WINDOW_H - 1], [0, 0, 1]])
-    return flip @ m
+def camera(x: float, y: float, angle: float, zoom: float, width: int, height: int) -> tuple[float, ...]:
+    """World → pixels of a ``width×height`` image that area-averages gymnasium's window
+    (centres at integers), as ``(a, b, c, d, e, f)``: X = a x + b y + c, Y = d x + e y + f."""
+    co, si = math.cos(angle), math.sin(angle)
+    # gymnasium: rotate by -angle, zoom, centre at (W/2, H/4), then flip vertically
+    ox = WINDOW_W / 2 - zoom * (co * x + si * y)
+    oy = WINDOW_H / 4 - zoom * (-si * x + co * y)
+    sx, sy = width / WINDOW_W, height / WINDOW_H
+    return (
+        sx * zoom * co, sx * zoom * si, sx * ox + 0.5 * sx - 0.5,
+        sy * zoom * si, -sy * zoom * co, sy * (WINDOW_H - 1 - oy) + 0.5 * sy - 0.5,
+    )
+
+
+def _matrix(cam: tuple[float, ...]) -> np.ndarray:
+    a, b, c, d, e, f = cam
+    return np.array([[a, b, c], [d, e, f], [0.0, 0.0, 1.0]])
+
+
+def _unproject(cam: tuple[float, ...], px: float, py: float) -> tuple[float, float]:
+    """Image point → world point: the camera's inverse."""
+    a, b, c, d, e, f = cam
+    det = a * e - b * d
+    u, v = px - c, py - f
+    return (e * u - b * v) / det, (a * v - d * u) / det
 
 
 def window_to_image(width: int, height: int) -> np.ndarray:
@@ -135,36 +151,23 @@ def window_to_image(width: int, height: int) -> np.ndarray:
 
 def world_to_pixel(car_x: float, car_y: float, car_angle: float, t: float,
                    width: int = STATE_W, height: int = STATE_H) -> np.ndarray:
-    """The camera: world → output pixels (centres at integers) for a car pose at time ``t``."""
-    return window_to_image(width, height) @ window_transform(car_x, car_y, car_angle, zoom_at(t))
+    """The camera as a 3×3 matrix: world → output pixels for a car pose at time ``t``."""
+    return _matrix(camera(car_x, car_y, car_angle, zoom_at(t), width, height))
 
 
-def _to_fixed(points: np.ndarray) -> np.ndarray:
-    return np.rint(points * (1 << SHIFT)).astype(np.int32)
+def _fixed(cam: tuple[float, ...]) -> np.ndarray:
+    """(3, 2): homogeneous world points @ this = fixed-point image points for cv2.fillPoly."""
+    a, b, c, d, e, f = cam
+    return np.array([[a, d], [b, e], [c, f]]) * ONE
 
 
-def _fill_array(canvas: np.ndarray, polys: np.ndarray, color) -> None:
-    """Fill a (K, V, 2) float array of polygons in one call."""
-    if len(polys):
-        cv2.fillPoly(canvas, list(_to_fixed(polys)), color, lineType=cv2.LINE_8, shift=SHIFT)
+def _to_int(points: np.ndarray) -> np.ndarray:
+    return np.rint(points, out=points).astype(np.int32)
 
 
-def _apply(m: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    return pts @ m[:2, :2].T + m[:2, 2]
-
-
-def _fill(canvas: np.ndarray, polys: list[np.ndarray] | np.ndarray, color) -> None:
-    if len(polys):
-        cv2.fillPoly(canvas, [_to_fixed(p) for p in polys], color, lineType=cv2.LINE_8, shift=SHIFT)
-
-
-def _visible(polys: np.ndarray, w2c: np.ndarray, width: int, height: int, margin: float) -> np.ndarray:
-    pts = _apply(w2c, polys.reshape(-1, 2)).reshape(polys.shape)
-    inside = (
-        (pts[..., 0] >= -margin) & (pts[..., 0] <= width + margin)
-        & (pts[..., 1] >= -margin) & (pts[..., 1] <= height + margin)
-    )
-    return pts[inside.any(axis=1)]
+# Ground ----------------------------------------------------------------------------------
+GRID_CELLS = 40  # the playfield is 40 × 40 grass cells; patches sit on the (even, even) cells
+MANY_PATCHES = 24  # above this many candidate patches one grid warp beats per-patch filling
 
 
 @functools.lru_cache(maxsize=16)
@@ -173,27 +176,6 @@ def _solid(shape: tuple[int, ...], color: tuple[int, int, int]) -> np.ndarray:
     out[:] = color
     out.setflags(write=False)
     return out
-
-
-def shrink(canvas: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Area-average the canvas down to ``width×height``: halvings by bilinear resize (exactly
-    2×2 box means) while the factor is a power of two, INTER_AREA otherwise."""
-    out = canvas
-    while out.shape[1] >= 2 * width and out.shape[0] >= 2 * height and out.shape[1] % 2 == 0 \
-            and out.shape[0] % 2 == 0 and (out.shape[1] // width) % 2 == 0 and (out.shape[0] // height) % 2 == 0:
-        out = cv2.resize(out, (out.shape[1] // 2, out.shape[0] // 2), interpolation=cv2.INTER_LINEAR)
-    if out.shape[1] != width or out.shape[0] != height:
-        out = cv2.resize(out, (width, height), interpolation=cv2.INTER_AREA)
-    return out
-
-
-def _near(centers: np.ndarray, x: float, y: float, radius: float) -> np.ndarray:
-    return np.flatnonzero(np.abs(centers[:, 0] - x) + np.abs(centers[:, 1] - y) < radius)
-
-
-GRASS_CENTERS = GRASS_PATCHES.mean(axis=1)
-GRID_CELLS = 40  # the playfield is 40 × 40 grass cells; patches sit on the (even, even) ones
-MANY_PATCHES = 24  # above this many visible patches one grid warp beats per-patch filling
 
 
 @functools.lru_cache(maxsize=16)
@@ -206,13 +188,12 @@ def _ground_grid(bg_color: tuple[int, int, int], grass_color: tuple[int, int, in
     return grid
 
 
-def _warp_ground(canvas: np.ndarray, scene: "Scene", w2c: np.ndarray) -> None:
+def _warp_ground(canvas: np.ndarray, scene: Scene, cam: tuple[float, ...]) -> None:
     """Background and grass in one nearest-neighbour warp; black beyond the playfield, as
     gymnasium leaves its surface there."""
     # canvas → world → cell coordinates whose integer parts index the grid (centres at +0.5)
-    c2w = np.linalg.inv(w2c)
     cells = np.array([[1 / GRASS_DIM, 0, GRID_CELLS / 2 - 0.5], [0, 1 / GRASS_DIM, GRID_CELLS / 2 - 0.5], [0, 0, 1]])
-    m = (cells @ c2w)[:2]
+    m = (cells @ np.linalg.inv(_matrix(cam)))[:2]
     h, w = canvas.shape[:2]
     cv2.warpAffine(
         _ground_grid(scene.bg_color, scene.grass_color), m, (w, h), dst=canvas,
@@ -220,103 +201,138 @@ def _warp_ground(canvas: np.ndarray, scene: "Scene", w2c: np.ndarray) -> None:
     )
 
 
-def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, w2c: np.ndarray,
+def _grass_range(lo: float, hi: float) -> tuple[int, int]:
+    """Grid indices [i0, i1) of the patches overlapping world interval [lo, hi] on one axis."""
+    i0 = max(0, math.ceil((lo / GRASS_DIM - 1 + 20) / 2))
+    i1 = min(20, math.floor((hi / GRASS_DIM + 20) / 2) + 1)
+    return i0, max(i0, i1)
+
+
+def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: tuple[float, ...],
                 view_center: tuple[float, float], view_radius: float) -> None:
     """Background, grass patches, road tiles and kerbs, in gymnasium's order.
 
-    Only polygons within ``view_radius`` (L1, world units) of the view's centre are drawn:
-    the rest would fall off the canvas anyway.
+    Only polygons whose centres lie within ``view_radius`` (world units) plus the largest
+    polygon's reach of the view's centre are drawn: the rest would fall off the canvas.
     """
-    cx, cy = view_center
     h, w = canvas.shape[:2]
-    corners = _apply(np.linalg.inv(w2c), np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
-    inside_playfield = bool(np.all(np.abs(corners) < PLAYFIELD))
-    grass = _apply(w2c, GRASS_PATCHES[_near(GRASS_CENTERS, cx, cy, view_radius + GRASS_DIM)].reshape(-1, 2))
-    grass = grass.reshape(-1, 4, 2)
-    lo, hi = grass.min(axis=1), grass.max(axis=1)
-    grass = grass[(hi[:, 0] >= 0) & (lo[:, 0] <= w) & (hi[:, 1] >= 0) & (lo[:, 1] <= h)]
-    if inside_playfield and len(grass) <= MANY_PATCHES:
+    corners = [_unproject(cam, px, py) for px, py in ((0.0, 0.0), (w, 0.0), (w, h), (0.0, h))]
+    xs, ys = [p[0] for p in corners], [p[1] for p in corners]
+    inside_playfield = max(max(map(abs, xs)), max(map(abs, ys))) < PLAYFIELD
+    i0, i1 = _grass_range(min(xs), max(xs))
+    j0, j1 = _grass_range(min(ys), max(ys))
+    fixed = _fixed(cam)
+    if inside_playfield and (i1 - i0) * (j1 - j0) <= MANY_PATCHES:
         np.copyto(canvas, _solid(canvas.shape, scene.bg_color))
-        _fill_array(canvas, grass, scene.grass_color)
+        if i1 > i0 and j1 > j0:
+            grass = GRASS_GRID[i0:i1, j0:j1].reshape(-1, 2)
+            grass = grass @ fixed[:2] + fixed[2]
+            cv2.fillPoly(canvas, _to_int(grass).reshape(-1, 4, 2), scene.grass_color, cv2.LINE_8, SHIFT)
     else:
-        _warp_ground(canvas, scene, w2c)
-    idx = _near(scene.tile_centers, cx, cy, view_radius + 10.0)
-    if len(idx):
-        pts = _apply(w2c, scene.tiles[idx].reshape(-1, 2)).reshape(-1, 4, 2)
-        colors = tile_colors[idx]
-        keys = colors @ np.array([1 << 16, 1 << 8, 1])  # one int per colour: a cheap grouping
-        for key in np.unique(keys):
-            r, g, b = int(key) >> 16, (int(key) >> 8) & 255, int(key) & 255
-            _fill_array(canvas, pts[keys == key], (r, g, b))
-    if len(scene.borders):
-        # Kerbs overlap one another on tight turns, so they are drawn in gymnasium's order.
-        bidx = _near(scene.border_centers, cx, cy, view_radius + 10.0)
-        if len(bidx):
-            bpts = _apply(w2c, scene.borders[bidx].reshape(-1, 2)).reshape(-1, 4, 2)
-            white = scene.border_white[bidx]
-            _fill_array(canvas, bpts[white], (255, 255, 255))
-            _fill_array(canvas, bpts[~white], (255, 0, 0))
+        _warp_ground(canvas, scene, cam)
+    cx, cy = view_center
+    d = scene.ground_centers - (cx, cy)
+    idx = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (view_radius + scene.ground_reach) ** 2)
+    if len(idx) == 0:
+        return
+    keys = np.concatenate([_color_keys(tile_colors), scene.kerb_keys])[idx]
+    order = np.argsort(keys, kind="stable")  # by colour, tiles before kerbs, else track order
+    pts = _to_int(scene.ground[idx[order]] @ fixed)
+    keys = keys[order]
+    ends = (np.flatnonzero(np.diff(keys)) + 1).tolist() + [len(keys)]
+    keys = keys.tolist()
+    start = 0
+    for end in ends:
+        key = keys[start] & (KERB_LAYER - 1)
+        cv2.fillPoly(canvas, pts[start:end], (key >> 16, (key >> 8) & 255, key & 255), cv2.LINE_8, SHIFT)
+        start = end
 
 
-def _wheel_stripe(phase: float) -> np.ndarray | None:
-    """The lighter band that shows a wheel turning (gymnasium's ``white_poly``), local coords."""
+# Car -------------------------------------------------------------------------------------
+def _wheel_stripe(phase: float) -> tuple[float, float] | None:
+    """The lighter band that shows a wheel turning (gymnasium's ``white_poly``): its two
+    local y coordinates (it spans the wheel's width), or ``None`` when hidden."""
     a1, a2 = phase, phase + 1.2
     s1, s2, c1, c2 = math.sin(a1), math.sin(a2), math.cos(a1), math.cos(a2)
     if s1 > 0 and s2 > 0:
         return None
     if s1 > 0:
-        c1 = float(np.sign(c1))
+        c1 = math.copysign(1.0, c1) if c1 != 0 else 0.0
     if s2 > 0:
-        c2 = float(np.sign(c2))
-    return np.array(
-        [
-            (-WHEEL_W * SIZE, +WHEEL_R * c1 * SIZE),
-            (+WHEEL_W * SIZE, +WHEEL_R * c1 * SIZE),
-            (+WHEEL_W * SIZE, +WHEEL_R * c2 * SIZE),
-            (-WHEEL_W * SIZE, +WHEEL_R * c2 * SIZE),
-        ]
-    )
+        c2 = math.copysign(1.0, c2) if c2 != 0 else 0.0
+    return WHEEL_R * c1 * SIZE, WHEEL_R * c2 * SIZE
 
 
-def car_polygons(car: CarView) -> list[tuple[np.ndarray, tuple[int, int, int]]]:
-    """The car's world polygons with colours, in drawing order (wheels, stripes, hull)."""
-    out = []
-    for i in range(4):
-        out.append((car.wheel_polys[i], WHEEL_COLOR))
-        stripe = _wheel_stripe(car.wheel_phases[i])
-        if stripe is not None:
-            a = car.wheel_angles[i]
-            c, s = math.cos(a), math.sin(a)
-            out.append((stripe @ np.array([[c, s], [-s, c]]) + car.wheel_positions[i], WHEEL_WHITE))
-    for poly in car.hull_polys:
-        out.append((poly, HULL_COLOR))
+# Local car geometry, homogeneous: 4 wheels × 4 corners, 4 wheels × 4 stripe corners (their
+# y filled in per frame), then the hull's 4 polygons; and which body each vertex belongs to.
+_HULL_SIZES = [len(p) for p in HULL_POLYS]
+_STRIPE_X = [-WHEEL_W * SIZE, WHEEL_W * SIZE, WHEEL_W * SIZE, -WHEEL_W * SIZE]
+_CAR_LOCAL = np.concatenate(
+    [
+        np.array(WHEEL_POLY * 4, dtype=np.float64) * SIZE,
+        np.array([(x, 0.0) for x in _STRIPE_X] * 4),
+        np.concatenate([np.array(p, dtype=np.float64) for p in HULL_POLYS]) * SIZE,
+    ]
+)
+_CAR_LOCAL = np.concatenate([_CAR_LOCAL, np.ones((len(_CAR_LOCAL), 1))], axis=1)
+_CAR_BODY = np.array([k for k in range(4) for _ in range(4)] * 2 + [4] * sum(_HULL_SIZES))
+_HULL_STARTS = np.cumsum([32] + _HULL_SIZES).tolist()
+
+
+def car_polygons(car: CarView, cam: tuple[float, ...]) -> list[tuple[tuple[int, int, int], list[np.ndarray]]]:
+    """The car's polygons in fixed-point image coordinates, grouped by colour in drawing
+    order: wheels, their stripes, hull (wheels never overlap, so the grouping is harmless)."""
+    a, b, c, d, e, f = cam
+    mats = []
+    for px, py, pa in car.wheel_poses + ((car.x, car.y, car.angle),):
+        co, si = math.cos(pa), math.sin(pa)
+        mats.append([[a * co + b * si, d * co + e * si], [b * co - a * si, e * co - d * si],
+                     [a * px + b * py + c, d * px + e * py + f]])
+    stripes = [_wheel_stripe(p) for p in car.wheel_phases]
+    local = _CAR_LOCAL.copy()
+    local[16:32, 1] = [y for s in stripes for y in ((s[0], s[0], s[1], s[1]) if s else (0.0,) * 4)]
+    m = np.array(mats) * ONE  # (5, 3, 2) body → fixed-point image
+    pts = _to_int(np.einsum("vk,vkj->vj", local, m[_CAR_BODY]))
+    wheels = list(pts[0:16].reshape(4, 4, 2))
+    stripe_polys = [pts[16 + 4 * k: 20 + 4 * k] for k, s in enumerate(stripes) if s is not None]
+    hull = [pts[i:j] for i, j in zip(_HULL_STARTS[:-1], _HULL_STARTS[1:])]
+    return [(WHEEL_COLOR, wheels), (WHEEL_WHITE, stripe_polys), (HULL_COLOR, hull)]
+
+
+def draw_car(canvas: np.ndarray, car: CarView, cam: tuple[float, ...], particles: bool) -> None:
+    if particles:
+        fixed = _fixed(cam)
+        thickness = max(1, int(round(2 * canvas.shape[1] / WINDOW_W)))
+        for p in car.particles:
+            pts = np.asarray(p.poly, dtype=np.float64) @ fixed[:2] + fixed[2]
+            cv2.polylines(canvas, [_to_int(pts)], False, p.color, thickness, cv2.LINE_8, SHIFT)
+    for color, polys in car_polygons(car, cam):
+        if polys:
+            cv2.fillPoly(canvas, polys, color, cv2.LINE_8, SHIFT)
+
+
+# Indicators ------------------------------------------------------------------------------
+# (colour, bars): bars of one colour are filled in one call, in gymnasium's drawing order
+_BAR_GROUPS = [((255, 255, 255), (0,)), ((0, 0, 255), (1, 2)), ((51, 0, 255), (3, 4)),
+               ((0, 255, 0), (5,)), ((255, 0, 0), (6,))]
+
+
+@functools.lru_cache(maxsize=16)
+def _bar_background(width: int, height: int) -> np.ndarray:
+    W, H = WINDOW_W, WINDOW_H
+    win = np.array([(W, H), (W, H - 5 * H / 40.0), (0, H - 5 * H / 40.0), (0, H)], dtype=np.float64)
+    out = _to_int(win @ (window_to_image(width, height)[:2, :2].T * ONE) + window_to_image(width, height)[:2, 2] * ONE)
+    out = out.reshape(1, 4, 2)
+    out.setflags(write=False)
     return out
 
 
-def draw_car(canvas: np.ndarray, car: CarView, w2c: np.ndarray, particles: bool) -> None:
-    if particles:
-        for p in car.particles:
-            pts = _apply(w2c, np.asarray(p.poly))
-            thickness = max(1, int(round(2 * canvas.shape[1] / WINDOW_W)))
-            cv2.polylines(canvas, [_to_fixed(pts)], False, p.color, thickness, cv2.LINE_8, SHIFT)
-    polys = car_polygons(car)
-    sizes = [len(p) for p, _ in polys]
-    flat = _to_fixed(_apply(w2c, np.concatenate([p for p, _ in polys])))
-    split = np.split(flat, np.cumsum(sizes)[:-1])
-    for color in (WHEEL_COLOR, WHEEL_WHITE, HULL_COLOR):  # wheels never overlap: order by colour
-        group = [q for q, (_, c) in zip(split, polys) if c == color]
-        if group:
-            cv2.fillPoly(canvas, group, color, cv2.LINE_8, SHIFT)
-
-
-_BAR_COLORS = [(255, 255, 255), (0, 0, 255), (0, 0, 255), (51, 0, 255), (51, 0, 255), (0, 255, 0), (255, 0, 0)]
-
-
-def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.ndarray) -> None:
+def draw_indicators(canvas: np.ndarray, car: CarView, reward: float) -> None:
     """The black bar with speed, ABS, steering and gyro bars, and the score (window coords)."""
+    ch, cw = canvas.shape[:2]
+    cv2.fillPoly(canvas, _bar_background(cw, ch), (0, 0, 0), cv2.LINE_8, SHIFT)
     W, H = WINDOW_W, WINDOW_H
     s, h = W / 40.0, H / 40.0
-    _fill(canvas, [_apply(win2c, np.array([(W, H), (W, H - 5 * h), (0, H - 5 * h), (0, H)], float))], (0, 0, 0))
     om = car.wheel_omegas
     values = (car.speed, om[0], om[1], om[2], om[3], car.steer_joint_angle, car.angular_velocity)
     # vertical bars: (place, height in units of h); horizontal bars: (place, length in units of s)
@@ -329,23 +345,34 @@ def draw_indicators(canvas: np.ndarray, car: CarView, reward: float, win2c: np.n
         [(p * s, H - 4 * h), ((p + v) * s, H - 4 * h), ((p + v) * s, H - 2 * h), (p * s, H - 2 * h)]
         for p, v in horizontal
     ]
-    pts = _to_fixed(_apply(win2c, np.asarray(polys, dtype=np.float64).reshape(-1, 2)).reshape(-1, 4, 2))
-    for value, poly, color in zip(values, pts, _BAR_COLORS):
-        if abs(value) > 1e-4:
-            cv2.fillPoly(canvas, [poly], color, cv2.LINE_8, SHIFT)
-    # The score, white: pygame's 42 px freesansbold, its ink about 31 px tall and centred
-    # at (60, H - 55) in the window.
-    text = f"{reward:04.0f}"
-    patch = _score_patch(text, win2c[0, 0], win2c[1, 1])
-    cx, cy = _apply(win2c, np.array([60.0, H - H * 2.5 / 40.0 - 5.0]))
+    sx, sy = cw / W, ch / H
+    pts = _to_int(np.array(polys) * (sx * ONE, sy * ONE) + ((0.5 * sx - 0.5) * ONE, (0.5 * sy - 0.5) * ONE))
+    for color, bars in _BAR_GROUPS:
+        shown = [pts[i] for i in bars if abs(values[i]) > 1e-4]
+        if shown:
+            cv2.fillPoly(canvas, shown, color, cv2.LINE_8, SHIFT)
+    patch, region = _score_stamp(f"{reward:04.0f}", cw, ch)
+    if patch is not None:
+        dst = canvas[region]
+        np.maximum(dst, patch, out=dst)
+
+
+@functools.lru_cache(maxsize=256)
+def _score_stamp(text: str, width: int, height: int) -> tuple[np.ndarray | None, tuple[slice, slice]]:
+    """The score's pixels and where they go on a ``width×height`` canvas: pygame's 42 px
+    freesansbold, its ink about 31 px tall and centred at (60, H - 55) in the window."""
+    sx, sy = width / WINDOW_W, height / WINDOW_H
+    patch = _score_patch(text, sx, sy)
+    cx = sx * 60.0 + 0.5 * sx - 0.5
+    cy = sy * (WINDOW_H - WINDOW_H * 2.5 / 40.0 - 5.0) + 0.5 * sy - 0.5
     x0 = int(round(cx - patch.shape[1] / 2))
     y0 = int(round(cy - patch.shape[0] / 2))
     x1, y1 = x0 + patch.shape[1], y0 + patch.shape[0]
     cx0, cy0 = max(x0, 0), max(y0, 0)
-    cx1, cy1 = min(x1, canvas.shape[1]), min(y1, canvas.shape[0])
-    if cx1 > cx0 and cy1 > cy0:
-        region = canvas[cy0:cy1, cx0:cx1]
-        np.maximum(region, patch[cy0 - y0: cy1 - y0, cx0 - x0: cx1 - x0], out=region)
+    cx1, cy1 = min(x1, width), min(y1, height)
+    if cx1 <= cx0 or cy1 <= cy0:
+        return None, (slice(0, 0), slice(0, 0))
+    return patch[cy0 - y0: cy1 - y0, cx0 - x0: cx1 - x0], (slice(cy0, cy1), slice(cx0, cx1))
 
 
 SCORE_INK_HEIGHT = 31.0  # [window px] pygame's digits at size 42
@@ -379,21 +406,33 @@ def _score_patch(text: str, sx: float, sy: float) -> np.ndarray:
     return patch
 
 
+def shrink(canvas: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Area-average the canvas down to ``width×height``: halvings by bilinear resize (exactly
+    2×2 box means) while the factor is a power of two, INTER_AREA otherwise."""
+    out = canvas
+    while out.shape[1] >= 2 * width and out.shape[0] >= 2 * height and out.shape[1] % 2 == 0 \
+            and out.shape[0] % 2 == 0 and (out.shape[1] // width) % 2 == 0 and (out.shape[0] // height) % 2 == 0:
+        out = cv2.resize(out, (out.shape[1] // 2, out.shape[0] // 2), interpolation=cv2.INTER_LINEAR)
+    if out.shape[1] != width or out.shape[0] != height:
+        out = cv2.resize(out, (width, height), interpolation=cv2.INTER_AREA)
+    return out
+
+
+# Frames ----------------------------------------------------------------------------------
 def render(scene: Scene, tile_colors: np.ndarray, car: CarView, t: float, reward: float,
            size: tuple[int, int], supersample: int, particles: bool) -> np.ndarray:
     """One frame of ``size = (width, height)``: the car-centred, rotated view with indicators."""
     width, height = size
     cw, ch = width * supersample, height * supersample
-    win2c = window_to_image(cw, ch)
-    w2c = win2c @ window_transform(car.x, car.y, car.angle, zoom_at(t))
-    canvas = np.empty((ch, cw, 3), dtype=np.uint8)
     zoom = zoom_at(t)
-    # The window's centre in world coordinates, and an L1 radius that covers the window.
-    center = np.linalg.solve(w2c, np.array([cw / 2, ch / 2, 1.0]))[:2]
-    radius = (WINDOW_W + WINDOW_H) / 2 / zoom * 1.42
-    draw_ground(canvas, scene, tile_colors, w2c, (float(center[0]), float(center[1])), radius)
-    draw_car(canvas, car, w2c, particles)
-    draw_indicators(canvas, car, reward, win2c)
+    cam = camera(car.x, car.y, car.angle, zoom, cw, ch)
+    canvas = np.empty((ch, cw, 3), dtype=np.uint8)
+    # The window's centre in world coordinates, and the radius of a circle around the window.
+    center = _unproject(cam, cw / 2, ch / 2)
+    radius = math.hypot(WINDOW_W / 2, WINDOW_H / 2) / zoom
+    draw_ground(canvas, scene, tile_colors, cam, center, radius)
+    draw_car(canvas, car, cam, particles)
+    draw_indicators(canvas, car, reward)
     return shrink(canvas, width, height)
 
 
@@ -408,10 +447,10 @@ def render_video_frame(scene: Scene, tile_colors: np.ndarray, car: CarView, t: f
 def car_coverage(car: CarView, t: float) -> np.ndarray:
     """(96, 96) float coverage of the car in the observation: it hides objects beneath it."""
     cw, ch = STATE_W * SUPERSAMPLE, STATE_H * SUPERSAMPLE
-    w2c = window_to_image(cw, ch) @ window_transform(car.x, car.y, car.angle, zoom_at(t))
     mask = np.zeros((ch, cw), dtype=np.uint8)
-    for poly, _ in car_polygons(car):
-        _fill(mask, [_apply(w2c, poly)], 255)
+    polys = [p for _, group in car_polygons(car, camera(car.x, car.y, car.angle, zoom_at(t), cw, ch)) for p in group]
+    for p in polys:  # one at a time: where polygons overlap, one fillPoly call would leave holes
+        cv2.fillPoly(mask, [p], 255, cv2.LINE_8, SHIFT)
     cover = shrink(mask, STATE_W, STATE_H).astype(np.float32) / 255.0
     bar_row = BAR_TOP * STATE_H / WINDOW_H
     cover[int(math.floor(bar_row)):] = 1.0

@@ -65,6 +65,7 @@ def _trace(checkpoints: list[tuple[float, float, float]]) -> list[tuple[float, f
     atan2, cos, sin = math.atan2, math.cos, math.sin
     two_pi = 2 * math.pi
     wrap = 1.5 * math.pi
+    neg_wrap = -wrap
     step = TRACK_DETAIL_STEP
     turn = TRACK_TURN_RATE
     x, y, beta = 1.5 * TRACK_RAD, 0.0, 0.0
@@ -72,10 +73,10 @@ def _trace(checkpoints: list[tuple[float, float, float]]) -> list[tuple[float, f
     laps = 0
     track = []
     append = track.append
-    no_freeze = 2500
     visited_other_side = False
     n = len(checkpoints)
-    while True:
+    dest_alpha, dest_x, dest_y = checkpoints[0]
+    for _ in range(2500):  # gymnasium's no_freeze counter
         alpha = atan2(y, x)
         if visited_other_side and alpha > 0:
             laps += 1
@@ -83,39 +84,39 @@ def _trace(checkpoints: list[tuple[float, float, float]]) -> list[tuple[float, f
         if alpha < 0:
             visited_other_side = True
             alpha += two_pi
-        while True:
-            failed = True
+        if alpha > dest_alpha:  # gymnasium's search for the next checkpoint, only when needed
             while True:
-                dest_alpha, dest_x, dest_y = checkpoints[dest_i % n]
-                if alpha <= dest_alpha:
-                    failed = False
+                failed = True
+                while True:
+                    dest_alpha, dest_x, dest_y = checkpoints[dest_i % n]
+                    if alpha <= dest_alpha:
+                        failed = False
+                        break
+                    dest_i += 1
+                    if dest_i % n == 0:
+                        break
+                if not failed:
                     break
-                dest_i += 1
-                if dest_i % n == 0:
-                    break
-            if not failed:
-                break
-            alpha -= two_pi
+                alpha -= two_pi
         r1x = cos(beta)
         r1y = sin(beta)
         proj = r1x * (dest_x - x) + r1y * (dest_y - y)
         while beta - alpha > wrap:
             beta -= two_pi
-        while beta - alpha < -wrap:
+        while beta - alpha < neg_wrap:
             beta += two_pi
         prev_beta = beta
         proj *= SCALE
         if proj > 0.3:
-            beta -= min(turn, abs(0.001 * proj))
-        if proj < -0.3:
-            beta += min(turn, abs(0.001 * proj))
-        x += -r1y * step
+            d = 0.001 * proj  # min(turn, abs(d)), as gymnasium, without the calls
+            beta -= d if d < turn else turn
+        elif proj < -0.3:
+            d = -(0.001 * proj)
+            beta += d if d < turn else turn
+        x -= r1y * step  # x + -(r1y * step): the same bits
         y += r1x * step
         append((alpha, prev_beta * 0.5 + beta * 0.5, x, y))
         if laps > 4:
-            break
-        no_freeze -= 1
-        if no_freeze == 0:
             break
     return track
 
