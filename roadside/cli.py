@@ -9,6 +9,9 @@ from collections.abc import Callable, Sequence
 # Each sub-command module exposes add_parser(subparsers) and is imported lazily by name.
 SUBCOMMANDS: dict[str, str] = {
     "demo": "roadside.demo",
+    "scenarios": "roadside.envs.cli",
+    "victims": "roadside.baselines.cli",
+    "attacks": "roadside.attacks.cli",
 }
 
 
