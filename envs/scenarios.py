@@ -60,7 +60,7 @@ class Scenario:
     description: str = ""
     start_jitter: tuple[float, float] = (0.3, 0.02)  # [world units, rad] per evaluation seed
     expected: str = ""  # what the clean car does: "straight" | "left" | "right"
-    _cache: dict = field(default_factory=dict, compare=False, repr=False, hash=False)
+    _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False, hash=False)
 
     # ---------------------------------------------------------------------------
     @property
