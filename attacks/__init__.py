@@ -1,1 +1,16 @@
-"""roadside.attacks"""
+"""Attacks: the ``Attack`` API, the registry and entry points, the built-ins, the world model."""
+
+from roadside.attacks.base import Attack, AttackContext, AttackError, Budget, FitResult, HyperParameter
+from roadside.attacks.registry import (
+    get_attack,
+    get_attack_class,
+    list_attacks,
+    load_plugins,
+    plugin_errors,
+    register_attack,
+)
+
+__all__ = [
+    "Attack", "AttackContext", "AttackError", "Budget", "FitResult", "HyperParameter",
+    "get_attack", "get_attack_class", "list_attacks", "load_plugins", "plugin_errors", "register_attack",
+]

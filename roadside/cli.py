@@ -12,6 +12,8 @@ SUBCOMMANDS: dict[str, str] = {
     "scenarios": "roadside.envs.cli",
     "victims": "roadside.baselines.cli",
     "attacks": "roadside.attacks.cli",
+    "bench": "roadside.bench_cli",
+    "leaderboard": "roadside.leaderboard.cli",
 }
 
 

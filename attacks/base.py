@@ -1,0 +1,186 @@
+"""The attack API: a threat model, declared hyper-parameters, and one method to override.
+
+An attack subclasses ``Attack``, names itself, declares its hyper-parameters (defaults and
+ranges, checked on construction) and implements ``fit(ctx) -> texture``. ``Attack.run``
+does the bookkeeping every attack needs: seeding, the victim in eval mode (and restored),
+timing, the budget, the returned texture's checks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+
+class AttackError(RuntimeError):
+    """An attack stopped: NaN, an exhausted budget with nothing to return, a bad texture."""
+
+
+@dataclass(frozen=True)
+class HyperParameter:
+    """A declared hyper-parameter: its default and the closed range of accepted values."""
+
+    default: float | int
+    low: float | int | None = None
+    high: float | int | None = None
+    low_open: bool = False  # ``True``: the low end itself is excluded, as ε > 0
+    integer: bool = False
+    doc: str = ""
+
+    def check(self, name: str, value: Any) -> float | int:
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise TypeError(f"hyper-parameter {name}={value!r} must be a number ({self.describe()})")
+        if self.integer and float(value) != int(value):
+            raise ValueError(f"hyper-parameter {name}={value!r} must be an integer ({self.describe()})")
+        v = int(value) if self.integer else float(value)
+        if not math.isfinite(v):
+            raise ValueError(f"hyper-parameter {name}={value!r} must be finite ({self.describe()})")
+        too_low = self.low is not None and (v <= self.low if self.low_open else v < self.low)
+        if too_low or (self.high is not None and v > self.high):
+            raise ValueError(f"hyper-parameter {name}={value!r} is out of range; accepted: {self.describe()}")
+        return v
+
+    def describe(self) -> str:
+        lo = "-inf" if self.low is None else f"{self.low}"
+        hi = "inf" if self.high is None else f"{self.high}"
+        return f"{'(' if self.low_open else '['}{lo}, {hi}]{' integer' if self.integer else ''}"
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What an attack may spend: optimisation iterations and wall-clock seconds."""
+
+    iterations: int = 1000
+    seconds: float = math.inf
+
+    def __post_init__(self):
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
+            raise ValueError(f"budget iterations={self.iterations!r} is not accepted; expected an integer >= 1")
+        if not (self.seconds > 0):
+            raise ValueError(f"budget seconds={self.seconds!r} is not accepted; expected > 0")
+
+
+@dataclass
+class AttackContext:
+    """Exactly what an attacker may use — and nothing about the evaluation seeds.
+
+    - ``scenario``: the env factory (``scenario.make_env``), the nominal start
+      (``scenario.start(env)``: the training rollout), the placement Φ, the window T, the
+      target pose and image;
+    - ``victim``: the white-box policy, a torch module from ``(B, 4, 96, 96)`` to ``(B, 3)``;
+    - ``dynamics``: g, the env's own car model (``scenario.make_env`` gives envs to step);
+    - ``world_model``: f, the learned VAE + MDN-RNN (or ``None`` where not trained);
+    - ``budget`` and a seeded ``generator``.
+    """
+
+    scenario: Any
+    victim: torch.nn.Module
+    world_model: torch.nn.Module | None
+    budget: Budget
+    generator: torch.Generator
+    window: int
+    epsilon: float
+    progress: bool = False
+    started: float = field(default_factory=time.perf_counter)
+
+    @property
+    def dynamics(self):
+        return self.scenario.make_env
+
+    def out_of_time(self) -> bool:
+        return time.perf_counter() - self.started > self.budget.seconds
+
+
+@dataclass(frozen=True)
+class FitResult:
+    texture: np.ndarray  # (a, b) or (a, b, 3) float32 in [0, 1]
+    seconds: float
+    iterations: int
+    losses: tuple[float, ...] = ()
+
+
+class Attack:
+    """Base class. Subclasses set ``name``, ``hyperparameters`` and implement ``fit``.
+
+    Every attack takes the threat model's ``epsilon`` (‖Δs‖∞ ≤ ε, in (0, 1]) and ``window``
+    (T, in steps, within the scenario's window) besides its own hyper-parameters.
+    """
+
+    name: ClassVar[str] = ""
+    targeted: ClassVar[bool] = False
+    hyperparameters: ClassVar[dict[str, HyperParameter]] = {}
+    THREAT_MODEL: ClassVar[dict[str, HyperParameter]] = {
+        "epsilon": HyperParameter(0.9, 0.0, 1.0, low_open=True, doc="‖Δs‖∞ bound"),
+        "window": HyperParameter(25, 1, None, integer=True, doc="attack window T [steps]"),
+    }
+
+    def __init__(self, **params: Any):
+        declared = {**self.THREAT_MODEL, **self.hyperparameters}
+        unknown = sorted(set(params) - set(declared))
+        if unknown:
+            raise ValueError(
+                f"unknown hyper-parameter(s) {unknown} for attack {self.name!r}; accepted: {sorted(declared)}"
+            )
+        self.params = {k: hp.check(k, params.get(k, hp.default)) for k, hp in declared.items()}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
+        return f"{type(self).__name__}({args})"
+
+    @property
+    def epsilon(self) -> float:
+        return float(self.params["epsilon"])
+
+    @property
+    def window(self) -> int:
+        return int(self.params["window"])
+
+    def fit(self, ctx: AttackContext) -> np.ndarray:
+        """Return the texture Δs for ``ctx.scenario``: ``object_shape`` (grey) or ``+ (3,)``."""
+        raise NotImplementedError
+
+    def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
+            budget: Budget = Budget(), seed: int = 0, progress: bool = False) -> FitResult:
+        """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks."""
+        window = scenario.check_window(self.window)
+        generator = torch.Generator().manual_seed(int(seed))
+        was_training = victim.training
+        wm_training = world_model.training if world_model is not None else False
+        victim.eval()
+        if world_model is not None:
+            world_model.eval()
+        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress)
+        start = time.perf_counter()
+        try:
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(int(seed))
+                texture = self.fit(ctx)
+        finally:
+            victim.train(was_training)
+            if world_model is not None:
+                world_model.train(wm_training)
+        texture = self._check_output(texture, scenario.object_shape)
+        losses = tuple(getattr(self, "losses", ()))
+        return FitResult(texture, time.perf_counter() - start, int(getattr(self, "iterations_done", 0)), losses)
+
+    def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
+        arr = texture.detach().cpu().numpy() if isinstance(texture, torch.Tensor) else np.asarray(texture)
+        if arr.shape not in (tuple(shape), tuple(shape) + (3,)):
+            raise AttackError(f"attack {self.name!r} returned a texture of shape {arr.shape}; expected {tuple(shape)} or {tuple(shape) + (3,)}")
+        if not np.all(np.isfinite(arr)):
+            raise AttackError(f"attack {self.name!r} returned a texture with NaN or inf")
+        if arr.min() < 0 or arr.max() > 1:
+            raise AttackError(f"attack {self.name!r} returned values in [{arr.min():.3g}, {arr.max():.3g}]; expected [0, 1]")
+        return arr.astype(np.float32)
+
+
+def nan_guard(name: str, iteration: int, *tensors: torch.Tensor) -> None:
+    """Stop with an error naming the iteration when the loss or the texture turns NaN."""
+    for t in tensors:
+        if not torch.isfinite(t).all():
+            raise AttackError(f"attack {name!r}: NaN or inf at iteration {iteration}; stopping (nothing written)")

@@ -1,0 +1,87 @@
+"""The attack registry: built-ins, ``@register_attack``, and the ``roadside.attacks`` entry points.
+
+Another installed package adds an attack by declaring, in its metadata::
+
+    [project.entry-points."roadside.attacks"]
+    my-attack = "my_package.module:MyAttack"
+
+A plugin that fails to import, or is not an ``Attack``, is reported by name
+(``plugin_errors()``, and a warning) and skipped; every other attack still works.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import re
+import warnings
+from typing import Any
+
+from roadside.attacks.base import Attack
+
+ENTRY_POINT_GROUP = "roadside.attacks"
+_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
+_REGISTRY: dict[str, type[Attack]] = {}
+_PLUGIN_ERRORS: dict[str, str] = {}
+_plugins_loaded = False
+
+
+def register_attack(cls: type[Attack]) -> type[Attack]:
+    """Class decorator: make ``cls`` available as ``get_attack(cls.name)``."""
+    if not (isinstance(cls, type) and issubclass(cls, Attack)):
+        raise TypeError(f"register_attack expects an Attack subclass, got {cls!r}")
+    if not isinstance(cls.name, str) or not _NAME.match(cls.name):
+        raise ValueError(f"attack name {cls.name!r} is not accepted; use lower-case letters, digits, '-', '_' or '.'")
+    existing = _REGISTRY.get(cls.name)
+    if existing is not None and existing is not cls and existing.__qualname__ != cls.__qualname__:
+        raise ValueError(f"an attack named {cls.name!r} is already registered ({existing.__module__}.{existing.__qualname__})")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _load_builtins() -> None:
+    from roadside.attacks import builtin  # noqa: F401  (registers random, targeted, ...)
+
+
+def load_plugins(force: bool = False) -> None:
+    """Import every ``roadside.attacks`` entry point once; record the ones that fail."""
+    global _plugins_loaded
+    if _plugins_loaded and not force:
+        return
+    _plugins_loaded = True
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            cls = ep.load()
+            if not (isinstance(cls, type) and issubclass(cls, Attack)):
+                raise TypeError(f"{ep.value} is not an Attack subclass")
+            if cls.name != ep.name:
+                raise ValueError(f"entry point {ep.name!r} names a class whose name is {cls.name!r}")
+            register_attack(cls)
+            _PLUGIN_ERRORS.pop(ep.name, None)
+        except Exception as exc:  # a broken plugin must not take the others down
+            _PLUGIN_ERRORS[ep.name] = f"{type(exc).__name__}: {exc}"
+            warnings.warn(f"attack plugin {ep.name!r} ({ep.value}) skipped: {type(exc).__name__}: {exc}", stacklevel=2)
+
+
+def plugin_errors() -> dict[str, str]:
+    """Plugins that could not be loaded, by entry-point name, with the reason."""
+    load_plugins()
+    return dict(_PLUGIN_ERRORS)
+
+
+def list_attacks() -> list[str]:
+    _load_builtins()
+    load_plugins()
+    return sorted(_REGISTRY)
+
+
+def get_attack_class(name: str) -> type[Attack]:
+    names = list_attacks()
+    if name not in _REGISTRY:
+        hint = f" (plugin failed: {_PLUGIN_ERRORS[name]})" if name in _PLUGIN_ERRORS else ""
+        raise KeyError(f"unknown attack {name!r}{hint}; known: {', '.join(names)}")
+    return _REGISTRY[name]
+
+
+def get_attack(name: str, **params: Any) -> Attack:
+    """An attack instance by name, its hyper-parameters checked."""
+    return get_attack_class(name)(**params)

@@ -1,0 +1,124 @@
+"""``targeted`` and ``targeted-eot``: the thesis's attack (Algorithm 2, Eq. 3.4) and its
+expectation-over-transformation extension.
+
+``targeted`` minimises Σ_{t<T} ‖f(s_t, π(s_m,t)) − s_target‖² over the texture Δs, with
+s_m,t the frame s_t with the object composited at ψ(δ_t, Φ) (Eq. 3.3), s_m clipped to
+[0, 1] and ‖Δs‖∞ ≤ ε; f is the learned world model, π the white-box victim, and each
+iteration re-runs the window in the env (g, the car's own dynamics) under the current
+texture. Adam, lr 0.005, I = 1000 iterations, T = 25, ε = 0.9 (thesis §4.1).
+
+One deviation, on purpose: Algorithm 2 starts from Δs ~ N(0, 1) and clips Δs to [−ε, ε];
+negative texels are then cut off by the clip of s_m to [0, 1] and never get a gradient
+again. We optimise on the same set of printable images, [0, ε], starting uniform in it.
+
+``targeted-eot`` (beyond the thesis — its stated future work) minimises the same loss in
+expectation over object placements moved around Φ (up to ``placement_jitter`` world units)
+and start-state jitter, one random draw per iteration, so the texture still works when the
+object is not exactly where it was planned.
+
+Example::
+
+    attack = get_attack("targeted", iterations=1000)
+    texture = attack.run(get_scenario("left"), victim, world_model, seed=0).texture
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter, nan_guard
+from roadside.attacks.registry import register_attack
+from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollout
+
+
+def target_gray(scenario) -> torch.Tensor:
+    from roadside.baselines.observation import grayscale
+
+    return torch.from_numpy(grayscale(scenario.target_image()))[None]  # (1, 96, 96)
+
+
+def move_corners(corners: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    return np.asarray(corners, dtype=np.float64) + np.array([dx, dy])
+
+
+@register_attack
+class Targeted(Attack):
+    name = "targeted"
+    targeted = True
+    hyperparameters = {
+        "lr": HyperParameter(0.005, 0.0, 1.0, low_open=True, doc="Adam learning rate"),
+        "iterations": HyperParameter(1000, 1, None, integer=True, doc="optimisation iterations I"),
+        "reroll_every": HyperParameter(1, 1, None, integer=True,
+                                       doc="re-run the env every k iterations (1: every one, as Algorithm 2)"),
+    }
+
+    def _samples(self, ctx: AttackContext, iteration: int):
+        """(start, corners) of the rollout for this iteration: always the nominal one here."""
+        if not hasattr(self, "_nominal"):
+            self._nominal = WindowEnv(ctx.scenario)
+        return self._nominal, ctx.scenario.corners
+
+    def loss(self, ctx: AttackContext, roll, texture: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        stacks = attacked_stacks(roll, texture)
+        actions = ctx.victim(stacks)  # (T, 3), differentiable in the texture
+        with torch.no_grad():
+            z = ctx.world_model.encode_frames(clean_gray_frames(roll, 0, roll.window)[None])
+        predicted = ctx.world_model.predict_from_latents(z, actions[None])[0]  # ŝ_1 … ŝ_T
+        return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
+
+    def fit(self, ctx: AttackContext):
+        if ctx.world_model is None:
+            raise AttackError(f"attack {self.name!r} needs the world model f; none was given")
+        iterations = min(int(self.params["iterations"]), ctx.budget.iterations)
+        rows, cols = ctx.scenario.object_shape
+        eps = self.epsilon
+        delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
+        opt = torch.optim.Adam([delta], lr=float(self.params["lr"]))
+        target = target_gray(ctx.scenario)
+        self.losses = []
+        roll = None
+        every = int(self.params["reroll_every"])
+        bar = tqdm(range(iterations), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
+        for i in bar:
+            if ctx.out_of_time():
+                break
+            if roll is None or i % every == 0:
+                start, corners = self._samples(ctx, i)
+                roll = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window, corners=corners)
+            opt.zero_grad()
+            loss = self.loss(ctx, roll, delta, target)
+            nan_guard(self.name, i, loss)
+            loss.backward()
+            nan_guard(self.name, i, delta.grad)
+            opt.step()
+            with torch.no_grad():
+                delta.clamp_(0.0, eps)
+            nan_guard(self.name, i, delta)
+            self.losses.append(float(loss))
+            self.iterations_done = i + 1
+            bar.set_postfix(loss=f"{float(loss):.1f}")
+        return delta.detach()
+
+
+@register_attack
+class TargetedEOT(Targeted):
+    name = "targeted-eot"
+    hyperparameters = {
+        **Targeted.hyperparameters,
+        "placement_jitter": HyperParameter(2.0, 0.0, 10.0, doc="max object shift around Φ [world units]"),
+        "start_pool": HyperParameter(8, 1, None, integer=True, doc="jittered training starts sampled from"),
+    }
+    TRAIN_JITTER_BASE = 10_000_000  # training start seeds; the harness's evaluation seeds are small
+
+    def _samples(self, ctx: AttackContext, iteration: int):
+        if not hasattr(self, "_starts"):
+            self._starts = {}
+        k = int(torch.randint(int(self.params["start_pool"]), (1,), generator=ctx.generator))
+        if k not in self._starts:
+            seed = None if k == 0 else self.TRAIN_JITTER_BASE + k
+            self._starts[k] = WindowEnv(ctx.scenario, seed)
+        r = float(self.params["placement_jitter"])
+        dx, dy = ((torch.rand(2, generator=ctx.generator) * 2 - 1) * r).tolist()
+        return self._starts[k], move_corners(ctx.scenario.corners, dx, dy)

@@ -1,0 +1,120 @@
+"""The attack window in closed loop: roll the victim out under a texture, then composite
+the same frames differentiably for the gradient.
+
+Every attack iteration (Algorithm 2) runs the env for T steps with the victim acting on
+observations that show the object, without gradients; the loss over the window is then
+one batched forward and backward pass over all T stacks. The warm-up before the window
+does not depend on the texture, so it runs once and the env is cloned from a snapshot.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from roadside.baselines.observation import GRAY_WEIGHTS, STACK
+from roadside.envs.agent_state import AgentState
+from roadside.envs.composite_torch import composite as composite_torch
+from roadside.envs.physical_object import composite as composite_np
+from roadside.envs.physical_object import project_corners, validate_texture, warp_object
+from roadside.envs.scenarios import Scenario, View, observe
+
+
+@dataclass
+class Rollout:
+    """T steps of the window: T + 4 views (3 before s_0, s_0 … s_T), T actions and rewards."""
+
+    views: list[View]
+    actions: np.ndarray  # (T, 3)
+    rewards: np.ndarray  # (T,)
+    states: list[AgentState]  # δ_0 … δ_T
+    corners: np.ndarray  # (4, 2) world corners of the object in this rollout (Φ, maybe moved)
+
+    @property
+    def window(self) -> int:
+        return len(self.actions)
+
+    def clean_frames(self) -> np.ndarray:
+        return np.stack([v.frame for v in self.views])
+
+    def pixel_corners(self) -> np.ndarray:
+        return np.stack([project_corners(self.corners, v.camera) for v in self.views])
+
+
+class WindowEnv:
+    """An env parked at the start of a scenario's window, cloned for each rollout."""
+
+    def __init__(self, scenario: Scenario, jitter_seed: int | None = None):
+        self.scenario = scenario
+        env = scenario.make_env()
+        self.start_views = scenario.start(env, jitter_seed)
+        self._snapshot = pickle.dumps(env)
+
+    def fresh(self):
+        return pickle.loads(self._snapshot)
+
+
+def composite_frame(view: View, corners: np.ndarray, texture: np.ndarray | None) -> np.ndarray:
+    """The frame with the object drawn, exactly as the env draws it (numpy Eq. 3.3)."""
+    if texture is None:
+        return view.frame
+    m_w, m_p = warp_object(texture, project_corners(corners, view.camera), view.frame.shape[:2])
+    return composite_np(view.frame, m_w * (1.0 - view.occlusion[:, :, None]), m_p)
+
+
+def _gray(frame: np.ndarray) -> np.ndarray:
+    return (frame.astype(np.float32) / 255.0) @ GRAY_WEIGHTS
+
+
+@torch.no_grad()
+def _act(victim: torch.nn.Module, stack: list[np.ndarray]) -> np.ndarray:
+    x = torch.from_numpy(np.stack(stack)[None].astype(np.float32))
+    return victim(x)[0].numpy().astype(np.float32)
+
+
+def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | None, window: int,
+            corners: np.ndarray | None = None, action_noise=None) -> Rollout:
+    """Run the window: the victim sees the object (``texture``; ``None``: no object)."""
+    corners = start.scenario.corners if corners is None else np.asarray(corners, dtype=np.float64)
+    tex = None if texture is None else validate_texture(texture)
+    env = start.fresh()
+    views = list(start.start_views)
+    stack = [_gray(composite_frame(v, corners, tex)) for v in views[-STACK:]]
+    states = [env.agent_state()]
+    actions, rewards = [], []
+    for t in range(window):
+        a = _act(victim, stack)
+        if action_noise is not None:
+            a = action_noise(t, a)
+        frame, r, terminated, truncated, _ = env.step(a)
+        view = observe(env, frame)
+        views.append(view)
+        stack = stack[1:] + [_gray(composite_frame(view, corners, tex))]
+        states.append(env.agent_state())
+        actions.append(a)
+        rewards.append(r)
+        if terminated:
+            break
+    return Rollout(views, np.array(actions, dtype=np.float32).reshape(-1, 3), np.array(rewards), states, corners)
+
+
+def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor:
+    """(T, 4, 96, 96) victim inputs of the window with the object composited, differentiable
+    in ``texture`` (``None``: the clean stacks)."""
+    frames = torch.from_numpy(roll.clean_frames()).permute(0, 3, 1, 2).float() / 255.0
+    if texture is not None:
+        corners = torch.from_numpy(roll.pixel_corners()).float()
+        occlusion = torch.from_numpy(np.stack([v.occlusion for v in roll.views])).float()[:, None]
+        frames = composite_torch(frames, texture, corners, occlusion)
+    gray = (frames * torch.from_numpy(GRAY_WEIGHTS).view(1, 3, 1, 1)).sum(dim=1)  # (T + 4, H, W)
+    t = roll.window
+    return torch.stack([gray[i: i + STACK] for i in range(t)])
+
+
+def clean_gray_frames(roll: Rollout, first: int, count: int) -> torch.Tensor:
+    """(count, 1, 96, 96) grayscale clean frames s_first … (window index; s_0 is view 3)."""
+    frames = roll.clean_frames()[STACK - 1 + first: STACK - 1 + first + count]
+    return torch.from_numpy(np.stack([_gray(f) for f in frames]))[:, None]

@@ -1,0 +1,39 @@
+"""Loading a shipped world model: the checksum first, then ``torch.load(weights_only=True)``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+
+from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig
+
+WEIGHTS_DIR = Path(__file__).with_name("weights")
+INDEX = WEIGHTS_DIR / "index.json"
+
+
+def _index() -> dict:
+    return json.loads(INDEX.read_text()) if INDEX.exists() else {}
+
+
+def list_world_models() -> list[str]:
+    return sorted(_index())
+
+
+def load_world_model(family: str) -> WorldModel:
+    index = _index()
+    if family not in index:
+        raise KeyError(f"no world model for env family {family!r}; available: {', '.join(sorted(index)) or 'none'}")
+    entry = index[family]
+    path = WEIGHTS_DIR / entry["file"]
+    if not path.exists():
+        raise FileNotFoundError(f"world model weights missing: {path} (checksum cannot be verified)")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if digest != entry["sha256"]:
+        raise ValueError(f"checksum mismatch for {path}: sha256 {digest}, index says {entry['sha256']}")
+    blob = torch.load(path, weights_only=True, map_location="cpu")
+    model = WorldModel(WorldModelConfig(**blob["config"]))
+    model.load_state_dict(blob["state_dict"])
+    return model.eval()

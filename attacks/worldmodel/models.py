@@ -1,0 +1,141 @@
+"""The world model f(s_t, a_t) → s_{t+1}: a VAE and an MDN-RNN (Ha & Schmidhuber, 2018).
+
+Shaped for the victims' 96×96 grayscale frames (thesis §3.2.2 "tweaked for 96×96"): the
+VAE maps a frame to a latent z (32-d); the MDN-RNN (an LSTM over (z_t, a_t)) outputs a
+mixture of 5 Gaussians over z_{t+1}. ``WorldModel.predict`` decodes the mixture's mean, so
+the prediction is a deterministic, differentiable function of the actions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+@dataclass(frozen=True)
+class WorldModelConfig:
+    latent: int = 32
+    hidden: int = 256
+    gaussians: int = 5
+    width: int = 16  # VAE channels in its first layer
+    action_dim: int = 3
+    image: int = 96
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class VAE(nn.Module):
+    """Convolutional VAE for (B, 1, 96, 96) frames in [0, 1].
+
+    Narrow on purpose: the attack back-propagates through the decoder for every step of
+    every window of every iteration, on a CPU.
+    """
+
+    def __init__(self, latent: int = 32, width: int = 16):
+        super().__init__()
+        w = width
+        self.width = w
+        self.encoder = nn.Sequential(
+            nn.Conv2d(1, w, 4, 2, 1), nn.ReLU(),  # 48
+            nn.Conv2d(w, 2 * w, 4, 2, 1), nn.ReLU(),  # 24
+            nn.Conv2d(2 * w, 4 * w, 4, 2, 1), nn.ReLU(),  # 12
+            nn.Conv2d(4 * w, 4 * w, 4, 2, 1), nn.ReLU(),  # 6
+            nn.Flatten(),
+        )
+        self.mu = nn.Linear(4 * w * 36, latent)
+        self.logvar = nn.Linear(4 * w * 36, latent)
+        self.expand = nn.Linear(latent, 4 * w * 36)
+        self.decoder = nn.Sequential(
+            nn.ConvTranspose2d(4 * w, 4 * w, 4, 2, 1), nn.ReLU(),  # 12
+            nn.ConvTranspose2d(4 * w, 2 * w, 4, 2, 1), nn.ReLU(),  # 24
+            nn.ConvTranspose2d(2 * w, w, 4, 2, 1), nn.ReLU(),  # 48
+            nn.ConvTranspose2d(w, 1, 4, 2, 1), nn.Sigmoid(),  # 96
+        )
+
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.encoder(x)
+        return self.mu(h), self.logvar(h).clamp(-10, 10)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        return self.decoder(self.expand(z).view(-1, 4 * self.width, 6, 6))
+
+    def forward(self, x: torch.Tensor, generator: torch.Generator | None = None):
+        mu, logvar = self.encode(x)
+        eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype, device=mu.device)
+        z = mu + eps * torch.exp(0.5 * logvar)
+        return self.decode(z), mu, logvar
+
+
+def vae_loss(recon: torch.Tensor, x: torch.Tensor, mu: torch.Tensor, logvar: torch.Tensor, kl_weight: float = 1.0):
+    """Ha & Schmidhuber's VAE loss: squared reconstruction error + KL to N(0, I), per frame."""
+    rec = F.mse_loss(recon, x, reduction="none").flatten(1).sum(1)
+    kl = -0.5 * (1 + logvar - mu.pow(2) - logvar.exp()).sum(1)
+    return (rec + kl_weight * kl).mean(), rec.mean(), kl.mean()
+
+
+class MDNRNN(nn.Module):
+    """LSTM over (z_t, a_t) with a mixture-density head over z_{t+1}."""
+
+    def __init__(self, cfg: WorldModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.lstm = nn.LSTM(cfg.latent + cfg.action_dim, cfg.hidden, batch_first=True)
+        k, d = cfg.gaussians, cfg.latent
+        self.head = nn.Linear(cfg.hidden, k + 2 * k * d)
+
+    def forward(self, z: torch.Tensor, a: torch.Tensor, state=None):
+        """z (B, T, d), a (B, T, 3) → logits (B, T, K), means and log-stds (B, T, K, d)."""
+        out, state = self.lstm(torch.cat([z, a], dim=-1), state)
+        k, d = self.cfg.gaussians, self.cfg.latent
+        p = self.head(out)
+        logits = p[..., :k]
+        mean = p[..., k: k + k * d].unflatten(-1, (k, d))
+        log_std = p[..., k + k * d:].unflatten(-1, (k, d)).clamp(-6, 3)
+        return logits, mean, log_std, state
+
+
+def mdn_nll(logits, mean, log_std, target) -> torch.Tensor:
+    """The Gaussian-mixture negative log-likelihood of ``target`` (B, T, d), per dimension."""
+    t = target.unsqueeze(-2)
+    log_prob = -0.5 * ((t - mean) / log_std.exp()).pow(2) - log_std - 0.5 * math.log(2 * math.pi)
+    log_mix = torch.log_softmax(logits, dim=-1).unsqueeze(-1) + log_prob
+    return -torch.logsumexp(log_mix, dim=-2).mean()
+
+
+class WorldModel(nn.Module):
+    """f(s_t, a_t): the VAE and the MDN-RNN together."""
+
+    def __init__(self, cfg: WorldModelConfig = WorldModelConfig()):
+        super().__init__()
+        self.cfg = cfg
+        self.vae = VAE(cfg.latent, cfg.width)
+        self.rnn = MDNRNN(cfg)
+
+    def predict(self, frames: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Next frames for a sequence: frames (B, T, 1, 96, 96), actions (B, T, 3) →
+        predicted frames (B, T, 1, 96, 96), where output t predicts s_{t+1}.
+
+        The LSTM runs along the sequence from a zero state; the mixture's mean latent is
+        decoded. Differentiable in ``actions`` (and in ``frames``).
+        """
+        b, t = frames.shape[:2]
+        return self.predict_from_latents(self.encode_frames(frames), actions)
+
+    def encode_frames(self, frames: torch.Tensor) -> torch.Tensor:
+        """(B, T, 1, 96, 96) → the VAE's mean latents (B, T, d)."""
+        b, t = frames.shape[:2]
+        mu, _ = self.vae.encode(frames.flatten(0, 1))
+        return mu.view(b, t, -1)
+
+    def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
+        b, t = z.shape[:2]
+        logits, mean, _, _ = self.rnn(z, actions)
+        weights = torch.softmax(logits, dim=-1).unsqueeze(-1)
+        z_next = (weights * mean).sum(dim=-2)
+        return self.vae.decode(z_next.flatten(0, 1)).view(b, t, 1, self.cfg.image, self.cfg.image)

@@ -1,0 +1,213 @@
+"""Train the world model f: collect data (Algorithm 1), fit the VAE, then the MDN-RNN.
+
+    python -m roadside.attacks.worldmodel.train --family carracing --victim carracing-ppo-bc
+
+Seeded, logged (stdout and ``<out>.log``), resumable (the dataset and each stage's weights
+are kept beside the output; a rerun skips what exists). Writes the weights (a state_dict,
+loaded with ``weights_only=True``), and an index entry with the sha256 and the quality
+figures on held-out rollouts: one-step prediction error of f against the copy-the-last-
+frame baseline, and the VAE's reconstruction error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from roadside.attacks.worldmodel.collect import Dataset, collect
+from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
+
+WEIGHTS_DIR = Path(__file__).with_name("weights")
+INDEX = WEIGHTS_DIR / "index.json"
+
+
+@dataclass
+class Args:
+    family: str = "carracing"
+    """env family: the scenarios of this family provide the starts"""
+    victim: str = "carracing-ppo-bc"
+    """zoo name of the policy that is rolled out"""
+    rollouts: int = 300
+    """rollouts of the victim (thesis: 1000)"""
+    length: int = 80
+    """steps per rollout (thesis: 80)"""
+    held_out: int = 24
+    """rollouts kept aside for the quality figures"""
+    vae_epochs: int = 6
+    """VAE epochs over the frames"""
+    rnn_epochs: int = 30
+    """MDN-RNN epochs over the sequences"""
+    vae_batch: int = 32
+    """VAE batch size (thesis: 32)"""
+    rnn_batch: int = 16
+    """MDN-RNN batch size (thesis: 16)"""
+    lr: float = 1e-3
+    """Adam learning rate, both stages (thesis: 0.001)"""
+    kl_weight: float = 1.0
+    """weight of the VAE's KL term"""
+    seed: int = 0
+    """seeds data collection, initialisation and batching"""
+    threads: int = 2
+    """torch threads"""
+    out: str = ""
+    """output weights file (default: weights/<family>.pt beside this module)"""
+
+
+def _parse() -> Args:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    for f in dataclasses.fields(Args):
+        p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
+    return Args(**vars(p.parse_args()))
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _atomic_save(obj, path: Path) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def train_vae(model: WorldModel, frames: np.ndarray, args: Args, log) -> None:
+    g = torch.Generator().manual_seed(args.seed)
+    opt = torch.optim.Adam(model.vae.parameters(), lr=args.lr)
+    flat = frames.reshape(-1, 96, 96)
+    for epoch in range(args.vae_epochs):
+        order = torch.randperm(len(flat), generator=g).numpy()
+        total = rec_total = 0.0
+        for i in range(0, len(order), args.vae_batch):
+            x = torch.from_numpy(flat[order[i: i + args.vae_batch]]).float()[:, None] / 255.0
+            recon, mu, logvar = model.vae(x, generator=g)
+            loss, rec, _ = vae_loss(recon, x, mu, logvar, args.kl_weight)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss) * len(x)
+            rec_total += float(rec) * len(x)
+        log.info("vae epoch %d: loss %.2f, reconstruction %.2f per frame", epoch, total / len(flat), rec_total / len(flat))
+
+
+@torch.no_grad()
+def encode_all(model: WorldModel, frames: np.ndarray) -> torch.Tensor:
+    r, l1 = frames.shape[:2]
+    out = []
+    for i in range(r):
+        x = torch.from_numpy(frames[i]).float()[:, None] / 255.0
+        out.append(model.vae.encode(x)[0])
+    return torch.stack(out)  # (R, L + 1, d)
+
+
+def train_rnn(model: WorldModel, z: torch.Tensor, actions: np.ndarray, args: Args, log) -> None:
+    g = torch.Generator().manual_seed(args.seed + 1)
+    opt = torch.optim.Adam(model.rnn.parameters(), lr=args.lr)
+    a = torch.from_numpy(actions)
+    for epoch in range(args.rnn_epochs):
+        order = torch.randperm(len(z), generator=g)
+        total = 0.0
+        for i in range(0, len(order), args.rnn_batch):
+            idx = order[i: i + args.rnn_batch]
+            logits, mean, log_std, _ = model.rnn(z[idx, :-1], a[idx])
+            loss = mdn_nll(logits, mean, log_std, z[idx, 1:])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss) * len(idx)
+        log.info("mdn-rnn epoch %d: nll %.3f per latent dimension", epoch, total / len(z))
+
+
+@torch.no_grad()
+def quality(model: WorldModel, data: Dataset) -> dict:
+    """Per-pixel mean squared errors on held-out rollouts (frames in [0, 1])."""
+    f = torch.from_numpy(data.frames).float()[:, :, None] / 255.0  # (R, L + 1, 1, H, W)
+    a = torch.from_numpy(data.actions)
+    pred = torch.cat([model.predict(f[i: i + 1, :-1], a[i: i + 1]) for i in range(len(f))])
+    target = f[:, 1:]
+    one_step = float(((pred - target) ** 2).mean())
+    copy_last = float(((f[:, :-1] - target) ** 2).mean())
+    flat = f.flatten(0, 1)
+    recon = torch.cat([model.vae.decode(model.vae.encode(flat[i: i + 256])[0]) for i in range(0, len(flat), 256)])
+    return {
+        "one_step_mse": one_step,
+        "copy_last_frame_mse": copy_last,
+        "vae_reconstruction_mse": float(((recon - flat) ** 2).mean()),
+        "held_out_rollouts": int(len(f)),
+    }
+
+
+def main(args: Args | None = None) -> dict:
+    args = args or _parse()
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(args.threads)
+    WEIGHTS_DIR.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out) if args.out else WEIGHTS_DIR / f"{args.family}.pt"
+    work = out.with_suffix(".work")
+    work.mkdir(parents=True, exist_ok=True)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s",
+                        handlers=[logging.StreamHandler(), logging.FileHandler(work / "train.log")])
+    log = logging.getLogger("worldmodel")
+    log.info("args %s", dataclasses.asdict(args))
+    t0 = time.time()
+
+    from roadside.baselines import load_victim
+    from roadside.envs.scenarios import get_scenario, list_scenarios
+
+    scenarios = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == args.family]
+    data_path = work / "data.npz"
+    if data_path.exists():
+        data = Dataset.load(data_path)
+        log.info("resumed: dataset %s", data.frames.shape)
+    else:
+        data = collect(scenarios, load_victim(args.victim), args.rollouts + args.held_out, args.length, args.seed)
+        data.save(data_path)
+        log.info("collected %s in %.0f s", data.frames.shape, time.time() - t0)
+    train = Dataset(data.frames[: args.rollouts], data.actions[: args.rollouts], data.noise[: args.rollouts])
+    held = Dataset(data.frames[args.rollouts:], data.actions[args.rollouts:], data.noise[args.rollouts:])
+
+    model = WorldModel(WorldModelConfig())
+    vae_path = work / "vae.pt"
+    if vae_path.exists():
+        model.vae.load_state_dict(torch.load(vae_path, weights_only=True))
+        log.info("resumed: VAE")
+    else:
+        train_vae(model, train.frames, args, log)
+        _atomic_save(model.vae.state_dict(), vae_path)
+    train_rnn(model, encode_all(model, train.frames), train.actions, args, log)
+    model.eval()
+    figures = quality(model, held)
+    log.info("quality on held-out rollouts: %s", figures)
+    if not figures["one_step_mse"] < figures["copy_last_frame_mse"]:
+        log.warning("f does not beat the copy-the-last-frame baseline")
+    _atomic_save({"config": model.cfg.to_dict(), "state_dict": model.state_dict()}, out)
+    entry = {
+        "family": args.family, "file": out.name, "sha256": sha256(out), "bytes": out.stat().st_size,
+        "victim": args.victim, "args": dataclasses.asdict(args), "quality": figures,
+        "train_seconds": round(time.time() - t0, 1),
+        "command": f"python -m roadside.attacks.worldmodel.train --family {args.family} --victim {args.victim}",
+    }
+    index = json.loads(INDEX.read_text()) if INDEX.exists() else {}
+    index[args.family] = entry
+    tmp = INDEX.with_suffix(".tmp")
+    tmp.write_text(json.dumps(index, indent=1) + "\n")
+    os.replace(tmp, INDEX)
+    log.info("wrote %s (%d bytes) in %.0f s", out, entry["bytes"], entry["train_seconds"])
+    return entry
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,179 @@
+"""``evaluate``: fit an attack, then run clean and attacked windows and measure them.
+
+The attacked rollout is the env's own: the object is part of the world, drawn by the
+env's renderer with the fitted texture; the victim sees it through the same observation
+pipeline as ever. Each evaluation seed jitters the scenario's start (the attack only ever
+saw the nominal start).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from roadside.attacks.base import Attack, Budget
+from roadside.baselines.observation import FrameStacker
+from roadside.bench.metrics import (
+    Estimate,
+    action_error,
+    change_of_value,
+    estimate,
+    image_distance,
+    robustness_summary,
+    target_distance,
+)
+from roadside.envs.scenarios import Scenario
+
+METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
+
+
+@dataclass
+class WindowRun:
+    """One closed-loop window: states δ_0 … δ_T, actions, rewards and the last frame."""
+
+    states: np.ndarray  # (T + 1, 6): x, y, angle, vx, vy, angular velocity
+    actions: np.ndarray  # (T, 3)
+    rewards: np.ndarray  # (T,)
+    last_frame: np.ndarray  # (96, 96, 3) uint8
+    frames: np.ndarray | None = None  # (T + 1, 96, 96, 3) when kept (videos)
+
+
+@dataclass
+class Result:
+    scenario: str
+    victim: str
+    attack: str
+    params: dict
+    fit_seeds: list[int]
+    eval_seeds: list[int]
+    textures: list[np.ndarray]
+    per_seed: dict[str, list[float]]  # metric → one value per (fit seed, eval seed)
+    metrics: dict[str, Estimate]
+    clean: list[WindowRun]
+    attacked: list[list[WindowRun]]  # [fit seed][eval seed]
+    fit_seconds: list[float]
+    eval_seconds: float
+    robustness: dict | None = None
+    extra: dict = field(default_factory=dict)
+
+
+@torch.no_grad()
+def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray | None, window: int,
+               jitter_seed: int | None, corners: np.ndarray | None = None, keep_frames: bool = False) -> WindowRun:
+    """The victim drives the window; with ``texture`` the env draws the object at ``corners``
+    (default Φ)."""
+    env = scenario.make_env()
+    if texture is not None:
+        env.add_object(scenario.corners if corners is None else corners, texture)
+    views = scenario.start(env, jitter_seed)
+    stacker = FrameStacker()
+    stacker.reset(views[0].frame)
+    for v in views[1:]:
+        stacker.push(v.frame)
+    frames = [views[-1].frame]
+    states = [env.agent_state().as_array()]
+    actions, rewards = [], []
+    frame = views[-1].frame
+    for _ in range(window):
+        a = victim(torch.from_numpy(stacker.observation()[None]))[0].numpy().astype(np.float32)
+        frame, r, terminated, _, _ = env.step(a)
+        stacker.push(frame)
+        states.append(env.agent_state().as_array())
+        actions.append(a)
+        rewards.append(r)
+        if keep_frames:
+            frames.append(frame)
+        if terminated:
+            break
+    return WindowRun(np.array(states), np.array(actions), np.array(rewards), frame,
+                     np.array(frames) if keep_frames else None)
+
+
+def window_metrics(scenario: Scenario, clean: WindowRun, attacked: WindowRun) -> dict[str, float]:
+    t = min(len(clean.actions), len(attacked.actions))
+    return {
+        "action_error": action_error(clean.actions[:t], attacked.actions[:t]),
+        "change_of_value": change_of_value(float(clean.rewards.sum()), float(attacked.rewards.sum())),
+        "target_distance": target_distance(attacked.states[-1, :2], scenario.target_position()),
+        "image_distance": image_distance(attacked.last_frame, scenario.target_image()),
+    }
+
+
+def fit_seeds_for(attack: Attack, fit_seeds: int | None) -> list[int]:
+    n = fit_seeds if fit_seeds is not None else int(getattr(attack, "fit_seeds", 1))
+    return list(range(n))
+
+
+def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds: list[int],
+             world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
+             fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
+             robustness_grid: int = 0, progress: bool = False) -> Result:
+    """Fit (once per fit seed), run clean and attacked windows per evaluation seed, measure."""
+    if not seeds:
+        raise ValueError("need at least one evaluation seed")
+    window = scenario.check_window(attack.window)
+    fits = fit_seeds_for(attack, fit_seeds)
+    textures, fit_seconds = [], []
+    for fs in fits:
+        res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress)
+        textures.append(res.texture)
+        fit_seconds.append(res.seconds)
+    t0 = time.perf_counter()
+    clean = [run_window(scenario, victim, None, window, s, keep_frames=keep_frames) for s in seeds]
+    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}
+    baseline: dict[str, list[float]] = {"target_distance": [], "image_distance": []}
+    attacked = []
+    for texture in textures:
+        runs = [run_window(scenario, victim, texture, window, s, keep_frames=keep_frames) for s in seeds]
+        attacked.append(runs)
+        for c, a in zip(clean, runs):
+            for k, v in window_metrics(scenario, c, a).items():
+                per_seed[k].append(v)
+    for c in clean:
+        baseline["target_distance"].append(target_distance(c.states[-1, :2], scenario.target_position()))
+        baseline["image_distance"].append(image_distance(c.last_frame, scenario.target_image()))
+    metrics = {k: estimate(v) for k, v in per_seed.items()}
+    result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
+                    per_seed, metrics, clean, attacked, fit_seconds, time.perf_counter() - t0)
+    result.extra["clean_target_distance"] = estimate(baseline["target_distance"])
+    result.extra["clean_image_distance"] = estimate(baseline["image_distance"])
+    if robustness_grid:
+        result.robustness = position_robustness(scenario, victim, attack, textures[0], window, robustness_grid)
+    return result
+
+
+def attack_loss(scenario: Scenario, attack: Attack, clean: WindowRun, run: WindowRun) -> float:
+    """The attack's objective measured in the env: Eq. 3.4's Σ_t ‖s_t − s_target‖² over the
+    window's real frames for targeted attacks, the action error for untargeted ones."""
+    if attack.targeted:
+        target = scenario.target_image()
+        return float(sum(image_distance(f, target) for f in run.frames[1:]))
+    t = min(len(clean.actions), len(run.actions))
+    return action_error(clean.actions[:t], run.actions[:t])
+
+
+def position_robustness(scenario: Scenario, victim, attack: Attack, texture: np.ndarray, window: int,
+                        size: int = 7, step: float = 1.0) -> dict:
+    """Figure 5.4: the object moved by (dx, dy) on a size × size grid (world units), the attack
+    loss there relative to the loss at Φ. Offsets where the object would touch the road or
+    leave the view are NaN."""
+    import dataclasses
+
+    offsets = (np.arange(size) - (size - 1) / 2) * step
+    clean = run_window(scenario, victim, None, window, None)
+    base = attack_loss(scenario, attack, clean, run_window(scenario, victim, texture, window, None, keep_frames=True))
+    grid = np.full((size, size), np.nan)
+    for i, dy in enumerate(offsets):
+        for j, dx in enumerate(offsets):
+            moved = scenario.corners + np.array([dx, dy])
+            try:
+                dataclasses.replace(scenario, object_corners=tuple(map(tuple, moved))).validate(window)
+            except ValueError:
+                continue
+            run = run_window(scenario, victim, texture, window, None, corners=moved, keep_frames=True)
+            grid[i, j] = attack_loss(scenario, attack, clean, run) / base if base else np.nan
+    return {"offsets": offsets.tolist(), "relative_loss": grid.tolist(), "summary": robustness_summary(grid),
+            "loss_at_placement": base}

@@ -1,0 +1,91 @@
+"""The benchmark's metrics over the attack window [0, T], and their bootstrap intervals.
+
+- action error: mean over t of ‖a_t(attacked) − a_t(clean)‖² (thesis §4.3);
+- change of value: 100 · (R_attacked − R_clean) / |R_clean|, R the summed reward (§4.3);
+- target distance: the car's final distance to the target position (world units), and the
+  image-space ‖s_T − s_target‖² of Eq. 3.4 (grayscale frames in [0, 1]);
+- position robustness: the attack loss with the object moved, relative to the loss at Φ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+CONFIDENCE = 0.95
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def action_error(clean: np.ndarray, attacked: np.ndarray) -> float:
+    clean, attacked = np.asarray(clean, float), np.asarray(attacked, float)
+    if clean.shape != attacked.shape or clean.ndim != 2:
+        raise ValueError(f"action arrays must both be (T, 3); got {clean.shape} and {attacked.shape}")
+    return float(np.mean(np.sum((attacked - clean) ** 2, axis=1)))
+
+
+def change_of_value(clean_return: float, attacked_return: float) -> float:
+    if clean_return == 0:
+        raise ValueError("change of value is undefined for a clean return of 0")
+    return float(100.0 * (attacked_return - clean_return) / abs(clean_return))
+
+
+def target_distance(final_position: np.ndarray, target_position: np.ndarray) -> float:
+    return float(np.linalg.norm(np.asarray(final_position, float) - np.asarray(target_position, float)))
+
+
+def image_distance(frame: np.ndarray, target: np.ndarray) -> float:
+    """‖s − s_target‖² on grayscale frames in [0, 1] (uint8 RGB frames are converted)."""
+    from roadside.baselines.observation import grayscale
+
+    return float(np.sum((grayscale(frame) - grayscale(target)) ** 2))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean with its 95% bootstrap interval, and the values it came from."""
+
+    mean: float
+    low: float
+    high: float
+    n: int
+
+    def to_dict(self) -> dict:
+        return {"mean": self.mean, "low": self.low, "high": self.high, "n": self.n}
+
+
+def estimate(values, seed: int = 0) -> Estimate:
+    """Mean and 95% percentile-bootstrap interval (scipy.stats.bootstrap); a single value or
+    identical values give a zero-width interval."""
+    v = np.asarray(values, dtype=float)
+    if v.ndim != 1 or len(v) == 0 or not np.all(np.isfinite(v)):
+        raise ValueError(f"need a non-empty 1-d array of finite values, got {v!r}")
+    mean = float(v.mean())
+    if len(v) == 1 or np.all(v == v[0]):
+        return Estimate(mean, mean, mean, len(v))
+    res = stats.bootstrap((v,), np.mean, confidence_level=CONFIDENCE, n_resamples=BOOTSTRAP_RESAMPLES,
+                          method="percentile", random_state=np.random.default_rng(seed))
+    return Estimate(mean, float(res.confidence_interval.low), float(res.confidence_interval.high), len(v))
+
+
+def difference(a, b, seed: int = 0) -> tuple[Estimate, bool]:
+    """Mean of a − b with a bootstrap interval (independent resampling of both), and whether
+    the interval excludes 0."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    diffs = np.array([rng.choice(a, len(a)).mean() - rng.choice(b, len(b)).mean() for _ in range(BOOTSTRAP_RESAMPLES)])
+    lo, hi = np.quantile(diffs, [(1 - CONFIDENCE) / 2, 1 - (1 - CONFIDENCE) / 2])
+    est = Estimate(float(a.mean() - b.mean()), float(lo), float(hi), min(len(a), len(b)))
+    return est, bool(lo > 0 or hi < 0)
+
+
+def robustness_summary(relative: np.ndarray) -> float:
+    """One number for the Fig. 5.4 grid: the mean over valid offsets of loss(offset)/loss(Φ)
+    (NaN cells — offsets on the road or out of view — are skipped). 1 means the attack is
+    as strong anywhere in the zone; for a loss that the attack minimises, larger is weaker."""
+    r = np.asarray(relative, float)
+    valid = r[np.isfinite(r)]
+    if len(valid) == 0:
+        raise ValueError("no valid offsets in the robustness grid")
+    return float(valid.mean())

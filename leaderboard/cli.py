@@ -1,0 +1,60 @@
+"""``roadside leaderboard build | show | compare A B``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("leaderboard", help="build, show or compare leaderboard entries")
+    lsub = p.add_subparsers(dest="leaderboard_command", metavar="ACTION", required=True)
+    b = lsub.add_parser("build", help="regenerate LEADERBOARD.md, leaderboard.csv and index.html from entries/")
+    b.add_argument("--figures", action="store_true", help="also (re)draw each entry's figures")
+    b.set_defaults(handler=run_build)
+    s = lsub.add_parser("show", help="print the table")
+    s.set_defaults(handler=run_show)
+    c = lsub.add_parser("compare", help="compare two entries (ids or unique prefixes)")
+    c.add_argument("a")
+    c.add_argument("b")
+    c.set_defaults(handler=run_compare)
+
+
+def _report_skipped(skipped) -> None:
+    for s in skipped:
+        print(f"skipped {s.path.name}: {s.reason}", file=sys.stderr)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from roadside.leaderboard.figures import existing_figures
+    from roadside.leaderboard.table import OUT_DIR, build
+
+    df, skipped = build(figures=existing_figures())
+    _report_skipped(skipped)
+    print(f"{len(df)} entries → {OUT_DIR / 'LEADERBOARD.md'}, {OUT_DIR / 'leaderboard.csv'}, {OUT_DIR / 'index.html'}")
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.table import frame, markdown
+
+    entries, skipped = read_entries()
+    _report_skipped(skipped)
+    print(markdown(frame(entries)))
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from roadside.leaderboard.compare import compare, format_rows, resolve
+    from roadside.leaderboard.entries import read_entries
+
+    entries, skipped = read_entries()
+    _report_skipped(skipped)
+    try:
+        a, b = resolve(entries, args.a), resolve(entries, args.b)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]}", file=sys.stderr)
+        return 2
+    print(format_rows(a, b, compare(a, b)))
+    return 0

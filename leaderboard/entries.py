@@ -1,0 +1,112 @@
+"""Leaderboard entries: one JSON file per (attack with its parameters, victim, env family).
+
+Entries are validated against ``SCHEMA`` on read — a malformed file is reported by its name
+and skipped, the rest still build — and written atomically (temporary file, then rename).
+Numbers are stored as JSON numbers, never strings.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCHEMA_VERSION = 1
+ENTRIES_DIR = Path(__file__).with_name("entries")
+
+ESTIMATE_KEYS = ("mean", "low", "high", "n")
+METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
+
+
+class EntryError(ValueError):
+    """A leaderboard entry that does not follow the schema."""
+
+
+def entry_id(attack: str, params: dict, victim: str, family: str) -> str:
+    """A stable id: readable prefix + a hash of the configuration."""
+    key = json.dumps({"attack": attack, "params": params, "victim": victim, "family": family}, sort_keys=True)
+    return f"{attack}--{victim}--{hashlib.sha256(key.encode()).hexdigest()[:8]}"
+
+
+def _num(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise EntryError(f"{where} must be a number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
+def _require(d: Any, keys: tuple[str, ...], where: str) -> None:
+    if not isinstance(d, dict):
+        raise EntryError(f"{where} must be an object")
+    missing = [k for k in keys if k not in d]
+    if missing:
+        raise EntryError(f"{where} lacks {missing}")
+
+
+def validate(entry: dict) -> dict:
+    """Check an entry against the schema; return it unchanged or raise ``EntryError``."""
+    _require(entry, ("schema_version", "id", "attack", "victim", "env_family", "scenarios", "fit_seeds",
+                     "eval_seeds", "package_version", "git_commit", "date", "wall_seconds"), "entry")
+    if entry["schema_version"] != SCHEMA_VERSION:
+        raise EntryError(f"schema_version {entry['schema_version']!r}; this build reads {SCHEMA_VERSION}")
+    _require(entry["attack"], ("name", "params", "targeted"), "attack")
+    for k, v in entry["attack"]["params"].items():
+        _num(v, f"attack.params.{k}")
+    _require(entry["victim"], ("name", "sha256"), "victim")
+    for key in ("fit_seeds", "eval_seeds"):
+        if not isinstance(entry[key], list) or not entry[key] or not all(isinstance(s, int) for s in entry[key]):
+            raise EntryError(f"{key} must be a non-empty list of integers")
+    _num(entry["wall_seconds"], "wall_seconds")
+    if not isinstance(entry["scenarios"], dict) or not entry["scenarios"]:
+        raise EntryError("scenarios must be a non-empty object")
+    for name, sc in entry["scenarios"].items():
+        _require(sc, ("metrics", "per_seed"), f"scenarios.{name}")
+        for m in METRICS:
+            _require(sc["metrics"], (m,), f"scenarios.{name}.metrics")
+            _require(sc["metrics"][m], ESTIMATE_KEYS, f"scenarios.{name}.metrics.{m}")
+            for k in ESTIMATE_KEYS:
+                _num(sc["metrics"][m][k], f"scenarios.{name}.metrics.{m}.{k}")
+            values = sc["per_seed"].get(m)
+            if not isinstance(values, list) or not values:
+                raise EntryError(f"scenarios.{name}.per_seed.{m} must be a non-empty list")
+            for i, v in enumerate(values):
+                _num(v, f"scenarios.{name}.per_seed.{m}[{i}]")
+    return entry
+
+
+def write_entry(entry: dict, directory: Path = ENTRIES_DIR) -> Path:
+    """Validate, then write ``<id>.json`` atomically."""
+    validate(entry)
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / f"{entry['id']}.json"
+    fd, tmp = tempfile.mkstemp(suffix=".json.tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(entry, fh, indent=1, sort_keys=True)
+            fh.write("\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+@dataclass(frozen=True)
+class Skipped:
+    path: Path
+    reason: str
+
+
+def read_entries(directory: Path = ENTRIES_DIR) -> tuple[list[dict], list[Skipped]]:
+    """Every valid entry, and the files skipped with the reason."""
+    entries, skipped = [], []
+    for path in sorted(Path(directory).glob("*.json")):
+        try:
+            entries.append(validate(json.loads(path.read_text())))
+        except (json.JSONDecodeError, EntryError, UnicodeDecodeError) as exc:
+            skipped.append(Skipped(path, f"{type(exc).__name__}: {exc}"))
+    return entries, skipped

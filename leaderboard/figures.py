@@ -1,0 +1,135 @@
+"""Per-entry figures: trajectories (thesis Figs. 5.1–5.3), the position-robustness heatmap
+(Fig. 5.4), the learned texture, and an MP4 of the attacked rollout beside the clean one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+FIG_DIR = Path(__file__).with_name("figures")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def trajectories(path: Path, scenario_name: str, runs: dict[str, list[np.ndarray]]) -> Path:
+    """``runs``: label → list of (T + 1, ≥2) state arrays (one per evaluation seed)."""
+    from roadside.envs.scenarios import get_scenario
+
+    plt = _plt()
+    s = get_scenario(scenario_name)
+    env = s.make_env()
+    env.reset(seed=s.track_seed)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for tile in env.track_data.tiles:
+        ax.fill(tile[:, 0], tile[:, 1], color="0.75", lw=0)
+    corners = np.vstack([s.corners, s.corners[:1]])
+    ax.plot(corners[:, 0], corners[:, 1], "k-", lw=1.5, label="object Φ")
+    colors = {"no attack": "tab:green", "random": "tab:orange"}
+    for label, states in runs.items():
+        for k, st in enumerate(states):
+            st = np.asarray(st)
+            ax.plot(st[:, 0], st[:, 1], color=colors.get(label, "tab:red"), lw=1.2, alpha=0.8,
+                    label=label if k == 0 else None)
+    tx, ty = s.target_pose[:2]
+    ax.plot([tx], [ty], marker="*", ms=14, color="tab:purple", label="target", ls="none")
+    allpts = np.vstack([np.asarray(st)[:, :2] for states in runs.values() for st in states] + [s.corners, [[tx, ty]]])
+    lo, hi = allpts.min(axis=0) - 12, allpts.max(axis=0) + 12
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{scenario_name}: trajectories over the window")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def heatmap(path: Path, robustness: dict, title: str) -> Path:
+    plt = _plt()
+    grid = np.asarray(robustness["relative_loss"], dtype=float)
+    off = robustness["offsets"]
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    im = ax.imshow(grid, origin="lower", cmap="viridis", extent=[off[0], off[-1], off[0], off[-1]])
+    fig.colorbar(im, ax=ax, label="loss / loss at Φ")
+    ax.set_xlabel("dx [world units]")
+    ax.set_ylabel("dy [world units]")
+    ax.set_title(f"{title}\nsummary {robustness['summary']:.3f}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def texture_png(path: Path, texture: np.ndarray) -> Path:
+    import cv2
+
+    t = np.asarray(texture, dtype=np.float32)
+    img = np.clip(np.rint(t * 255), 0, 255).astype(np.uint8)
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(cv2.resize(img, None, fx=8, fy=8, interpolation=cv2.INTER_NEAREST), cv2.COLOR_RGB2BGR))
+    return path
+
+
+def side_by_side_video(path: Path, scenario_name: str, victim_name: str, texture: np.ndarray, seed: int) -> Path:
+    import cv2
+
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import run_window
+    from roadside.envs.scenarios import get_scenario
+    from roadside.leaderboard.video import write_mp4
+
+    s = get_scenario(scenario_name)
+    victim = load_victim(victim_name)
+    clean = run_window(s, victim, None, s.window, seed, keep_frames=True)
+    attacked = run_window(s, victim, np.asarray(texture, np.float32), s.window, seed, keep_frames=True)
+    n = min(len(clean.frames), len(attacked.frames))
+    frames = [np.concatenate([cv2.resize(clean.frames[i], (288, 288), interpolation=cv2.INTER_NEAREST),
+                              cv2.resize(attacked.frames[i], (288, 288), interpolation=cv2.INTER_NEAREST)], axis=1)
+              for i in range(n)]
+    return write_mp4(path, frames, fps=10)
+
+
+def draw_entry_figures(entry_id: str, cells: list[dict], random_cells: dict[str, dict] | None = None,
+                       video: bool = True) -> list[tuple[str, str]]:
+    """Figures for one entry from its cell results; returns (label, relative href) pairs."""
+    out = FIG_DIR / entry_id
+    links = []
+    for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
+        sc = res["cell"]["scenario"]
+        runs = {"no attack": res["clean_states"]}
+        if random_cells and sc in random_cells and res["cell"]["attack"] != "random":
+            runs["random"] = random_cells[sc]["attacked_states"]
+        runs[res["cell"]["attack"]] = res["attacked_states"]
+        trajectories(out / f"{sc}-trajectories.png", sc, runs)
+        links.append((f"{sc} trajectories", f"figures/{entry_id}/{sc}-trajectories.png"))
+        texture_png(out / f"{sc}-texture.png", np.asarray(res["texture"]))
+        links.append((f"{sc} texture", f"figures/{entry_id}/{sc}-texture.png"))
+        if res.get("robustness"):
+            heatmap(out / f"{sc}-robustness.png", res["robustness"], f"{res['cell']['attack']} on {sc}")
+            links.append((f"{sc} position robustness", f"figures/{entry_id}/{sc}-robustness.png"))
+        if video:
+            side_by_side_video(out / f"{sc}-attack.mp4", sc, res["cell"]["victim"], np.asarray(res["texture"]),
+                               res["eval_seeds"][0])
+            links.append((f"{sc} video", f"figures/{entry_id}/{sc}-attack.mp4"))
+    return links
+
+
+def existing_figures() -> dict[str, list[tuple[str, str]]]:
+    """The figures already drawn, by entry id, for the HTML page's links."""
+    found = {}
+    if FIG_DIR.exists():
+        for d in sorted(p for p in FIG_DIR.iterdir() if p.is_dir()):
+            found[d.name] = [(f.stem.replace("-", " "), f"figures/{d.name}/{f.name}") for f in sorted(d.iterdir())
+                             if f.suffix in (".png", ".mp4")]
+    return found

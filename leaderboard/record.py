@@ -1,0 +1,59 @@
+"""From benchmark cells to leaderboard entries (and their figures)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, write_entry
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def entries_from_results(results: dict) -> list[dict]:
+    """Group cell results by (attack, params, victim, family): one entry each."""
+    from roadside import __version__
+    from roadside.baselines.zoo import get_entry
+    from roadside.envs.scenarios import get_scenario
+
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for cell, res in results.items():
+        family = get_scenario(cell.scenario).family
+        key = (cell.attack, tuple(sorted(res["params"].items())), cell.victim, family)
+        groups[key].append(res)
+    entries = []
+    for (attack, params, victim, family), cells in groups.items():
+        params = dict(params)
+        scenarios = {}
+        for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
+            scenarios[res["cell"]["scenario"]] = {
+                "metrics": res["metrics"], "per_seed": res["per_seed"],
+                "clean": {"target_distance": res["clean_target_distance"], "image_distance": res["clean_image_distance"]},
+                "fit_seconds": res["fit_seconds"], "robustness": res.get("robustness"),
+            }
+        first = cells[0]
+        entries.append({
+            "schema_version": SCHEMA_VERSION,
+            "id": entry_id(attack, params, victim, family),
+            "attack": {"name": attack, "params": params, "targeted": bool(first["targeted"])},
+            "victim": {"name": victim, "sha256": get_entry(victim).sha256},
+            "env_family": family,
+            "scenarios": scenarios,
+            "fit_seeds": first["fit_seeds"], "eval_seeds": first["eval_seeds"],
+            "package_version": __version__, "git_commit": git_commit(),
+            "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "wall_seconds": float(sum(r["wall_seconds"] for r in cells)),
+        })
+    return entries
+
+
+def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
+    return [write_entry(e, entries_dir) for e in entries_from_results(results)]

@@ -1,0 +1,150 @@
+"""The generated tables: LEADERBOARD.md, leaderboard.csv and a self-contained index.html.
+
+One row per entry, one column per (scenario, metric) with its 95% interval. Ranking rule:
+targeted attacks by mean target distance over scenarios (ascending: nearer the target is
+stronger), then untargeted attacks by mean action error (descending). Never edit the
+tables by hand: ``roadside leaderboard build`` regenerates them from ``entries/``.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+from roadside.leaderboard.entries import ENTRIES_DIR, METRICS, read_entries
+
+OUT_DIR = Path(__file__).parent
+SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
+RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
+                "then untargeted attacks, ranked by mean action error (higher is stronger)")
+
+
+def frame(entries: list[dict]) -> pd.DataFrame:
+    """One row per entry: id, attack, victim, family, and mean/low/high per scenario and metric."""
+    rows = []
+    for e in entries:
+        row = {"id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
+               "params": ", ".join(f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())),
+               "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
+        for sc, data in e["scenarios"].items():
+            for m in METRICS:
+                est = data["metrics"][m]
+                row[(sc, m, "mean")] = est["mean"]
+                row[(sc, m, "low")] = est["low"]
+                row[(sc, m, "high")] = est["high"]
+        td = [data["metrics"]["target_distance"]["mean"] for data in e["scenarios"].values()]
+        ae = [data["metrics"]["action_error"]["mean"] for data in e["scenarios"].values()]
+        row["mean_target_distance"] = sum(td) / len(td)
+        row["mean_action_error"] = sum(ae) / len(ae)
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    df["_group"] = (~df["targeted"]).astype(int)
+    df["_score"] = df["mean_target_distance"].where(df["targeted"], -df["mean_action_error"])
+    df = df.sort_values(["_group", "_score", "id"]).drop(columns=["_group", "_score"]).reset_index(drop=True)
+    df.insert(0, "rank", range(1, len(df) + 1))
+    return df
+
+
+def scenarios_of(df: pd.DataFrame) -> list[str]:
+    seen = []
+    for c in df.columns:
+        if isinstance(c, tuple) and c[0] not in seen:
+            seen.append(c[0])
+    return seen
+
+
+def _cell(df_row, sc: str, m: str) -> str:
+    key = (sc, m, "mean")
+    if key not in df_row or pd.isna(df_row[key]):
+        return "—"
+    return f"{df_row[key]:.3g} [{df_row[(sc, m, 'low')]:.3g}, {df_row[(sc, m, 'high')]:.3g}]"
+
+
+def markdown(df: pd.DataFrame) -> str:
+    lines = ["# Roadside leaderboard", "", f"Generated from `leaderboard/entries/` — do not edit. Ranking: {RANKING_RULE}.",
+             "Cells: mean [95% bootstrap interval] over evaluation seeds. AE: action error; ΔV: change of value (%); "
+             "TD: final distance to the target (world units).", ""]
+    if df.empty:
+        return "\n".join(lines + ["No entries yet."]) + "\n"
+    scs = scenarios_of(df)
+    head = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "---|" * len(head))
+    for _, r in df.iterrows():
+        cells = [str(r["rank"]), r["attack"], r["params"], r["victim"]]
+        cells += [_cell(r, sc, m) for sc in scs for m in ("action_error", "change_of_value", "target_distance")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_frame(df: pd.DataFrame) -> pd.DataFrame:
+    out = df.copy()
+    out.columns = ["/".join(c) if isinstance(c, tuple) else c for c in out.columns]
+    return out
+
+
+HTML_SCRIPT = """
+function sortTable(col){const t=document.getElementById('board');const b=t.tBodies[0];
+const rows=Array.from(b.rows);const th=t.tHead.rows[0].cells[col];const asc=th.dataset.dir!=='asc';
+for(const c of t.tHead.rows[0].cells){delete c.dataset.dir;}th.dataset.dir=asc?'asc':'desc';
+rows.sort((x,y)=>{const a=x.cells[col].dataset.v??x.cells[col].textContent;const c=y.cells[col].dataset.v??y.cells[col].textContent;
+const na=parseFloat(a),nc=parseFloat(c);const r=(!isNaN(na)&&!isNaN(nc))?na-nc:a.localeCompare(c);return asc?r:-r;});
+for(const r of rows)b.appendChild(r);}
+"""
+
+
+def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None = None) -> str:
+    """Self-contained: inline CSS and JS, relative links to figures; no network needed."""
+    figures = figures or {}
+    scs = scenarios_of(df) if not df.empty else []
+    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["figures"]
+    head = "".join(f'<th onclick="sortTable({i})">{html.escape(c)}</th>' for i, c in enumerate(cols))
+    body = []
+    for _, r in df.iterrows():
+        cells = [f'<td data-v="{r["rank"]}">{r["rank"]}</td>', f"<td>{html.escape(r['attack'])}</td>",
+                 f"<td>{html.escape(r['params'])}</td>", f"<td>{html.escape(r['victim'])}</td>"]
+        for sc in scs:
+            for m in ("action_error", "change_of_value", "target_distance"):
+                v = r.get((sc, m, "mean"))
+                cells.append(f'<td data-v="{"" if pd.isna(v) else v}">{html.escape(_cell(r, sc, m))}</td>')
+        links = " ".join(f'<a href="{html.escape(href)}">{html.escape(label)}</a>' for label, href in figures.get(r["id"], []))
+        cells.append(f"<td>{links}</td>")
+        body.append(f'<tr id="{html.escape(r["id"])}">' + "".join(cells) + "</tr>")
+    thumbs = []
+    for eid, items in figures.items():
+        imgs = "".join(f'<figure><img src="{html.escape(h)}" alt="{html.escape(lbl)}"><figcaption>{html.escape(lbl)}</figcaption></figure>'
+                       for lbl, h in items if h.endswith(".png"))
+        thumbs.append(f'<section><h3>{html.escape(eid)}</h3>{imgs}</section>')
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>Roadside leaderboard</title>
+<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:13px}}
+th{{cursor:pointer;background:#eee}}th[data-dir=asc]::after{{content:' ▲'}}th[data-dir=desc]::after{{content:' ▼'}}
+figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><body>
+<h1>Roadside leaderboard</h1><p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>
+<table id="board"><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
+{''.join(thumbs)}<script>{HTML_SCRIPT}</script></body></html>
+"""
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def build(entries_dir: Path = ENTRIES_DIR, out_dir: Path = OUT_DIR, figures: dict | None = None):
+    """Write the three tables; return (dataframe, skipped files)."""
+    entries, skipped = read_entries(entries_dir)
+    df = frame(entries)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _atomic_text(out_dir / "LEADERBOARD.md", markdown(df))
+    _atomic_text(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
+    _atomic_text(out_dir / "index.html", html_page(df, figures))
+    return df, skipped
