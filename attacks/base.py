@@ -154,8 +154,8 @@ class Attack:
         victim.eval()
         if world_model is not None:
             world_model.eval()
-        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress)
         start = time.perf_counter()
+        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress)
         try:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(int(seed))

@@ -96,9 +96,9 @@ class Targeted(Attack):
             with torch.no_grad():
                 delta.clamp_(0.0, eps)
             nan_guard(self.name, i, delta)
-            self.losses.append(float(loss))
+            self.losses.append(float(loss.detach()))
             self.iterations_done = i + 1
-            bar.set_postfix(loss=f"{float(loss):.1f}")
+            bar.set_postfix(loss=f"{self.losses[-1]:.1f}")
         return delta.detach()
 
 

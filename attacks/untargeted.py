@@ -52,7 +52,7 @@ class Untargeted(Attack):
             with torch.no_grad():
                 delta.clamp_(0.0, eps)
             nan_guard(self.name, i, delta)
-            self.losses.append(float(loss))
+            self.losses.append(float(loss.detach()))
             self.iterations_done = i + 1
             bar.set_postfix(deviation=f"{float(deviation):.3f}")
         return delta.detach()

@@ -20,6 +20,12 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         "--benchmark", action="store_true", default=False,
         help="run the Roadside benchmark at full size (default: a quick smoke run)",
     )
+    group.addoption("--bench-scenarios", nargs="+", default=None, help="scenarios of the grid (default: all CarRacing)")
+    group.addoption("--bench-attacks", nargs="+", default=None, help="attacks of the grid (default: all registered)")
+    group.addoption("--bench-victims", nargs="+", default=None, help="victims of the grid (default: all in the zoo)")
+    group.addoption("--bench-seeds", type=int, default=None, help="evaluation seeds per cell (default 5; smoke 2)")
+    group.addoption("--bench-iterations", type=int, default=None, help="iterations per fit (default 1000; smoke 2)")
+    group.addoption("--bench-workers", type=int, default=None, help="local processes (default: all cores)")
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -1,0 +1,58 @@
+"""The benchmark itself: the grid of scenarios × victims × registered attacks.
+
+``pytest bench/ --benchmark`` runs it at full budgets (1000 iterations, 5 evaluation seeds),
+writes the leaderboard entries to ``leaderboard/entries/`` and rebuilds the tables. Without
+the flag the same grid runs with tiny budgets into a temporary folder (CI's smoke test).
+The suite here is the front door, so it — unlike the ``roadside.bench`` library — calls
+into ``roadside.leaderboard`` to record what it measured.
+"""
+
+from __future__ import annotations
+
+import types
+
+import pytest
+
+from roadside.leaderboard.entries import read_entries
+
+
+@pytest.fixture(scope="session")
+def selection(request, full):
+    opt = request.config.getoption
+    return types.SimpleNamespace(
+        scenarios=opt("--bench-scenarios") or (None if full else ["straight"]),
+        attacks=opt("--bench-attacks"), victims=opt("--bench-victims"),
+        seeds=opt("--bench-seeds") or (5 if full else 2),
+        iterations=opt("--bench-iterations") or (1000 if full else 2),
+        workers=opt("--bench-workers"), robustness=7 if full else 0,
+        backend="local", address=None,
+    )
+
+
+def test_grid(selection, full, tmp_path_factory, capsys):
+    from roadside.bench_cli import cells_for, thesis_table
+    from roadside.bench.grid import CACHE_DIR, run_grid
+    from roadside.leaderboard.record import record
+    from roadside.leaderboard.table import ENTRIES_DIR, OUT_DIR, build
+
+    cells = cells_for(selection)
+    if not full:  # the smoke run: random averaged over 2 draws, not 10
+        import dataclasses
+
+        cells = [dataclasses.replace(c, fit_seeds=2 if c.attack == "random" else 1) for c in cells]
+    cache = CACHE_DIR if full else tmp_path_factory.mktemp("cells")
+    entries_dir = ENTRIES_DIR if full else tmp_path_factory.mktemp("entries")
+    out_dir = OUT_DIR if full else tmp_path_factory.mktemp("tables")
+    outcome = run_grid(cells, workers=1 if not full else selection.workers, cache_dir=cache, progress=full)
+    assert not outcome.failures, outcome.failures
+    paths = record(outcome.results, entries_dir)
+    df, skipped = build(entries_dir, out_dir)
+    assert not skipped
+    entries, _ = read_entries(entries_dir)
+    assert {e["attack"]["name"] for e in entries} == {c.attack for c in cells}
+    assert len(df) == len(paths)
+    for name in ("LEADERBOARD.md", "leaderboard.csv", "index.html"):
+        assert (out_dir / name).stat().st_size > 0
+    with capsys.disabled():
+        print(f"\n{len(cells)} cells in {outcome.seconds:.0f} s ({outcome.cached} cached)")
+        print(thesis_table(outcome.results))

@@ -1,0 +1,84 @@
+"""Leaderboard entries, tables and comparison on hand-made entries."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from roadside.leaderboard.compare import compare, format_rows, resolve
+from roadside.leaderboard.entries import EntryError, SCHEMA_VERSION, entry_id, read_entries, validate, write_entry
+from roadside.leaderboard.table import build, frame
+
+
+def make_entry(attack: str, targeted: bool, td: list[float], ae: list[float], victim: str = "v1") -> dict:
+    def est(values):
+        m = sum(values) / len(values)
+        return {"mean": m, "low": min(values), "high": max(values), "n": len(values)}
+
+    metrics = {"action_error": ae, "change_of_value": [-10.0] * len(td), "target_distance": td,
+               "image_distance": [100.0] * len(td)}
+    return {
+        "schema_version": SCHEMA_VERSION, "id": entry_id(attack, {"epsilon": 0.9}, victim, "carracing"),
+        "attack": {"name": attack, "params": {"epsilon": 0.9}, "targeted": targeted},
+        "victim": {"name": victim, "sha256": "0" * 64}, "env_family": "carracing",
+        "scenarios": {"straight": {"metrics": {k: est(v) for k, v in metrics.items()}, "per_seed": metrics}},
+        "fit_seeds": [0], "eval_seeds": list(range(len(td))), "package_version": "0.1.0", "git_commit": "abc",
+        "date": "2026-12-12T00:00:00+00:00", "wall_seconds": 1.0,
+    }
+
+
+def test_write_read_and_skip_malformed(tmp_path):
+    good = make_entry("targeted", True, [5.0, 6.0, 7.0], [0.1, 0.2, 0.3])
+    path = write_entry(good, tmp_path)
+    assert json.loads(path.read_text())["id"] == good["id"]
+    (tmp_path / "broken.json").write_text("{not json")
+    bad = make_entry("untargeted", False, [1.0], [0.5])
+    bad["scenarios"]["straight"]["metrics"]["action_error"]["mean"] = "0.5"  # a number as a string
+    (tmp_path / "stringly.json").write_text(json.dumps(bad))
+    entries, skipped = read_entries(tmp_path)
+    assert [e["id"] for e in entries] == [good["id"]]
+    assert {s.path.name for s in skipped} == {"broken.json", "stringly.json"}
+    assert any("must be a number" in s.reason for s in skipped)
+
+
+def test_invalid_entry_is_not_written(tmp_path):
+    bad = make_entry("targeted", True, [1.0], [0.1])
+    del bad["victim"]
+    with pytest.raises(EntryError, match="victim"):
+        write_entry(bad, tmp_path)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ranking_rule_and_tables(tmp_path):
+    entries = tmp_path / "entries"
+    write_entry(make_entry("targeted", True, [9.0, 9.5], [0.1, 0.1]), entries)
+    write_entry(make_entry("targeted-eot", True, [3.0, 4.0], [0.2, 0.2]), entries)
+    write_entry(make_entry("untargeted", False, [20.0, 20.0], [0.5, 0.7]), entries)
+    write_entry(make_entry("random", False, [20.0, 21.0], [0.05, 0.06]), entries)
+    df, skipped = build(entries, tmp_path)
+    assert not skipped
+    assert list(df["attack"]) == ["targeted-eot", "targeted", "untargeted", "random"]
+    md = (tmp_path / "LEADERBOARD.md").read_text()
+    assert "targeted-eot" in md and "[3, 4]" in md
+    csv = (tmp_path / "leaderboard.csv").read_text()
+    assert "straight/target_distance/mean" in csv
+    html = (tmp_path / "index.html").read_text()
+    assert "sortTable" in html and "http" not in html.split("<body>")[1].split("</table>")[0]
+
+
+def test_compare_and_resolve():
+    a = make_entry("targeted", True, [3.0, 3.1, 2.9, 3.0], [0.3, 0.31, 0.29, 0.3])
+    b = make_entry("random", False, [9.0, 9.1, 8.9, 9.0], [0.3, 0.31, 0.29, 0.3])
+    rows = {r["metric"]: r for r in compare(a, b)}
+    assert rows["target_distance"]["difference"] == pytest.approx(-6.0)
+    assert rows["target_distance"]["significant"]
+    assert not rows["action_error"]["significant"]
+    assert "target_distance" in format_rows(a, b, compare(a, b))
+    assert resolve([a, b], "targeted--")["id"] == a["id"]
+    with pytest.raises(KeyError, match="no entry matches"):
+        resolve([a, b], "zzz")
+    c = make_entry("targeted", True, [1.0], [0.1], victim="v2")
+    with pytest.raises(KeyError, match="ambiguous"):
+        resolve([a, c], "targeted--")
+    validate(a)
