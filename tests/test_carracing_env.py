@@ -205,3 +205,15 @@ def test_playfield_exit_terminates_with_minus_100():
         if terminated:
             break
     assert terminated and r == -100 and info["lap_finished"] is False
+
+
+def test_track_trace_keeps_the_lap_it_cuts():
+    """_trace keeps only the last laps; the lap cut from them is the one cut from all of them."""
+    from roadside.envs.carracing import track as T
+
+    for seed in range(20):
+        checkpoints, start_alpha = T._checkpoints(np.random.default_rng(seed))
+        kept, everything = T._trace(checkpoints), T._trace(checkpoints, keep_from_lap=0)
+        assert everything[-len(kept):] == kept
+        assert T._close_loop(kept, start_alpha) == T._close_loop(everything, start_alpha)
+    assert T._close_loop(kept[:10], start_alpha) is T.NO_LAP

@@ -107,6 +107,19 @@ def test_frames_look_like_gymnasium_at_100_poses(pair):
     assert mean <= 3.0
 
 
+def test_first_frame_after_reset_looks_like_gymnasium(pair):
+    """reset()'s observation (t = 0.02, zoomed out over the whole map) stays close."""
+    ref, ours = pair
+    diffs = []
+    for seed in range(10):
+        ref_frame = ref.reset(seed=seed)[0]
+        ours_frame = ours.reset(seed=seed)[0]
+        diffs.append(np.abs(ours_frame.astype(int) - ref_frame.astype(int)).mean())
+    mean = float(np.mean(diffs))
+    print(f"first frame after reset: mean absolute pixel difference over 10 seeds: {mean:.3f} (max {max(diffs):.3f})")
+    assert mean <= 4.0
+
+
 def test_frames_look_like_gymnasium_while_driving(pair):
     """Indicators, zoom, visited-tile colours: frames of the same drive stay close."""
     ref, ours = pair

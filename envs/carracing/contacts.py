@@ -20,6 +20,7 @@ import numpy as np
 import pymunk
 
 from roadside.envs.carracing.constants import POLYGON_RADIUS
+from roadside.envs.carracing.track import quad_extents
 
 SKIN = 2 * POLYGON_RADIUS
 CAR_RADIUS = 3.5  # [world units] bounds every car part's distance from the hull origin
@@ -41,9 +42,8 @@ class TileSensors:
         self.car = car
         self.tiles = tiles
         self.on_touch = on_touch
-        centers = tiles.mean(axis=1)
-        self._centers = centers
-        reach = np.sqrt(((tiles - centers[:, None]) ** 2).sum(axis=2).max(axis=1)) + CAR_RADIUS + SKIN + MARGIN
+        self._centers, r2 = quad_extents(tiles)
+        reach = np.sqrt(r2) + CAR_RADIUS + SKIN + MARGIN
         self._reach2 = reach * reach
         self._added = np.zeros(len(tiles), dtype=bool)
         self._tile_of: dict[pymunk.Shape, int] = {}

@@ -28,6 +28,7 @@ from roadside.envs.carracing.constants import (
     SIZE,
     STATE_H,
     STATE_W,
+    TRACK_DETAIL_STEP,
     VIDEO_H,
     VIDEO_W,
     WHEEL_COLOR,
@@ -39,12 +40,14 @@ from roadside.envs.carracing.constants import (
     WINDOW_W,
     ZOOM,
 )
+from roadside.envs.carracing.track import quad_extents
 
 SUPERSAMPLE = 4  # canvas pixels per output pixel along each axis
 SHIFT = 4  # fractional bits of the fixed-point vertices handed to cv2.fillPoly
 ONE = 1 << SHIFT
 BAR_TOP = WINDOW_H - 5 * WINDOW_H / 40.0  # [window px] top of the black indicator bar
 KERB_LAYER = 1 << 24  # added to kerbs' colour keys: sorted by key, kerbs come after tiles
+FAR_TILE_PX = 1.0  # [output px] views where a tile is shorter draw the road in one fill
 
 
 def _grass_grid() -> np.ndarray:
@@ -83,14 +86,23 @@ class Scene:
     grass_color: tuple[int, int, int]
 
     def __post_init__(self):
-        ground = np.concatenate([self.tiles, self.borders.reshape(-1, 4, 2)])
-        homogeneous = np.concatenate([ground, np.ones(ground.shape[:2] + (1,))], axis=2)
-        object.__setattr__(self, "ground", homogeneous)  # (N + M, 4, 3): tiles, then kerbs
-        centers = ground.mean(axis=1)
+        n = len(self.tiles)
+        borders = self.borders.reshape(-1, 4, 2)
+        ground = np.empty((n + len(borders), 4, 3))  # homogeneous: tiles, then kerbs
+        ground[:n, :, :2] = self.tiles
+        ground[n:, :, :2] = borders
+        ground[:, :, 2] = 1.0
+        object.__setattr__(self, "ground", ground)
+        centers, r2 = quad_extents(np.concatenate([self.tiles, borders]))
         object.__setattr__(self, "ground_centers", centers)
-        reach = np.sqrt(((ground - centers[:, None]) ** 2).sum(axis=2).max()) if len(ground) else 0.0
-        object.__setattr__(self, "ground_reach", float(reach))  # farthest vertex from its centre
-        object.__setattr__(self, "kerb_keys", _color_keys(self.border_colors.reshape(-1, 3)) + KERB_LAYER)
+        object.__setattr__(self, "ground_reach", math.sqrt(r2.max()) if len(r2) else 0.0)  # farthest vertex
+        keys = _color_keys(self.border_colors.reshape(-1, 3))
+        object.__setattr__(self, "kerb_keys", keys + KERB_LAYER)
+        groups = [((k >> 16, (k >> 8) & 255, k & 255), np.flatnonzero(keys == k)) for k in np.unique(keys).tolist()]
+        object.__setattr__(self, "kerb_groups", groups)  # (colour, kerb indices)
+        # The road's two edges as closed polylines (tile i spans track points i - 1 and i):
+        # filled together (even-odd) they cover exactly the pixels the tiles cover.
+        object.__setattr__(self, "road_edges", np.ascontiguousarray(ground[:n, :2].transpose(1, 0, 2)))
 
 
 @dataclass(frozen=True)
@@ -192,8 +204,10 @@ def _warp_ground(canvas: np.ndarray, scene: Scene, cam: tuple[float, ...]) -> No
     """Background and grass in one nearest-neighbour warp; black beyond the playfield, as
     gymnasium leaves its surface there."""
     # canvas → world → cell coordinates whose integer parts index the grid (centres at +0.5)
-    cells = np.array([[1 / GRASS_DIM, 0, GRID_CELLS / 2 - 0.5], [0, 1 / GRASS_DIM, GRID_CELLS / 2 - 0.5], [0, 0, 1]])
-    m = (cells @ np.linalg.inv(_matrix(cam)))[:2]
+    a, b, c, d, e, f = cam
+    k = 1.0 / (GRASS_DIM * (a * e - b * d))  # the camera's inverse, scaled to cells
+    half = GRID_CELLS / 2 - 0.5
+    m = np.array([[e * k, -b * k, (b * f - c * e) * k + half], [-d * k, a * k, (c * d - a * f) * k + half]])
     h, w = canvas.shape[:2]
     cv2.warpAffine(
         _ground_grid(scene.bg_color, scene.grass_color), m, (w, h), dst=canvas,
@@ -209,11 +223,12 @@ def _grass_range(lo: float, hi: float) -> tuple[int, int]:
 
 
 def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: tuple[float, ...],
-                view_center: tuple[float, float], view_radius: float) -> None:
+                view_center: tuple[float, float], view_radius: float, merge_road: bool = False) -> None:
     """Background, grass patches, road tiles and kerbs, in gymnasium's order.
 
     Only polygons whose centres lie within ``view_radius`` (world units) plus the largest
     polygon's reach of the view's centre are drawn: the rest would fall off the canvas.
+    ``merge_road`` fills the whole road at once in its mean colour (see ``_draw_road``).
     """
     h, w = canvas.shape[:2]
     corners = [_unproject(cam, px, py) for px, py in ((0.0, 0.0), (w, 0.0), (w, h), (0.0, h))]
@@ -230,6 +245,9 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
             cv2.fillPoly(canvas, _to_int(grass).reshape(-1, 4, 2), scene.grass_color, cv2.LINE_8, SHIFT)
     else:
         _warp_ground(canvas, scene, cam)
+    if merge_road:
+        _draw_road(canvas, scene, tile_colors, fixed)
+        return
     cx, cy = view_center
     d = scene.ground_centers - (cx, cy)
     idx = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (view_radius + scene.ground_reach) ** 2)
@@ -246,6 +264,25 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
         key = keys[start] & (KERB_LAYER - 1)
         cv2.fillPoly(canvas, pts[start:end], (key >> 16, (key >> 8) & 255, key & 255), cv2.LINE_8, SHIFT)
         start = end
+
+
+def _draw_road(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, fixed: np.ndarray) -> None:
+    """The road as one fill of its two edges, then the kerbs: for far views.
+
+    Where a tile is a fraction of an output pixel long, an output pixel averages several
+    tiles' shades anyway; filling the outline covers the tiles' very pixels in one polygon
+    instead of hundreds (the same mask for 200 seeds checked; where a road overlapped itself,
+    even-odd filling would leave the overlap out), and the mean shade stands in for theirs.
+    """
+    if len(scene.tiles):
+        color = tuple(int(round(v)) for v in tile_colors.mean(axis=0).tolist())
+        cv2.fillPoly(canvas, _to_int(scene.road_edges @ fixed), color, cv2.LINE_8, SHIFT)
+    n = len(scene.tiles)
+    if len(scene.ground) == n:
+        return
+    pts = _to_int(scene.ground[n:] @ fixed)
+    for color, i in scene.kerb_groups:
+        cv2.fillPoly(canvas, pts[i], color, cv2.LINE_8, SHIFT)
 
 
 # Car -------------------------------------------------------------------------------------
@@ -423,14 +460,15 @@ def render(scene: Scene, tile_colors: np.ndarray, car: CarView, t: float, reward
            size: tuple[int, int], supersample: int, particles: bool) -> np.ndarray:
     """One frame of ``size = (width, height)``: the car-centred, rotated view with indicators."""
     width, height = size
-    cw, ch = width * supersample, height * supersample
     zoom = zoom_at(t)
+    far = zoom * TRACK_DETAIL_STEP * height / WINDOW_H < FAR_TILE_PX
+    cw, ch = width * supersample, height * supersample
     cam = camera(car.x, car.y, car.angle, zoom, cw, ch)
     canvas = np.empty((ch, cw, 3), dtype=np.uint8)
     # The window's centre in world coordinates, and the radius of a circle around the window.
     center = _unproject(cam, cw / 2, ch / 2)
     radius = math.hypot(WINDOW_W / 2, WINDOW_H / 2) / zoom
-    draw_ground(canvas, scene, tile_colors, cam, center, radius)
+    draw_ground(canvas, scene, tile_colors, cam, center, radius, merge_road=far)
     draw_car(canvas, car, cam, particles)
     draw_indicators(canvas, car, reward)
     return shrink(canvas, width, height)
