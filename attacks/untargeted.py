@@ -54,5 +54,5 @@ class Untargeted(Attack):
             nan_guard(self.name, i, delta)
             self.losses.append(float(loss.detach()))
             self.iterations_done = i + 1
-            bar.set_postfix(deviation=f"{float(deviation):.3f}")
+            bar.set_postfix(deviation=f"{-self.losses[-1]:.3f}")
         return delta.detach()

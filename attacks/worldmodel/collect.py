@@ -42,35 +42,46 @@ def _gray_u8(frame: np.ndarray) -> np.ndarray:
 
 
 def collect(scenarios: list[Scenario], policy, rollouts: int, length: int = 80, seed: int = 0,
-            progress: bool = True) -> Dataset:
-    """Roll ``policy`` (a torch module on (B, 4, 96, 96)) out ``rollouts`` times."""
+            progress: bool = True, batch: int = 8) -> Dataset:
+    """Roll ``policy`` (a torch module on (B, 4, 96, 96)) out ``rollouts`` times, ``batch``
+    rollouts in lockstep so that the policy runs on batches."""
     rng = np.random.default_rng(seed)
     frames = np.zeros((rollouts, length + 1, 96, 96), dtype=np.uint8)
     actions = np.zeros((rollouts, length, 3), dtype=np.float32)
     noise = np.zeros(rollouts, dtype=np.float32)
-    envs = {s.name: s.make_env() for s in scenarios}
     low, high = np.array([-1, 0, 0], np.float32), np.array([1, 1, 1], np.float32)
-    for r in tqdm(range(rollouts), desc="world-model rollouts", disable=not progress):
-        scenario = scenarios[r % len(scenarios)]
-        env = envs[scenario.name]
-        rho = NOISE_LEVELS[(r // len(scenarios)) % len(NOISE_LEVELS)]
-        noise[r] = rho
-        jitter = None if r < len(scenarios) else int(rng.integers(1, 2**31))
-        views = scenario.start(env, jitter)
-        stacker = FrameStacker()
-        stacker.reset(views[0].frame)
-        for v in views[1:]:
-            stacker.push(v.frame)
-        frames[r, 0] = _gray_u8(views[-1].frame)
+    jitters = [None if r < len(scenarios) else int(rng.integers(1, 2**31)) for r in range(rollouts)]
+    bar = tqdm(total=rollouts, desc="world-model rollouts", disable=not progress)
+    for first in range(0, rollouts, batch):
+        ids = list(range(first, min(first + batch, rollouts)))
+        envs, stackers, alive = [], [], []
+        for r in ids:
+            scenario = scenarios[r % len(scenarios)]
+            noise[r] = NOISE_LEVELS[(r // len(scenarios)) % len(NOISE_LEVELS)]
+            env = scenario.make_env()
+            views = scenario.start(env, jitters[r])
+            stacker = FrameStacker()
+            stacker.reset(views[0].frame)
+            for v in views[1:]:
+                stacker.push(v.frame)
+            frames[r, 0] = _gray_u8(views[-1].frame)
+            envs.append(env)
+            stackers.append(stacker)
+            alive.append(True)
         for t in range(length):
+            obs = torch.from_numpy(np.stack([st.observation() for st in stackers]))
             with torch.no_grad():
-                a = policy(torch.from_numpy(stacker.observation()[None]))[0].numpy()
-            a = np.clip(a + rng.standard_normal(3).astype(np.float32) * rho, low, high)
-            frame, _, terminated, _, _ = env.step(a)
-            stacker.push(frame)
-            frames[r, t + 1] = _gray_u8(frame)
-            actions[r, t] = a
-            if terminated:  # left the playfield: hold the last frame
-                frames[r, t + 2:] = frames[r, t + 1]
-                break
+                batch_actions = policy(obs).numpy()
+            for k, r in enumerate(ids):
+                if not alive[k]:  # left the playfield: hold the last frame
+                    frames[r, t + 1] = frames[r, t]
+                    continue
+                a = np.clip(batch_actions[k] + rng.standard_normal(3).astype(np.float32) * noise[r], low, high)
+                frame, _, terminated, _, _ = envs[k].step(a)
+                stackers[k].push(frame)
+                frames[r, t + 1] = _gray_u8(frame)
+                actions[r, t] = a
+                alive[k] = not terminated
+        bar.update(len(ids))
+    bar.close()
     return Dataset(frames, actions, noise)
