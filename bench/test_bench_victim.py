@@ -1,7 +1,10 @@
 """Inference speed of the shipped CarRacing victim: batched forward passes on CPU.
 
 ``pytest bench/ --benchmark`` asserts ≥ 2000 frames/s (one frame = one (4, 96, 96) stack
-→ one action) at batch 64 on 2 CPU threads; without the flag it runs once and prints.
+→ one action) at batch 64 on one CPU thread; without the flag it runs once and prints.
+One thread, because on a shared machine two OpenMP threads contending with another job
+ran ~8x slower (485 vs 4009 frames/s measured side by side) — the figure should not
+depend on the neighbours.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ TARGET_FPS = 2000.0
 
 @pytest.fixture(scope="module")
 def victim_and_batch():
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     victim = load_victim(NAME)
     env = VictimObservation(gym.make("roadside/CarRacing-v0"))
     obs, _ = env.reset(seed=100000)
