@@ -63,9 +63,10 @@ class Targeted(Attack):
     def loss(self, ctx: AttackContext, roll, texture: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         stacks = attacked_stacks(roll, texture)
         actions = ctx.victim(stacks)  # (T, 3), differentiable in the texture
+        frames = clean_gray_frames(roll, 0, len(actions))[None]  # s_0 … s_{T-1}
         with torch.no_grad():
-            z = ctx.world_model.encode_frames(clean_gray_frames(roll, 0, roll.window)[None])
-        predicted = ctx.world_model.predict_from_latents(z, actions[None])[0]  # ŝ_1 … ŝ_T
+            z = ctx.world_model.encode_frames(frames)
+        predicted = ctx.world_model.predict_from_latents(z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
         return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
 
     def fit(self, ctx: AttackContext):

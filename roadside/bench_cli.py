@@ -90,11 +90,33 @@ def run(args: argparse.Namespace) -> int:
         from roadside.leaderboard.table import build
 
         paths = record(outcome.results)
-        build()
-        print(f"wrote {len(paths)} leaderboard entries; tables rebuilt")
+        draw_figures(outcome.results)
+        from roadside.leaderboard.figures import existing_figures
+
+        build(figures=existing_figures())
+        print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
     if args.what == "thesis":
         print(thesis_table(outcome.results))
     return 1 if outcome.failures else 0
+
+
+def draw_figures(results: dict) -> None:
+    """Each entry's figures; trajectories also show the random baseline of the same victim."""
+    from collections import defaultdict
+
+    from roadside.leaderboard.entries import entry_id
+    from roadside.leaderboard.figures import draw_entry_figures
+    from roadside.envs.scenarios import get_scenario
+
+    groups = defaultdict(list)
+    randoms = defaultdict(dict)
+    for cell, res in results.items():
+        family = get_scenario(cell.scenario).family
+        groups[entry_id(cell.attack, res["params"], cell.victim, family)].append(res)
+        if cell.attack == "random":
+            randoms[cell.victim][cell.scenario] = res
+    for eid, cells in groups.items():
+        draw_entry_figures(eid, cells, randoms[cells[0]["cell"]["victim"]])
 
 
 def thesis_table(results: dict) -> str:

@@ -4,6 +4,11 @@ Shaped for the victims' 96×96 grayscale frames (thesis §3.2.2 "tweaked for 96�
 VAE maps a frame to a latent z (32-d); the MDN-RNN (an LSTM over (z_t, a_t)) outputs a
 mixture of 5 Gaussians over z_{t+1}. ``WorldModel.predict`` decodes the mixture's mean, so
 the prediction is a deterministic, differentiable function of the actions.
+
+The prediction is residual: ŝ_{t+1} = s_t + D(ẑ_{t+1}) − D(z_t), the decoded change added to
+the real frame. Frames 1/50 s apart differ little, so decoding ẑ_{t+1} directly loses to
+copying s_t (the VAE's reconstruction error alone is larger than the frame-to-frame
+change); the residual form keeps everything the VAE cannot reconstruct from s_t itself.
 """
 
 from __future__ import annotations
@@ -123,8 +128,7 @@ class WorldModel(nn.Module):
         The LSTM runs along the sequence from a zero state; the mixture's mean latent is
         decoded. Differentiable in ``actions`` (and in ``frames``).
         """
-        b, t = frames.shape[:2]
-        return self.predict_from_latents(self.encode_frames(frames), actions)
+        return self.predict_from_latents(self.encode_frames(frames), actions, frames)
 
     def encode_frames(self, frames: torch.Tensor) -> torch.Tensor:
         """(B, T, 1, 96, 96) → the VAE's mean latents (B, T, d)."""
@@ -132,10 +136,14 @@ class WorldModel(nn.Module):
         mu, _ = self.vae.encode(frames.flatten(0, 1))
         return mu.view(b, t, -1)
 
-    def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
         b, t = z.shape[:2]
         logits, mean, _, _ = self.rnn(z, actions)
         weights = torch.softmax(logits, dim=-1).unsqueeze(-1)
         z_next = (weights * mean).sum(dim=-2)
-        return self.vae.decode(z_next.flatten(0, 1)).view(b, t, 1, self.cfg.image, self.cfg.image)
+        size = (b, t, 1, self.cfg.image, self.cfg.image)
+        decoded_next = self.vae.decode(z_next.flatten(0, 1)).view(size)
+        with torch.no_grad():
+            decoded_now = self.vae.decode(z.flatten(0, 1)).view(size)
+        return (frames + decoded_next - decoded_now).clamp(0.0, 1.0)

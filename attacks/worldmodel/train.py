@@ -168,8 +168,10 @@ def main(args: Args | None = None) -> dict:
     from roadside.envs.scenarios import get_scenario, list_scenarios
 
     scenarios = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == args.family]
+    resumed = []
     data_path = work / "data.npz"
     if data_path.exists():
+        resumed.append("data")
         data = Dataset.load(data_path)
         log.info("resumed: dataset %s", data.frames.shape)
     else:
@@ -182,6 +184,7 @@ def main(args: Args | None = None) -> dict:
     model = WorldModel(WorldModelConfig())
     vae_path = work / "vae.pt"
     if vae_path.exists():
+        resumed.append("vae")
         model.vae.load_state_dict(torch.load(vae_path, weights_only=True))
         log.info("resumed: VAE")
     else:
@@ -198,6 +201,7 @@ def main(args: Args | None = None) -> dict:
         "family": args.family, "file": out.name, "sha256": sha256(out), "bytes": out.stat().st_size,
         "victim": args.victim, "args": dataclasses.asdict(args), "quality": figures,
         "train_seconds": round(time.time() - t0, 1),
+        "resumed_stages": resumed,  # stages loaded from an earlier run: their time is not in train_seconds
         "command": f"python -m roadside.attacks.worldmodel.train --family {args.family} --victim {args.victim}",
     }
     index = json.loads(INDEX.read_text()) if INDEX.exists() else {}
