@@ -18,7 +18,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +31,7 @@ class Cell:
     scenario: str
     victim: str
     attack: str
-    params: dict = field(default_factory=dict)
+    params: tuple = ()  # sorted (name, value) pairs: cells are hashable and order-free
     eval_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     fit_seeds: int | None = None  # None: the attack's own default (10 for random)
     iterations: int = 1000
@@ -82,7 +82,7 @@ def run_cell(cell: Cell) -> dict:
     start = time.perf_counter()
     scenario = get_scenario(cell.scenario)
     victim = load_victim(cell.victim)
-    attack = get_attack(cell.attack, **cell.params)
+    attack = get_attack(cell.attack, **dict(cell.params))
     world_model = load_world_model(scenario.family) if scenario.family in list_world_models() else None
     res = evaluate(scenario, victim, attack, list(cell.eval_seeds), world_model=world_model,
                    budget=Budget(iterations=cell.iterations), fit_seeds=cell.fit_seeds, victim_name=cell.victim,

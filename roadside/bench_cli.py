@@ -62,7 +62,7 @@ def cells_for(args) -> list:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                cells.append(Cell(s, v, a, {}, tuple(range(args.seeds)), None, args.iterations,
+                cells.append(Cell(s, v, a, (), tuple(range(args.seeds)), None, args.iterations,
                                   args.robustness if a.startswith("targeted") else 0))
     return cells
 
@@ -136,7 +136,7 @@ def ablation(args) -> int:
     from roadside.bench.grid import Cell
 
     victims = args.victims or ["carracing-ppo-bc"]
-    cells = [Cell("straight", victims[0], "targeted", {"epsilon": e, "window": t}, tuple(range(args.seeds)), None,
+    cells = [Cell("straight", victims[0], "targeted", (("epsilon", e), ("window", t)), tuple(range(args.seeds)), None,
                   args.iterations) for (e, t) in THESIS_TABLE_5_3]
     outcome = execute(cells, args)
     print("Table 5.3 — straight: attack loss (final-frame ‖s_T − s_target‖² / pixels) and action error; thesis in ()")
@@ -144,7 +144,7 @@ def ablation(args) -> int:
     for e in (0.1, 0.3, 0.5, 0.9):
         row = []
         for t in (15, 25, 30):
-            res = next((r for c, r in outcome.results.items() if c.params == {"epsilon": e, "window": t}), None)
+            res = next((r for c, r in outcome.results.items() if dict(c.params) == {"epsilon": e, "window": t}), None)
             lt, at = THESIS_TABLE_5_3[(e, t)]
             if res is None:
                 row.append(f"{'failed':>30s}")
