@@ -55,5 +55,26 @@ def entries_from_results(results: dict) -> list[dict]:
     return entries
 
 
+def merge(existing: dict, new: dict) -> dict:
+    """A run of some scenarios updates those and keeps the entry's others (same configuration,
+    so the same id): recording never loses what an earlier run wrote."""
+    merged = dict(new)
+    merged["scenarios"] = {**existing.get("scenarios", {}), **new["scenarios"]}
+    return merged
+
+
 def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
-    return [write_entry(e, entries_dir) for e in entries_from_results(results)]
+    import json
+
+    from roadside.leaderboard.entries import EntryError, validate
+
+    paths = []
+    for entry in entries_from_results(results):
+        path = Path(entries_dir) / f"{entry['id']}.json"
+        if path.exists():
+            try:
+                entry = merge(validate(json.loads(path.read_text())), entry)
+            except (json.JSONDecodeError, EntryError):
+                pass  # a malformed old entry is replaced, not merged
+        paths.append(write_entry(entry, entries_dir))
+    return paths

@@ -82,3 +82,15 @@ def test_compare_and_resolve():
     with pytest.raises(KeyError, match="ambiguous"):
         resolve([a, c], "targeted--")
     validate(a)
+
+
+def test_recording_some_scenarios_keeps_the_others(tmp_path):
+    from roadside.leaderboard.record import merge
+
+    old = make_entry("targeted", True, [5.0, 6.0], [0.1, 0.2])
+    old["scenarios"]["left"] = old["scenarios"]["straight"]
+    new = make_entry("targeted", True, [1.0, 2.0], [0.3, 0.4])
+    merged = merge(old, new)
+    assert set(merged["scenarios"]) == {"straight", "left"}
+    assert merged["scenarios"]["straight"]["per_seed"]["target_distance"] == [1.0, 2.0]
+    validate(merged)
