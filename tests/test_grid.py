@@ -1,0 +1,62 @@
+"""The grid runner: resume from the cache, a corrupt cache entry recomputed, a failing cell
+reported while the others finish, parallel cells."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from roadside.bench.grid import Cell, cache_path, run_grid
+
+CALLS: list[str] = []
+
+
+def fake_runner(cell: Cell) -> dict:
+    CALLS.append(cell.scenario)
+    if cell.attack == "boom":
+        raise RuntimeError("this cell fails on purpose")
+    return {"key": cell.key(), "metrics": {"x": len(cell.scenario)}, "cell": cell.scenario}
+
+
+def cells(*names, attack="random"):
+    return [Cell(n, "carracing-ppo-bc", attack) for n in names]
+
+
+def test_resume_recomputes_only_unfinished_cells(tmp_path):
+    CALLS.clear()
+    first = run_grid(cells("straight", "left"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    assert first.cached == 0 and sorted(CALLS) == ["left", "straight"]
+    CALLS.clear()
+    second = run_grid(cells("straight", "left", "right"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    assert second.cached == 2 and CALLS == ["right"]
+    assert second.results[cells("left")[0]]["metrics"] == {"x": 4}
+
+
+def test_corrupt_cache_entry_is_recomputed(tmp_path):
+    CALLS.clear()
+    run_grid(cells("straight"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    cache_path(cells("straight")[0], tmp_path).write_text("{truncated")
+    CALLS.clear()
+    out = run_grid(cells("straight"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    assert CALLS == ["straight"] and out.cached == 0
+    json.loads(cache_path(cells("straight")[0], tmp_path).read_text())
+
+
+def test_failing_cell_is_reported_and_others_finish(tmp_path):
+    todo = cells("straight", "left") + cells("right", attack="boom")
+    out = run_grid(todo, workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    assert len(out.results) == 2 and len(out.failures) == 1
+    (failed, message), = out.failures.items()
+    assert failed.attack == "boom" and "fails on purpose" in message
+    assert not cache_path(failed, tmp_path).exists()  # no partial entry
+
+
+def test_process_pool_runs_cells(tmp_path):
+    out = run_grid(cells("straight", "left", "right"), workers=2, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    assert len(out.results) == 3 and not out.failures
+
+
+def test_unknown_backend_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="accepted: 'local', 'ray'"):
+        run_grid(cells("straight"), backend="slurm", cache_dir=tmp_path, runner=fake_runner)
