@@ -60,3 +60,18 @@ def test_process_pool_runs_cells(tmp_path):
 def test_unknown_backend_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="accepted: 'local', 'ray'"):
         run_grid(cells("straight"), backend="slurm", cache_dir=tmp_path, runner=fake_runner)
+
+
+def test_ray_backend_on_a_local_instance(tmp_path):
+    ray = pytest.importorskip("ray")
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(__import__(__name__))  # the test module is not importable by workers
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+    try:
+        todo = cells("straight", "left") + cells("right", attack="boom")
+        out = run_grid(todo, backend="ray", cache_dir=tmp_path, progress=False, runner=fake_runner)
+        assert len(out.results) == 2 and len(out.failures) == 1
+        assert "fails on purpose" in next(iter(out.failures.values()))
+    finally:
+        ray.shutdown()
