@@ -144,6 +144,35 @@ class Attack:
         """Return the texture Δs for ``ctx.scenario``: ``object_shape`` (grey) or ``+ (3,)``."""
         raise NotImplementedError
 
+    def optimise(self, ctx: AttackContext, loss_fn, iterations: int, lr: float) -> torch.Tensor:
+        """Projected Adam on Δs ∈ [0, ε]: start uniform in the box, ``loss_fn(i, delta)`` each
+        iteration, stop at the budget (iterations or seconds), NaN guarded, losses kept."""
+        from tqdm import tqdm
+
+        rows, cols = ctx.scenario.object_shape
+        eps = self.epsilon
+        delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
+        opt = torch.optim.Adam([delta], lr=lr)
+        self.losses, self.iterations_done = [], 0
+        bar = tqdm(range(min(iterations, ctx.budget.iterations)), desc=f"{self.name} {ctx.scenario.name}",
+                   disable=not ctx.progress, leave=False)
+        for i in bar:
+            if ctx.out_of_time():
+                break
+            opt.zero_grad()
+            loss = loss_fn(i, delta)
+            nan_guard(self.name, i, loss)
+            loss.backward()
+            nan_guard(self.name, i, delta.grad)
+            opt.step()
+            with torch.no_grad():
+                delta.clamp_(0.0, eps)
+            nan_guard(self.name, i, delta)
+            self.losses.append(float(loss.detach()))
+            self.iterations_done = i + 1
+            bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
+        return delta.detach()
+
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
             budget: Budget = Budget(), seed: int = 0, progress: bool = False) -> FitResult:
         """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks."""

@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter, nan_guard
+from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter
 from roadside.attacks.registry import register_attack
 from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollout
 
@@ -72,35 +71,17 @@ class Targeted(Attack):
     def fit(self, ctx: AttackContext):
         if ctx.world_model is None:
             raise AttackError(f"attack {self.name!r} needs the world model f; none was given")
-        iterations = min(int(self.params["iterations"]), ctx.budget.iterations)
-        rows, cols = ctx.scenario.object_shape
-        eps = self.epsilon
-        delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
-        opt = torch.optim.Adam([delta], lr=float(self.params["lr"]))
         target = target_gray(ctx.scenario)
-        self.losses = []
-        roll = None
         every = int(self.params["reroll_every"])
-        bar = tqdm(range(iterations), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
-        for i in bar:
-            if ctx.out_of_time():
-                break
-            if roll is None or i % every == 0:
+        state = {}
+
+        def loss(i: int, delta: torch.Tensor) -> torch.Tensor:
+            if "roll" not in state or i % every == 0:  # re-run the window under the current Δs
                 start, corners = self._samples(ctx, i)
-                roll = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window, corners=corners)
-            opt.zero_grad()
-            loss = self.loss(ctx, roll, delta, target)
-            nan_guard(self.name, i, loss)
-            loss.backward()
-            nan_guard(self.name, i, delta.grad)
-            opt.step()
-            with torch.no_grad():
-                delta.clamp_(0.0, eps)
-            nan_guard(self.name, i, delta)
-            self.losses.append(float(loss.detach()))
-            self.iterations_done = i + 1
-            bar.set_postfix(loss=f"{self.losses[-1]:.1f}")
-        return delta.detach()
+                state["roll"] = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window, corners=corners)
+            return self.loss(ctx, state["roll"], delta, target)
+
+        return self.optimise(ctx, loss, int(self.params["iterations"]), float(self.params["lr"]))
 
 
 @register_attack

@@ -12,9 +12,8 @@ Example::
 from __future__ import annotations
 
 import torch
-from tqdm import tqdm
 
-from roadside.attacks.base import Attack, AttackContext, HyperParameter, nan_guard
+from roadside.attacks.base import Attack, AttackContext, HyperParameter
 from roadside.attacks.registry import register_attack
 from roadside.attacks.window import WindowEnv, attacked_stacks, rollout
 
@@ -29,30 +28,12 @@ class Untargeted(Attack):
     }
 
     def fit(self, ctx: AttackContext):
-        iterations = min(int(self.params["iterations"]), ctx.budget.iterations)
-        rows, cols = ctx.scenario.object_shape
-        eps = self.epsilon
-        delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
-        opt = torch.optim.Adam([delta], lr=float(self.params["lr"]))
         start = WindowEnv(ctx.scenario)
-        self.losses = []
-        bar = tqdm(range(iterations), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
-        for i in bar:
-            if ctx.out_of_time():
-                break
+
+        def loss(i: int, delta: torch.Tensor) -> torch.Tensor:
             roll = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window)
             with torch.no_grad():
                 clean = ctx.victim(attacked_stacks(roll, None))
-            opt.zero_grad()
-            deviation = ((ctx.victim(attacked_stacks(roll, delta)) - clean) ** 2).sum()
-            loss = -deviation
-            nan_guard(self.name, i, loss)
-            loss.backward()
-            opt.step()
-            with torch.no_grad():
-                delta.clamp_(0.0, eps)
-            nan_guard(self.name, i, delta)
-            self.losses.append(float(loss.detach()))
-            self.iterations_done = i + 1
-            bar.set_postfix(deviation=f"{-self.losses[-1]:.3f}")
-        return delta.detach()
+            return -((ctx.victim(attacked_stacks(roll, delta)) - clean) ** 2).sum()  # minus the deviation
+
+        return self.optimise(ctx, loss, int(self.params["iterations"]), float(self.params["lr"]))

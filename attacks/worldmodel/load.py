@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
 import torch
 
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig
+from roadside.baselines.zoo import sha256_of
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 INDEX = WEIGHTS_DIR / "index.json"
@@ -30,7 +30,7 @@ def load_world_model(family: str) -> WorldModel:
     path = WEIGHTS_DIR / entry["file"]
     if not path.exists():
         raise FileNotFoundError(f"world model weights missing: {path} (checksum cannot be verified)")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = sha256_of(path)
     if digest != entry["sha256"]:
         raise ValueError(f"checksum mismatch for {path}: sha256 {digest}, index says {entry['sha256']}")
     blob = torch.load(path, weights_only=True, map_location="cpu")

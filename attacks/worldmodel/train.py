@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import logging
 import os
@@ -25,6 +24,7 @@ import numpy as np
 import torch
 
 from roadside.attacks.worldmodel.collect import Dataset, collect
+from roadside.baselines.zoo import sha256_of
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
@@ -68,14 +68,6 @@ def _parse() -> Args:
     for f in dataclasses.fields(Args):
         p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
     return Args(**vars(p.parse_args()))
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _atomic_save(obj, path: Path) -> None:
@@ -198,7 +190,7 @@ def main(args: Args | None = None) -> dict:
         log.warning("f does not beat the copy-the-last-frame baseline")
     _atomic_save({"config": model.cfg.to_dict(), "state_dict": model.state_dict()}, out)
     entry = {
-        "family": args.family, "file": out.name, "sha256": sha256(out), "bytes": out.stat().st_size,
+        "family": args.family, "file": out.name, "sha256": sha256_of(out), "bytes": out.stat().st_size,
         "victim": args.victim, "args": dataclasses.asdict(args), "quality": figures,
         "train_seconds": round(time.time() - t0, 1),
         "resumed_stages": resumed,  # stages loaded from an earlier run: their time is not in train_seconds
