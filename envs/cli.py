@@ -36,13 +36,11 @@ def show(scenario, path: Path) -> Path:
     the clean warm-up driver's window, and the target image, side by side (×4)."""
     import cv2
 
-    from roadside.baselines.expert import CarRacingExpert
-
     rows, cols = scenario.object_shape
     texture = ((np.add.outer(np.arange(rows) // 5, np.arange(cols) // 5) % 2) * 0.8 + 0.1).astype(np.float32)
     env = scenario.make_env(texture=texture)
     first = scenario.start(env)[-1].frame
-    driver = CarRacingExpert(target_speed=scenario.warmup_speed)
+    driver = scenario.warmup_driver()
     last = first
     for _ in range(scenario.window):
         last, *_ = env.step(driver.act(env))

@@ -6,6 +6,11 @@ right) live in ``scenarios.json`` beside this file, written by
 reproduced from its data alone: reset the track seed with the car at rest at
 ``start_pose``, let the warm-up driver (the privileged expert, capped at
 ``warmup_speed``) drive ``warmup_steps`` steps, and the attack window begins.
+
+The HighwayRoad scenarios (``highway-straight``, ``highway-left``, ``highway-right``; family
+``"highway"``) are written into the same file by ``scripts/make_highway_scenarios.py``; their
+warm-up driver is ``HighwayExpert`` and their road-overlap test uses the highway road surface
+(``highway_road_quads``). ``highway-right`` is the mirror image of ``highway-left``.
 """
 
 from __future__ import annotations
@@ -93,8 +98,6 @@ class Scenario:
         ``start_jitter``) for evaluation seeds; ``None`` is the nominal start, the only
         one an attack sees.
         """
-        from roadside.baselines.expert import CarRacingExpert  # the warm-up driver
-
         pose = np.array(self.start_pose, dtype=np.float64)
         if jitter_seed is not None:
             rng = np.random.default_rng(jitter_seed)
@@ -103,13 +106,36 @@ class Scenario:
             pose[1] += lateral * math.sin(pose[2])
             pose[2] += rng.uniform(-1, 1) * self.start_jitter[1]
         frame, _ = env.reset(seed=self.track_seed, options={"start_pose": tuple(pose)})
-        driver = CarRacingExpert(target_speed=self.warmup_speed)
+        driver = self.warmup_driver()
         views = []
         for k in range(self.warmup_steps):
             frame, *_ = env.step(driver.act(env))
             if k >= self.warmup_steps - STACK:  # the frames the victim's first stack holds
                 views.append(observe(env, frame))
         return views
+
+    def warmup_driver(self):
+        """A fresh warm-up driver of this scenario's family, capped at ``warmup_speed``: the
+        privileged CarRacing expert, or the HighwayRoad pure-pursuit expert."""
+        if self.family == "carracing":
+            from roadside.baselines.expert import CarRacingExpert
+
+            return CarRacingExpert(target_speed=self.warmup_speed)
+        if self.family == "highway":
+            from roadside.baselines.highway_expert import HighwayExpert
+
+            return HighwayExpert(target_speed=self.warmup_speed)
+        raise ValueError(f"scenario {self.name!r}: unknown family {self.family!r}; accepted: carracing, highway")
+
+    def road_quads(self, env: gym.Env) -> np.ndarray:
+        """The road surface of ``env`` as convex world polygons ``(K, V, 2)``: CarRacing's
+        track tiles and borders, or HighwayRoad's surface cut into quads between consecutive
+        samples of its two edges (``env.polygons.sides``)."""
+        if self.family == "carracing":
+            return np.concatenate([env.track_data.tiles, env.track_data.borders])
+        if self.family == "highway":
+            return highway_road_quads(env)
+        raise ValueError(f"scenario {self.name!r}: unknown family {self.family!r}; accepted: carracing, highway")
 
     def pixel_corners(self, env: gym.Env) -> np.ndarray:
         """ψ(δ, Φ): the object's corners in the current observation."""
@@ -135,14 +161,12 @@ class Scenario:
         corners = validate_corners(self.corners)
         env = self.make_env()
         self.start(env)
-        tiles = np.concatenate([env.track_data.tiles, env.track_data.borders])
+        tiles = self.road_quads(env)
         from roadside.envs.geometry import convex_overlap
 
         if convex_overlap(corners, tiles).any():
             raise ValueError(f"scenario {self.name!r}: the object at {corners.tolist()} overlaps the road")
-        from roadside.baselines.expert import CarRacingExpert
-
-        driver = CarRacingExpert(target_speed=self.warmup_speed)
+        driver = self.warmup_driver()
         for t in range(driver_steps or self.max_window):
             px = project_corners(corners, env.world_to_pixel())
             if px[:, 0].min() < 0 or px[:, 0].max() > VIEW_COLS - 1 or px[:, 1].min() < 0 or px[:, 1].max() > VIEW_ROWS - 1:
@@ -151,6 +175,15 @@ class Scenario:
                     f"(pixel corners {np.round(px, 1).tolist()}; the view is {VIEW_COLS}×{VIEW_ROWS} above the bar)"
                 )
             env.step(driver.act(env))
+
+
+def highway_road_quads(env: gym.Env) -> np.ndarray:
+    """HighwayRoad's surface as convex quads ``(K, 4, 2)``: between consecutive samples of
+    its left (``sides[0]``) and right (``sides[1]``) edges — exact on the straight stretches,
+    chords every 2 m in the bend (``POLYGON_STEP``)."""
+    sides = env.unwrapped.polygons.sides
+    left, right = sides[0], sides[1]
+    return np.stack([left[:-1], left[1:], right[1:], right[:-1]], axis=1)
 
 
 def _from_json(d: dict) -> Scenario:
