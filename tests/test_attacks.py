@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from roadside.attacks import Attack, AttackError, Budget, HyperParameter, get_attack, list_attacks, load_plugins, plugin_errors
+from roadside.attacks import Attack, AttackError, Budget, get_attack, list_attacks, load_plugins, plugin_errors
 from roadside.attacks import registry
 from roadside.envs.scenarios import get_scenario
 

@@ -8,7 +8,7 @@ import pytest
 
 from roadside.leaderboard.compare import compare, format_rows, resolve
 from roadside.leaderboard.entries import EntryError, SCHEMA_VERSION, entry_id, read_entries, validate, write_entry
-from roadside.leaderboard.table import build, frame
+from roadside.leaderboard.table import build
 
 
 def make_entry(attack: str, targeted: bool, td: list[float], ae: list[float], victim: str = "v1") -> dict:

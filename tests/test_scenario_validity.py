@@ -3,7 +3,6 @@ stays in full view while it drives the window."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 

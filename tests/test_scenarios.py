@@ -10,7 +10,7 @@ import torch
 
 from roadside.envs.composite_torch import composite, object_warps
 from roadside.envs.physical_object import project_corners
-from roadside.envs.scenarios import Scenario, get_scenario, list_scenarios
+from roadside.envs.scenarios import get_scenario, list_scenarios
 
 CARRACING = ["straight", "left", "right"]
 

@@ -266,7 +266,7 @@ class Car:
             worst = 0.0
             for k, (lx, ly) in enumerate(anchors):
                 cbx, cby, a_b = wheels[k]
-                m_b, i_b = self._inv_mass[k + 1], self._inv_moment[k + 1]
+                m_b = self._inv_mass[k + 1]  # rB = 0: the wheel's rotation takes no correction
                 ca, sa = math.cos(a_a), math.sin(a_a)
                 rax, ray = ca * lx - sa * ly, sa * lx + ca * ly
                 cx_, cy_ = cbx - cax - rax, cby - cay - ray  # rB = 0 at the wheel's centre
