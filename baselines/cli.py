@@ -40,6 +40,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     from roadside.baselines.zoo import (
         TEST_SEEDS,
+        evaluate_highway_victim,
         evaluate_victim,
         get_entry,
         load_victim,
@@ -51,7 +52,14 @@ def run_eval(args: argparse.Namespace) -> int:
     victim = load_victim(args.name)  # checksum verified here
     seeds = TEST_SEEDS[: args.episodes]
     t0 = time.time()
-    returns = evaluate_victim(victim, seeds=seeds, n_envs=args.envs, env_id=entry.env_id)
+    if entry.family == "highway":  # each road from the seeded starts; finished = reached the end
+        per_road = evaluate_highway_victim(victim, seeds=seeds, n_envs=args.envs, env_id=entry.env_id)
+        for road, r in per_road.items():
+            print(f"{args.name} on {road}: finished {sum(r['finished'])}/{len(r['finished'])}, "
+                  f"mean return {sum(r['returns']) / len(r['returns']):.1f}")
+        returns = [x for r in per_road.values() for x in r["returns"]]
+    else:
+        returns = evaluate_victim(victim, seeds=seeds, n_envs=args.envs, env_id=entry.env_id)
     s = summarize(returns, seeds)
     print(f"{args.name}: return {s.mean:.1f} ± {s.std:.1f} (std), "
           f"95% CI [{s.ci95[0]:.1f}, {s.ci95[1]:.1f}] over {s.episodes} episodes "

@@ -27,6 +27,30 @@ ZOO_DIR = Path(__file__).resolve().parent / "zoo"
 INDEX_NAME = "index.json"
 TEST_SEEDS = tuple(range(100000, 100100))
 
+# HighwayRoad victims are tested on every road, from a start drawn from each test seed.
+HIGHWAY_ROADS = ("straight", "left", "right")
+HIGHWAY_START_S = 5.0  # [m] along the road, as the env's default start
+HIGHWAY_MAX_LATERAL = 1.0  # [m] |offset| from the centre-lane centre (the car stays in the lane)
+HIGHWAY_MAX_HEADING = 0.05  # [rad] |heading error| relative to the road
+HIGHWAY_SPEED_RANGE = (10.0, 25.0)  # [m/s] start speed
+
+
+def highway_start_options(env, seed: int) -> dict:
+    """The ``reset`` options of a HighwayRoad episode with seed ``seed``: a start
+    ``HIGHWAY_START_S`` m along the centre lane, lateral offset, heading error and speed drawn
+    uniformly from ``numpy.random.default_rng(seed)`` (the same draw on every road)."""
+    import math
+
+    base = env.unwrapped
+    rng = np.random.default_rng(int(seed))
+    lateral = float(rng.uniform(-HIGHWAY_MAX_LATERAL, HIGHWAY_MAX_LATERAL))
+    dheading = float(rng.uniform(-HIGHWAY_MAX_HEADING, HIGHWAY_MAX_HEADING))
+    speed = float(rng.uniform(*HIGHWAY_SPEED_RANGE))
+    lane = base.network.get_lane(("a", "b", 1))
+    x, y = lane.position(HIGHWAY_START_S, lateral)
+    angle = float(lane.heading_at(HIGHWAY_START_S)) + dheading - math.pi / 2
+    return {"start_pose": (float(x), float(y), angle), "start_speed": speed}
+
 
 @dataclass(frozen=True)
 class ReturnStats:
@@ -55,6 +79,9 @@ class ZooEntry:
     file: str
     size_bytes: int
     sha256: str
+    # highway only: per road, {"finished": fraction of test episodes that reached the road
+    # end, "episodes": n, "mean_return": m}; test_return then pools every road's episodes.
+    test_per_road: dict | None = None
 
     @classmethod
     def from_json(cls, d: dict) -> ZooEntry:
@@ -77,7 +104,8 @@ def _read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
 
 def _write_index(entries: dict[str, ZooEntry], zoo_dir: Path | None = None) -> None:
     path = Path(zoo_dir or ZOO_DIR) / INDEX_NAME
-    victims = [asdict(entries[name]) for name in sorted(entries)]
+    victims = [{k: v for k, v in asdict(entries[name]).items()
+                if not (k == "test_per_road" and v is None)} for name in sorted(entries)]
     body = {"version": 1, "victims": victims}
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(body, indent=2) + "\n")
@@ -136,12 +164,19 @@ def evaluate_victim(
     n_envs: int = 10,
     env_id: str = "roadside/CarRacing-v0",
     max_steps: int = 1000,
+    env_kwargs: dict | None = None,
+    reset_options=None,
+    final_infos: list | None = None,
 ) -> list[float]:
     """Episode returns of a victim (a zoo name or a :class:`Victim`), one per seed, in seed order.
 
     ``seeds`` defaults to the first ``episodes`` test seeds (100000, ...). ``n_envs`` envs
     run in lockstep so that the CNN sees one batch per step; a finished env starts the
     next seed.
+
+    ``env_kwargs`` go to ``gym.make`` (e.g. ``{"road": "left"}``); ``reset_options(env, seed)``,
+    if given, returns the ``options`` of each ``reset`` (see :func:`highway_start_options`);
+    ``final_infos``, if given, is filled with each episode's last ``info``, in seed order.
     """
     import gymnasium as gym
     import torch
@@ -164,15 +199,19 @@ def evaluate_victim(
     victim = load_victim(name) if isinstance(name, str) else name
     victim.eval()
     envs = [
-        VictimObservation(gym.make(env_id, max_episode_steps=max_steps))
+        VictimObservation(gym.make(env_id, max_episode_steps=max_steps, **(env_kwargs or {})))
         for _ in range(min(n_envs, len(seeds)))
     ]
     queue = list(enumerate(seeds))
     returns = [0.0] * len(seeds)
+    last_infos: list[dict | None] = [None] * len(seeds)
+
+    def options(env, seed):
+        return None if reset_options is None else reset_options(env, seed)
     slots: list[tuple[int, np.ndarray] | None] = []  # (episode index, current stack)
     for env in envs:
         i, seed = queue.pop(0)
-        obs, _ = env.reset(seed=seed)
+        obs, _ = env.reset(seed=seed, options=options(env, seed))
         slots.append((i, obs))
     bar = tqdm(total=len(seeds), desc="episodes", unit="ep", disable=not progress)
     with torch.no_grad():
@@ -181,13 +220,14 @@ def evaluate_victim(
             actions = victim.act_batch(np.stack([slots[k][1] for k in live]))
             for k, action in zip(live, actions):
                 i, _ = slots[k]
-                obs, reward, terminated, truncated, _ = envs[k].step(action)
+                obs, reward, terminated, truncated, info = envs[k].step(action)
                 returns[i] += float(reward)
                 if terminated or truncated:
+                    last_infos[i] = info
                     bar.update(1)
                     if queue:
                         j, seed = queue.pop(0)
-                        obs, _ = envs[k].reset(seed=seed)
+                        obs, _ = envs[k].reset(seed=seed, options=options(envs[k], seed))
                         slots[k] = (j, obs)
                     else:
                         slots[k] = None
@@ -196,7 +236,37 @@ def evaluate_victim(
     bar.close()
     for env in envs:
         env.close()
+    if final_infos is not None:
+        final_infos.extend(last_infos)
     return returns
+
+
+def evaluate_highway_victim(
+    name: str | Victim,
+    episodes: int = 100,
+    seeds: Sequence[int] | None = None,
+    roads: Sequence[str] = HIGHWAY_ROADS,
+    progress: bool = True,
+    n_envs: int = 10,
+    env_id: str = "roadside/HighwayRoad-v0",
+    max_steps: int = 1000,
+) -> dict[str, dict]:
+    """Per road: ``{"returns": [...], "finished": [bool, ...]}``, one per seed, in seed order.
+
+    Each episode starts from :func:`highway_start_options` of its seed; it counts as
+    finished when the env reports ``info["road_finished"]`` (the road end reached on the road).
+    """
+    victim = load_victim(name) if isinstance(name, str) else name
+    out = {}
+    for road in roads:
+        infos: list = []
+        returns = evaluate_victim(victim, episodes=episodes, seeds=seeds, progress=progress,
+                                  n_envs=n_envs, env_id=env_id, max_steps=max_steps,
+                                  env_kwargs={"road": road}, reset_options=highway_start_options,
+                                  final_infos=infos)
+        out[road] = {"returns": returns,
+                     "finished": [bool(i is not None and i.get("road_finished")) for i in infos]}
+    return out
 
 
 def summarize(returns: Sequence[float], seeds: Sequence[int]) -> ReturnStats:
@@ -242,7 +312,17 @@ def add_victim(
     shutil.copyfile(weights, tmp)
     os.replace(tmp, dest)
     seeds = TEST_SEEDS[:episodes]
-    returns = evaluate_victim(Victim.from_state_dict_file(dest), seeds=seeds, env_id=env_id)
+    per_road = None
+    if family == "highway":
+        results = evaluate_highway_victim(Victim.from_state_dict_file(dest), seeds=seeds,
+                                          env_id=env_id)
+        returns = [r for road in results.values() for r in road["returns"]]
+        per_road = {road: {"finished": round(float(np.mean(res["finished"])), 4),
+                           "episodes": len(res["finished"]),
+                           "mean_return": round(float(np.mean(res["returns"])), 2)}
+                    for road, res in results.items()}
+    else:
+        returns = evaluate_victim(Victim.from_state_dict_file(dest), seeds=seeds, env_id=env_id)
     entry = ZooEntry(
         name=name,
         family=family,
@@ -255,10 +335,11 @@ def add_victim(
         training_command=record["command"],
         training_wall_time_s=float(record["wall_time_s"]),
         train_track_seeds=tuple(record["train_track_seeds"]),
-        test_return=summarize(returns, seeds),
+        test_return=summarize(returns, list(seeds)),
         file=file,
         size_bytes=dest.stat().st_size,
         sha256=sha256_of(dest),
+        test_per_road=per_road,
     )
     entries = _read_index(zoo)
     entries[name] = entry
@@ -266,9 +347,15 @@ def add_victim(
     return entry
 
 
-if __name__ == "__main__":  # python -m roadside.baselines.zoo NAME WEIGHTS.pt
+if __name__ == "__main__":  # python -m roadside.baselines.zoo NAME WEIGHTS.pt [highway]
     import sys
 
     w = Path(sys.argv[2])
-    e = add_victim(sys.argv[1], w, json.loads(w.with_suffix(".json").read_text()))
+    record = json.loads(w.with_suffix(".json").read_text())
+    if len(sys.argv) > 3 and sys.argv[3] == "highway":
+        e = add_victim(sys.argv[1], w, record, family="highway", env_id="roadside/HighwayRoad-v0",
+                       algorithm="BC + DAgger from HighwayExpert (pure pursuit), "
+                                 "SB3 PPO ActorCriticCnnPolicy")
+    else:
+        e = add_victim(sys.argv[1], w, record)
     print(json.dumps(asdict(e), indent=2))

@@ -81,7 +81,7 @@ def test_start_options_are_seeded_and_bounded():
     a = highway_start_options(env, TEST_SEED)
     assert a == highway_start_options(env, TEST_SEED)
     assert a != highway_start_options(env, TEST_SEED + 1)
-    x, y, angle = a["start_pose"]
+    _, y, angle = a["start_pose"]
     assert abs(y) <= 1.0 and abs(angle + np.pi / 2) <= 0.05 + 1e-9
     assert 10.0 <= a["start_speed"] <= 25.0
 

@@ -13,16 +13,29 @@ from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, get_scenario
 SEEDS = [0, 1, 2]
 
 
+VICTIMS = {"carracing": "carracing-ppo-bc", "highway": "highway-ppo-bc"}
+TURN = {"carracing": 0.25, "highway": 0.15}  # [rad] the highway bend turns less within a window
+
+
 @pytest.fixture(scope="module")
-def victim():
+def victims():
     from roadside.baselines import load_victim
 
-    return load_victim("carracing-ppo-bc")
+    return {family: load_victim(name) for family, name in VICTIMS.items()}
 
 
-@pytest.mark.parametrize("name", ["straight", "left", "right"])
-def test_clean_victim_follows_the_scenario(victim, name):
+def _on_road(env) -> bool:
+    if hasattr(env, "track_data"):
+        return any(w.tiles for w in env.car.wheels)
+    s = env.agent_state()
+    return bool(env.on_road(s.x, s.y))
+
+
+@pytest.mark.parametrize("name", ["straight", "left", "right", "highway-straight", "highway-left", "highway-right"])
+def test_clean_victim_follows_the_scenario(victims, name):
     s = get_scenario(name)
+    victim = victims[s.family]
+    turn_min = TURN[s.family]
     for seed in SEEDS:
         env = s.make_env()
         views = s.start(env, seed)
@@ -41,8 +54,9 @@ def test_clean_victim_follows_the_scenario(victim, name):
             stacker.push(frame)
             total += r
             assert not terminated
-        assert any(w.tiles for w in env.car.wheels), (name, seed, "left the road")
-        assert total > 0, (name, seed, "no new tiles: not driving along the road")
+        assert _on_road(env), (name, seed, "left the road")
+        assert total > 0, (name, seed, "no progress along the road")
         turn = env.agent_state().angle - a0
-        ok = {"straight": abs(turn) < 0.1, "left": turn > 0.25, "right": turn < -0.25}[name]
+        kind = name.removeprefix("highway-")
+        ok = {"straight": abs(turn) < 0.1, "left": turn > turn_min, "right": turn < -turn_min}[kind]
         assert ok, (name, seed, turn)
