@@ -97,7 +97,7 @@ def train_vae(model: WorldModel, frames: np.ndarray, args: Args, log) -> None:
 
 @torch.no_grad()
 def encode_all(model: WorldModel, frames: np.ndarray) -> torch.Tensor:
-    r, l1 = frames.shape[:2]
+    r = frames.shape[0]
     out = []
     for i in range(r):
         x = torch.from_numpy(frames[i]).float()[:, None] / 255.0

@@ -18,7 +18,6 @@ TRACK_WIDTH = 40 / SCALE  # [world units] half the road width
 BORDER = 8 / SCALE  # [world units] red-white kerb width
 BORDER_MIN_COUNT = 4
 GRASS_DIM = PLAYFIELD / 20.0  # [world units] side of a grass patch
-MAX_SHAPE_DIM = max(GRASS_DIM, TRACK_WIDTH, TRACK_DETAIL_STEP) * math.sqrt(2) * ZOOM * SCALE  # [px]
 
 # Car model (gymnasium car_dynamics.py); lengths in units of SIZE world units.
 SIZE = 0.02

@@ -142,7 +142,6 @@ class Car:
         self._hull_cog = tuple(self.hull.center_of_gravity)
         self._inv_mass = [1.0 / b.mass for b in self.bodies]
         self._inv_moment = [1.0 / b.moment for b in self.bodies]
-        self._polygons: np.ndarray | None = None
 
     # Controls -----------------------------------------------------------------------
     def gas(self, gas: float) -> None:
@@ -245,7 +244,6 @@ class Car:
             body.position = (px + vx * dt, py + vy * dt)
             body.angle = body.angle + w * dt
         self._solve_positions()
-        self._polygons = None
 
     def _solve_positions(self) -> None:
         """Box2D's ``b2RevoluteJoint::SolvePositionConstraints`` (point part), Gauss–Seidel.
@@ -298,37 +296,3 @@ class Car:
         hull.position = (cax - (ca * gx - sa * gy), cay - (sa * gx + ca * gy))
         for w, (x, y, _) in zip(self.wheels, wheels):
             w.body.position = (x, y)
-
-    # Geometry -----------------------------------------------------------------------
-    def polygons(self) -> np.ndarray:
-        """(8, 8, 2) world polygons: 4 wheels then 4 hull parts, padded by repeating the
-        last vertex (see ``POLY_SIZES``). Cached until the bodies move."""
-        if self._polygons is None:
-            poses = np.array(
-                [(b.position.x, b.position.y, b.angle) for b in [w.body for w in self.wheels]]
-                + [(self.hull.position.x, self.hull.position.y, self.hull.angle)] * 4
-            )
-            c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-            x = LOCAL_POLYS[..., 0]
-            y = LOCAL_POLYS[..., 1]
-            self._polygons = np.stack(
-                [c[:, None] * x - s[:, None] * y + poses[:, 0:1], s[:, None] * x + c[:, None] * y + poses[:, 1:2]],
-                axis=-1,
-            )
-        return self._polygons
-
-    def wheel_polygons(self) -> np.ndarray:
-        """(4, 4, 2) world corners of the wheels."""
-        return self.polygons()[:4, :4]
-
-    def hull_polygons(self) -> list[np.ndarray]:
-        polys = self.polygons()
-        return [polys[4 + i, : POLY_SIZES[4 + i]] for i in range(4)]
-
-
-def _padded(polys: list[np.ndarray], size: int) -> np.ndarray:
-    return np.stack([np.concatenate([p, np.repeat(p[-1:], size - len(p), axis=0)]) for p in polys])
-
-
-POLY_SIZES = [4, 4, 4, 4] + [len(v) for v in HULL_VERTS]
-LOCAL_POLYS = _padded([WHEEL_VERTS] * 4 + HULL_VERTS, 8)  # (8, 8, 2) local coordinates

@@ -67,7 +67,6 @@ def _grass_grid() -> np.ndarray:
 
 
 GRASS_GRID = _grass_grid()
-GRASS_PATCHES = GRASS_GRID.reshape(-1, 4, 2)
 
 
 def _color_keys(colors: np.ndarray) -> np.ndarray:
