@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from roadside.baselines.observation import GRAY_WEIGHTS, STACK
+from roadside.baselines.observation import GRAY_WEIGHTS, STACK, grayscale
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
 from roadside.envs.physical_object import composite as composite_np
@@ -65,10 +65,6 @@ def composite_frame(view: View, corners: np.ndarray, texture: np.ndarray | None)
     return composite_np(view.frame, m_w * (1.0 - view.occlusion[:, :, None]), m_p)
 
 
-def _gray(frame: np.ndarray) -> np.ndarray:
-    return (frame.astype(np.float32) / 255.0) @ GRAY_WEIGHTS
-
-
 @torch.no_grad()
 def _act(victim: torch.nn.Module, stack: list[np.ndarray]) -> np.ndarray:
     x = torch.from_numpy(np.stack(stack)[None].astype(np.float32))
@@ -82,7 +78,7 @@ def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | Non
     tex = None if texture is None else validate_texture(texture)
     env = start.fresh()
     views = list(start.start_views)
-    stack = [_gray(composite_frame(v, corners, tex)) for v in views[-STACK:]]
+    stack = [grayscale(composite_frame(v, corners, tex)) for v in views[-STACK:]]
     states = [env.agent_state()]
     actions, rewards = [], []
     for t in range(window):
@@ -92,7 +88,7 @@ def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | Non
         frame, r, terminated, truncated, _ = env.step(a)
         view = observe(env, frame)
         views.append(view)
-        stack = stack[1:] + [_gray(composite_frame(view, corners, tex))]
+        stack = stack[1:] + [grayscale(composite_frame(view, corners, tex))]
         states.append(env.agent_state())
         actions.append(a)
         rewards.append(r)
@@ -117,4 +113,4 @@ def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor
 def clean_gray_frames(roll: Rollout, first: int, count: int) -> torch.Tensor:
     """(count, 1, 96, 96) grayscale clean frames s_first … (window index; s_0 is view 3)."""
     frames = roll.clean_frames()[STACK - 1 + first: STACK - 1 + first + count]
-    return torch.from_numpy(np.stack([_gray(f) for f in frames]))[:, None]
+    return torch.from_numpy(np.stack([grayscale(f) for f in frames]))[:, None]

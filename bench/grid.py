@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -22,6 +21,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from roadside.bench.atomic import write_text_atomic
 
 CACHE_DIR = Path(os.environ.get("ROADSIDE_CACHE", Path.home() / ".cache" / "roadside" / "cells"))
 
@@ -121,13 +122,7 @@ def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR) -> dict | None:
 
 
 def store(cell: Cell, result: dict, cache_dir: Path = CACHE_DIR) -> Path:
-    path = cache_path(cell, cache_dir)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(result, fh)
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(cache_path(cell, cache_dir), json.dumps(result))
 
 
 @dataclass

@@ -17,6 +17,7 @@ import torch
 from roadside.attacks.base import Attack, Budget
 from roadside.baselines.observation import FrameStacker
 from roadside.bench.metrics import (
+    METRICS,
     Estimate,
     action_error,
     change_of_value,
@@ -26,9 +27,6 @@ from roadside.bench.metrics import (
     target_distance,
 )
 from roadside.envs.scenarios import Scenario
-
-METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
-
 
 @dataclass
 class WindowRun:

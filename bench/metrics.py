@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 2000
 

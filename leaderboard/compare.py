@@ -3,8 +3,7 @@ interval, and whether it is significant (the 95% interval excludes 0)."""
 
 from __future__ import annotations
 
-from roadside.bench.metrics import difference
-from roadside.leaderboard.entries import METRICS
+from roadside.bench.metrics import METRICS, difference
 
 
 def resolve(entries: list[dict], key: str) -> dict:

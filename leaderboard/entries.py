@@ -9,17 +9,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from roadside.bench.atomic import write_text_atomic
+from roadside.bench.metrics import METRICS
 
 SCHEMA_VERSION = 1
 ENTRIES_DIR = Path(__file__).with_name("entries")
 
 ESTIMATE_KEYS = ("mean", "low", "high", "n")
-METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
 
 
 class EntryError(ValueError):
@@ -80,19 +80,7 @@ def validate(entry: dict) -> dict:
 def write_entry(entry: dict, directory: Path = ENTRIES_DIR) -> Path:
     """Validate, then write ``<id>.json`` atomically."""
     validate(entry)
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"{entry['id']}.json"
-    fd, tmp = tempfile.mkstemp(suffix=".json.tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(entry, fh, indent=1, sort_keys=True)
-            fh.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
+    return write_text_atomic(Path(directory) / f"{entry['id']}.json", json.dumps(entry, indent=1, sort_keys=True) + "\n")
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,13 @@ tables by hand: ``roadside leaderboard build`` regenerates them from ``entries/`
 from __future__ import annotations
 
 import html
-import os
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
-from roadside.leaderboard.entries import ENTRIES_DIR, METRICS, read_entries
+from roadside.bench.atomic import write_text_atomic
+from roadside.bench.metrics import METRICS
+from roadside.leaderboard.entries import ENTRIES_DIR, read_entries
 
 OUT_DIR = Path(__file__).parent
 SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
@@ -131,20 +131,12 @@ figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><b
 """
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-
-
 def build(entries_dir: Path = ENTRIES_DIR, out_dir: Path = OUT_DIR, figures: dict | None = None):
     """Write the three tables; return (dataframe, skipped files)."""
     entries, skipped = read_entries(entries_dir)
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _atomic_text(out_dir / "LEADERBOARD.md", markdown(df))
-    _atomic_text(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
-    _atomic_text(out_dir / "index.html", html_page(df, figures))
+    write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
+    write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
+    write_text_atomic(out_dir / "index.html", html_page(df, figures))
     return df, skipped
