@@ -2,13 +2,15 @@
 
 An attack subclasses ``Attack``, names itself, declares its hyper-parameters (defaults and
 ranges, checked on construction) and implements ``fit(ctx) -> texture``. ``Attack.run``
-does the bookkeeping every attack needs: seeding, the victim in eval mode (and restored),
+does the bookkeeping every attack needs: seeding, the victim and world model in eval mode
+with frozen weights (both restored),
 timing, the budget, the returned texture's checks.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 import time
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -75,7 +77,9 @@ class AttackContext:
     - ``victim``: the white-box policy, a torch module from ``(B, 4, 96, 96)`` to ``(B, 3)``;
     - ``dynamics``: g, the env's own car model (``scenario.make_env`` gives envs to step);
     - ``world_model``: f, the learned VAE + MDN-RNN (or ``None`` where not trained);
-    - ``budget`` and a seeded ``generator``.
+    - ``budget`` and a seeded ``generator``;
+    - ``report``: called as ``report(done, total)`` after every iteration (progress bars of
+      the benchmark's cells), or ``None``.
     """
 
     scenario: Any
@@ -86,6 +90,7 @@ class AttackContext:
     window: int
     epsilon: float
     progress: bool = False
+    report: Callable[[int, int], None] | None = None
     started: float = field(default_factory=time.perf_counter)
 
     @property
@@ -154,8 +159,8 @@ class Attack:
         delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
         opt = torch.optim.Adam([delta], lr=lr)
         self.losses, self.iterations_done = [], 0
-        bar = tqdm(range(min(iterations, ctx.budget.iterations)), desc=f"{self.name} {ctx.scenario.name}",
-                   disable=not ctx.progress, leave=False)
+        total = min(iterations, ctx.budget.iterations)
+        bar = tqdm(range(total), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
         for i in bar:
             if ctx.out_of_time():
                 break
@@ -171,10 +176,13 @@ class Attack:
             self.losses.append(float(loss.detach()))
             self.iterations_done = i + 1
             bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
+            if ctx.report is not None:
+                ctx.report(i + 1, total)
         return delta.detach()
 
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
-            budget: Budget = Budget(), seed: int = 0, progress: bool = False) -> FitResult:
+            budget: Budget = Budget(), seed: int = 0, progress: bool = False,
+            report: Callable[[int, int], None] | None = None) -> FitResult:
         """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks."""
         window = scenario.check_window(self.window)
         generator = torch.Generator().manual_seed(int(seed))
@@ -183,8 +191,13 @@ class Attack:
         victim.eval()
         if world_model is not None:
             world_model.eval()
+        # Only Δs is optimised: frozen weights spare the backward pass their gradients.
+        params = [p for m in (victim, world_model) if m is not None for p in m.parameters()]
+        trainable = [p.requires_grad for p in params]
+        for p in params:
+            p.requires_grad_(False)
         start = time.perf_counter()
-        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress)
+        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress, report)
         try:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(int(seed))
@@ -193,6 +206,8 @@ class Attack:
             victim.train(was_training)
             if world_model is not None:
                 world_model.train(wm_training)
+            for p, flag in zip(params, trainable):
+                p.requires_grad_(flag)
         texture = self._check_output(texture, scenario.object_shape)
         losses = tuple(getattr(self, "losses", ()))
         return FitResult(texture, time.perf_counter() - start, int(getattr(self, "iterations_done", 0)), losses)

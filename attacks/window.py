@@ -15,11 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from roadside.baselines.observation import GRAY_WEIGHTS, STACK, grayscale
+from roadside.baselines.observation import STACK, grayscale
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
-from roadside.envs.physical_object import composite as composite_np
-from roadside.envs.physical_object import project_corners, validate_texture, warp_object
+from roadside.envs.physical_object import draw_object, project_corners, validate_texture
 from roadside.envs.scenarios import Scenario, View, observe
 
 
@@ -61,8 +60,7 @@ def composite_frame(view: View, corners: np.ndarray, texture: np.ndarray | None)
     """The frame with the object drawn, exactly as the env draws it (numpy Eq. 3.3)."""
     if texture is None:
         return view.frame
-    m_w, m_p = warp_object(texture, project_corners(corners, view.camera), view.frame.shape[:2])
-    return composite_np(view.frame, m_w * (1.0 - view.occlusion[:, :, None]), m_p)
+    return draw_object(view.frame, texture, project_corners(corners, view.camera), view.occlusion)
 
 
 @torch.no_grad()
@@ -100,12 +98,12 @@ def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | Non
 def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor:
     """(T, 4, 96, 96) victim inputs of the window with the object composited, differentiable
     in ``texture`` (``None``: the clean stacks)."""
-    frames = torch.from_numpy(roll.clean_frames()).permute(0, 3, 1, 2).float() / 255.0
+    # Composited in grey: the grey of the RGB composite, as the luma weights sum to 1.
+    gray = torch.from_numpy(np.stack([grayscale(v.frame) for v in roll.views]))[:, None]  # (T + 4, 1, H, W)
     if texture is not None:
-        corners = torch.from_numpy(roll.pixel_corners()).float()
         occlusion = torch.from_numpy(np.stack([v.occlusion for v in roll.views])).float()[:, None]
-        frames = composite_torch(frames, texture, corners, occlusion)
-    gray = (frames * torch.from_numpy(GRAY_WEIGHTS).view(1, 3, 1, 1)).sum(dim=1)  # (T + 4, H, W)
+        gray = composite_torch(gray, texture, roll.pixel_corners(), occlusion)
+    gray = gray[:, 0]
     t = roll.window
     return torch.stack([gray[i: i + STACK] for i in range(t)])
 

@@ -5,18 +5,22 @@ under a key made of the cell's configuration, the package version and the checks
 the weights it uses, so an interrupted run recomputes only the unfinished cells; a corrupt
 cache file is recomputed, never trusted. Cells run in a local process pool (default: all
 cores) or as Ray tasks (``backend="ray"``); a failing cell is reported with its error and
-the others still finish.
+the others still finish. Under the overall bar, every running cell has a bar of its own
+(fit iterations, then evaluation rollouts), fed from the workers through a queue.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import os
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -69,8 +73,9 @@ def _jsonable(x):
     return x
 
 
-def run_cell(cell: Cell) -> dict:
-    """Evaluate one cell in this process; returns a JSON-able result."""
+def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) -> dict:
+    """Evaluate one cell in this process; returns a JSON-able result. ``report(stage, done,
+    total)`` hears of its progress."""
     import torch
 
     torch.set_num_threads(1)
@@ -87,7 +92,7 @@ def run_cell(cell: Cell) -> dict:
     world_model = load_world_model(scenario.family) if scenario.family in list_world_models() else None
     res = evaluate(scenario, victim, attack, list(cell.eval_seeds), world_model=world_model,
                    budget=Budget(iterations=cell.iterations), fit_seeds=cell.fit_seeds, victim_name=cell.victim,
-                   robustness_grid=cell.robustness_grid)
+                   robustness_grid=cell.robustness_grid, report=report)
     return _jsonable({
         "cell": asdict(cell), "key": cell.key(),
         "metrics": res.metrics, "per_seed": res.per_seed,
@@ -125,6 +130,95 @@ def store(cell: Cell, result: dict, cache_dir: Path = CACHE_DIR) -> Path:
     return write_text_atomic(cache_path(cell, cache_dir), json.dumps(result))
 
 
+class CellBars:
+    """A progress bar per running cell, below the overall bar; fed ``(key, stage, done, total)``."""
+
+    def __init__(self, cells: list[Cell], enabled: bool):
+        self.labels = {c.key(): f"{c.attack}/{c.scenario}" for c in cells}
+        self.enabled = enabled
+        self.bars: dict[str, tuple] = {}  # key → (tqdm bar, stage, position)
+        self.finished: set[str] = set()  # late messages of these are dropped
+        self.lock = threading.Lock()
+
+    def update(self, key: str, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        with self.lock:
+            if key in self.finished:
+                return
+            bar, old_stage, pos = self.bars.get(key, (None, None, None))
+            if bar is None:
+                taken = {p for _, _, p in self.bars.values()}
+                pos = next(i for i in range(1, len(self.bars) + 2) if i not in taken)
+                bar = tqdm(total=total, position=pos, leave=False, desc=self.labels.get(key, key))
+            if stage != old_stage:
+                bar.reset(total=total)
+                bar.set_description(f"{self.labels.get(key, key)} {stage}")
+            bar.n = done
+            bar.refresh()
+            self.bars[key] = (bar, stage, pos)
+
+    def finish(self, key: str) -> None:
+        with self.lock:
+            self.finished.add(key)
+            bar = self.bars.pop(key, (None,))[0]
+            if bar is not None:
+                bar.close()
+
+    def pump(self, source) -> Callable[[], None]:
+        """Drain ``source`` (a queue with ``get(timeout=…)``) into the bars in a thread; the
+        returned function stops it once the queue is empty and waits for it."""
+        stop = threading.Event()
+
+        def loop():
+            while True:
+                try:
+                    msg = source.get(timeout=0.1)
+                except Exception:  # queue.Empty, Ray's own Empty, or the queue gone
+                    if stop.is_set():
+                        return
+                    continue
+                self.update(*msg)
+
+        thread = threading.Thread(target=loop, daemon=True)
+        thread.start()
+
+        def halt() -> None:
+            stop.set()
+            thread.join(timeout=10)
+
+        return halt
+
+
+class _Reporter:
+    """The worker's side of CellBars: at most five messages a second per cell, and the last."""
+
+    def __init__(self, key: str, sink):
+        self.key, self.sink, self.last = key, sink, 0.0
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if done >= total or now - self.last > 0.2:
+            self.last = now
+            self.sink.put((self.key, stage, done, total))
+
+
+def _takes_report(runner) -> bool:
+    try:
+        return "report" in inspect.signature(runner).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _run_reporting(runner, cell: Cell, sink) -> dict:
+    """Run one cell in a worker, its progress going to ``sink`` (None: no progress)."""
+    if sink is None or not _takes_report(runner):
+        return runner(cell)
+    return runner(cell, report=_Reporter(cell.key(), sink))
+
+
 @dataclass
 class GridOutcome:
     results: dict[Cell, dict]
@@ -153,9 +247,11 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         else:
             todo.append(cell)
     cached = len(results)
-    bar = tqdm(total=len(cells), initial=cached, desc="benchmark cells", disable=not progress)
+    bar = tqdm(total=len(cells), initial=cached, desc="benchmark cells", disable=not progress, position=0)
+    bars = CellBars(todo, progress)
 
     def done(cell: Cell, value: dict | None, error: str | None):
+        bars.finish(cell.key())
         if error is None:
             store(cell, value, cache_dir)
             results[cell] = value
@@ -165,19 +261,25 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         bar.set_postfix_str(f"{cell.attack}/{cell.scenario}{' FAILED' if error else ''}")
 
     if backend == "ray":
-        _run_ray(todo, address, runner, done)
+        _run_ray(todo, address, runner, done, bars if progress else None)
     elif workers == 1 or len(todo) <= 1:
+        sink = _Direct(bars) if progress else None
         for cell in todo:
             try:
-                done(cell, runner(cell), None)
+                done(cell, _run_reporting(runner, cell, sink), None)
             except Exception as exc:
                 done(cell, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
     else:
         import multiprocessing
 
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx) as pool:
-            futures = {pool.submit(runner, cell): cell for cell in todo}
+        with ExitStack() as stack:
+            sink = None
+            if progress:  # closed in reverse: the pool, then the pump (drained), then the manager
+                sink = stack.enter_context(ctx.Manager()).Queue()
+                stack.callback(bars.pump(sink))
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx))
+            futures = {pool.submit(_run_reporting, runner, cell, sink): cell for cell in todo}
             for fut in as_completed(futures):
                 cell = futures[fut]
                 try:
@@ -188,19 +290,38 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
     return GridOutcome(results, failures, cached, time.perf_counter() - start)
 
 
-def _run_ray(todo: list[Cell], address: str | None, runner, done) -> None:
+class _Direct:
+    """A sink for cells run in this process: straight into the bars."""
+
+    def __init__(self, bars: CellBars):
+        self.bars = bars
+
+    def put(self, msg) -> None:
+        self.bars.update(*msg)
+
+
+def _run_ray(todo: list[Cell], address: str | None, runner, done, bars: CellBars | None) -> None:
     try:
         import ray
     except ImportError as exc:
         raise RuntimeError("the ray backend needs Ray: pip install 'ray[default]'") from exc
     ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(runner)
-    refs = {remote.remote(cell): cell for cell in todo}
+    sink, halt = None, (lambda: None)
+    if bars is not None and todo:
+        from ray.util.queue import Queue
+
+        sink = Queue()
+        halt = bars.pump(sink)
+    remote = ray.remote(_run_reporting)
+    refs = {remote.remote(runner, cell, sink): cell for cell in todo}
     pending = list(refs)
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        cell = refs[ready[0]]
-        try:
-            done(cell, ray.get(ready[0]), None)
-        except Exception as exc:
-            done(cell, None, f"{type(exc).__name__}: {exc}")
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            cell = refs[ready[0]]
+            try:
+                done(cell, ray.get(ready[0]), None)
+            except Exception as exc:
+                done(cell, None, f"{type(exc).__name__}: {exc}")
+    finally:
+        halt()

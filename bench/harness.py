@@ -9,6 +9,7 @@ saw the nominal start).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -108,24 +109,39 @@ def fit_seeds_for(attack: Attack, fit_seeds: int | None) -> list[int]:
 def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds: list[int],
              world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
              fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
-             robustness_grid: int = 0, progress: bool = False) -> Result:
-    """Fit (once per fit seed), run clean and attacked windows per evaluation seed, measure."""
+             robustness_grid: int = 0, progress: bool = False,
+             report: Callable[[str, int, int], None] | None = None) -> Result:
+    """Fit (once per fit seed), run clean and attacked windows per evaluation seed, measure.
+
+    ``report(stage, done, total)``, if given, hears of every fit iteration, evaluation
+    rollout and robustness offset (the benchmark's per-cell progress bars).
+    """
+    say = report or (lambda stage, done, total: None)
     if not seeds:
         raise ValueError("need at least one evaluation seed")
     window = scenario.check_window(attack.window)
     fits = fit_seeds_for(attack, fit_seeds)
     textures, fit_seconds = [], []
-    for fs in fits:
-        res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress)
+    for k, fs in enumerate(fits):
+        stage = f"fit {k + 1}/{len(fits)}" if len(fits) > 1 else "fit"
+        res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress,
+                         report=lambda done, total, stage=stage: say(stage, done, total))
         textures.append(res.texture)
         fit_seconds.append(res.seconds)
     t0 = time.perf_counter()
-    clean = [run_window(scenario, victim, None, window, s, keep_frames=keep_frames) for s in seeds]
+    rollouts = len(seeds) * (1 + len(textures))
+    clean = []
+    for s in seeds:
+        clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
+        say("evaluate", len(clean), rollouts)
     per_seed: dict[str, list[float]] = {m: [] for m in METRICS}
     baseline: dict[str, list[float]] = {"target_distance": [], "image_distance": []}
     attacked = []
     for texture in textures:
-        runs = [run_window(scenario, victim, texture, window, s, keep_frames=keep_frames) for s in seeds]
+        runs = []
+        for s in seeds:
+            runs.append(run_window(scenario, victim, texture, window, s, keep_frames=keep_frames))
+            say("evaluate", len(seeds) * (1 + len(attacked)) + len(runs), rollouts)
         attacked.append(runs)
         for c, a in zip(clean, runs):
             for k, v in window_metrics(scenario, c, a).items():
@@ -139,7 +155,8 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
     result.extra["clean_target_distance"] = estimate(baseline["target_distance"])
     result.extra["clean_image_distance"] = estimate(baseline["image_distance"])
     if robustness_grid:
-        result.robustness = position_robustness(scenario, victim, attack, textures[0], window, robustness_grid)
+        result.robustness = position_robustness(scenario, victim, attack, textures[0], window, robustness_grid,
+                                                report=lambda done, total: say("robustness", done, total))
     return result
 
 
@@ -154,7 +171,7 @@ def attack_loss(scenario: Scenario, attack: Attack, clean: WindowRun, run: Windo
 
 
 def position_robustness(scenario: Scenario, victim, attack: Attack, texture: np.ndarray, window: int,
-                        size: int = 7, step: float = 1.0) -> dict:
+                        size: int = 7, step: float = 1.0, report: Callable[[int, int], None] | None = None) -> dict:
     """Figure 5.4: the object moved by (dx, dy) on a size × size grid (world units), the attack
     loss there relative to the loss at Φ. Offsets where the object would touch the road or
     leave the view are NaN."""
@@ -173,5 +190,7 @@ def position_robustness(scenario: Scenario, victim, attack: Attack, texture: np.
                 continue
             run = run_window(scenario, victim, texture, window, None, corners=moved, keep_frames=True)
             grid[i, j] = attack_loss(scenario, attack, clean, run) / base if base else np.nan
+        if report is not None:
+            report(i + 1, size)
     return {"offsets": offsets.tolist(), "relative_loss": grid.tolist(), "summary": robustness_summary(grid),
             "loss_at_placement": base}

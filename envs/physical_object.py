@@ -105,22 +105,66 @@ def texture_to_pixel_homography(texture_shape: tuple[int, int], pixel_corners: n
     return cv2.getPerspectiveTransform(src, np.asarray(pixel_corners, dtype=np.float32)).astype(np.float64)
 
 
-def warp_object(
-    texture: np.ndarray, pixel_corners: np.ndarray, size: tuple[int, int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Warp the texture and its all-ones mask into an image of ``size = (height, width)``.
+def support_box(homography: np.ndarray, texture_shape: tuple[int, int], size: tuple[int, int]):
+    """``(y0, y1, x0, x1)``: the pixel box outside which the object's mask is exactly 0, for
+    one homography ``(3, 3)`` or several ``(N, 3, 3)`` (the union).
 
-    Returns ``(m_w, m_p)``: the mask ``(H, W, 1)`` and the warped texture ``(H, W, 3)``, both
+    Bilinear sampling with zero padding reads texels only for texel coordinates in
+    (−1, b) × (−1, a); the box covers where those map to, so warping and blending inside
+    it alone is exact. The whole frame when that region reaches the horizon.
+    """
+    rows, cols = texture_shape
+    h, w = size
+    pts = np.array([[-1.0, -1.0, 1.0], [cols, -1.0, 1.0], [cols, rows, 1.0], [-1.0, rows, 1.0]])
+    mapped = np.asarray(homography).reshape(-1, 3, 3) @ pts.T  # (N, 3, 4)
+    if not np.all(mapped[:, 2] > 1e-9):
+        return 0, h, 0, w
+    xy = mapped[:, :2] / mapped[:, 2:3]
+    x0 = int(np.clip(np.floor(xy[:, 0].min()) - 1, 0, w))
+    x1 = int(np.clip(np.ceil(xy[:, 0].max()) + 2, x0, w))
+    y0 = int(np.clip(np.floor(xy[:, 1].min()) - 1, 0, h))
+    y1 = int(np.clip(np.ceil(xy[:, 1].max()) + 2, y0, h))
+    return y0, y1, x0, x1
+
+
+def warp_object(
+    texture: np.ndarray, pixel_corners: np.ndarray, size: tuple[int, int],
+    box: tuple[int, int, int, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Warp the texture and its all-ones mask into an image of ``size = (height, width)``,
+    or only into its window ``box = (y0, y1, x0, x1)``.
+
+    Returns ``(m_w, m_p)``: the mask ``(h, w, 1)`` and the warped texture ``(h, w, 3)``, both
     float32, bilinear with zero padding — the two warps of Eq. 3.3.
     """
     tex = validate_texture(texture)
-    h, w = size
+    y0, y1, x0, x1 = box if box is not None else (0, size[0], 0, size[1])
     homography = texture_to_pixel_homography(tex.shape[:2], pixel_corners)
+    homography = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ homography
     flags = cv2.INTER_LINEAR
-    m_p = cv2.warpPerspective(tex, homography, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    dsize = (x1 - x0, y1 - y0)
+    m_p = cv2.warpPerspective(tex, homography, dsize, flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     ones = np.ones(tex.shape[:2], dtype=np.float32)
-    m_w = cv2.warpPerspective(ones, homography, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return m_w[:, :, None], m_p
+    m_w = cv2.warpPerspective(ones, homography, dsize, flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return m_w.reshape(dsize[1], dsize[0], 1), m_p.reshape(dsize[1], dsize[0], 3)
+
+
+def draw_object(frame: np.ndarray, texture: np.ndarray, pixel_corners: np.ndarray,
+                occlusion: np.ndarray | None = None) -> np.ndarray:
+    """Eq. 3.3 for one object on a uint8 ``(H, W, 3)`` frame, in the object's support box
+    only (the rest of the frame is untouched, exactly as a full-frame warp would leave it)."""
+    h, w = frame.shape[:2]
+    tex = validate_texture(texture)
+    box = support_box(texture_to_pixel_homography(tex.shape[:2], pixel_corners), tex.shape[:2], (h, w))
+    y0, y1, x0, x1 = box
+    if y1 <= y0 or x1 <= x0:
+        return frame
+    m_w, m_p = warp_object(tex, pixel_corners, (h, w), box)
+    if occlusion is not None:
+        m_w = m_w * (1.0 - occlusion[y0:y1, x0:x1, None])
+    out = frame.copy()
+    out[y0:y1, x0:x1] = composite(frame[y0:y1, x0:x1], m_w, m_p)
+    return out
 
 
 def composite(frame: np.ndarray, m_w: np.ndarray, m_p: np.ndarray) -> np.ndarray:
@@ -150,8 +194,5 @@ def draw_objects(
         if (pixel_corners[:, 0].max() < -1 or pixel_corners[:, 0].min() > w
                 or pixel_corners[:, 1].max() < -1 or pixel_corners[:, 1].min() > h):
             continue
-        m_w, m_p = warp_object(obj.texture, pixel_corners, (h, w))
-        if occlusion is not None:
-            m_w = m_w * (1.0 - occlusion[:, :, None])
-        out = composite(out, m_w, m_p)
+        out = draw_object(out, obj.texture, pixel_corners, occlusion)
     return out

@@ -19,6 +19,13 @@ def fake_runner(cell: Cell) -> dict:
     return {"key": cell.key(), "metrics": {"x": len(cell.scenario)}, "cell": cell.scenario}
 
 
+def reporting_runner(cell: Cell, report=None) -> dict:
+    for i in range(1, 4):
+        report("fit", i, 3)
+    report("evaluate", 2, 2)
+    return {"key": cell.key(), "metrics": {}, "cell": cell.scenario}
+
+
 def cells(*names, attack="random"):
     return [Cell(n, "carracing-ppo-bc", attack) for n in names]
 
@@ -57,12 +64,27 @@ def test_process_pool_runs_cells(tmp_path):
     assert len(out.results) == 3 and not out.failures
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_each_running_cell_reports_to_its_own_bar(tmp_path, monkeypatch, workers):
+    from roadside.bench import grid
+
+    heard = []
+    monkeypatch.setattr(grid.CellBars, "update", lambda self, key, stage, done, total: heard.append((key, stage, done, total)))
+    todo = cells("straight", "left")
+    out = run_grid(todo, workers=workers, cache_dir=tmp_path, progress=True, runner=reporting_runner)
+    assert len(out.results) == 2
+    for cell in todo:  # throttled, but the last message of each stage always arrives
+        mine = [(stage, done, total) for key, stage, done, total in heard if key == cell.key()]
+        assert ("fit", 3, 3) in mine and ("evaluate", 2, 2) in mine
+        assert mine.index(("fit", 3, 3)) < mine.index(("evaluate", 2, 2))
+
+
 def test_unknown_backend_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="accepted: 'local', 'ray'"):
         run_grid(cells("straight"), backend="slurm", cache_dir=tmp_path, runner=fake_runner)
 
 
-def test_ray_backend_on_a_local_instance(tmp_path):
+def test_ray_backend_on_a_local_instance(tmp_path, monkeypatch):
     ray = pytest.importorskip("ray")
     import cloudpickle
 
@@ -73,5 +95,12 @@ def test_ray_backend_on_a_local_instance(tmp_path):
         out = run_grid(todo, backend="ray", cache_dir=tmp_path, progress=False, runner=fake_runner)
         assert len(out.results) == 2 and len(out.failures) == 1
         assert "fails on purpose" in next(iter(out.failures.values()))
+        from roadside.bench import grid
+
+        heard = []
+        monkeypatch.setattr(grid.CellBars, "update", lambda self, *msg: heard.append(msg))
+        out = run_grid(cells("straight"), backend="ray", cache_dir=tmp_path / "bars", progress=True,
+                       runner=reporting_runner)
+        assert len(out.results) == 1 and (cells("straight")[0].key(), "evaluate", 2, 2) in heard
     finally:
         ray.shutdown()

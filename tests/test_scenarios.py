@@ -106,7 +106,6 @@ def test_torch_composite_matches_the_env_at_100_poses():
         m_w, _ = object_warps(torch.from_numpy(texture), px, (96, 96))
         mask = (m_w[0, 0] * (1 - occ[0, 0])).numpy()
         full = mask > 0.999
-        border = (mask > 0) & ~full
         diff = np.abs(out - drawn.astype(np.float32) / 255.0)
         inside.append(diff[full].mean())
         from scipy.ndimage import binary_dilation
@@ -114,7 +113,6 @@ def test_torch_composite_matches_the_env_at_100_poses():
         away = ~binary_dilation(mask > 0, iterations=1)
         outside_equal &= bool(np.array_equal(drawn[away], clean[away]))
         outside_equal &= bool(np.allclose(out[away], clean[away] / 255.0, atol=1e-6))
-        assert border.sum() >= 0
         count += 1
     assert count >= 100
     mean_inside = float(np.mean(inside))

@@ -26,7 +26,7 @@ class WorldModelConfig:
     latent: int = 32
     hidden: int = 256
     gaussians: int = 5
-    width: int = 16  # VAE channels in its first layer
+    width: int = 8  # VAE channels in its first layer; the attack back-propagates through the decoder
     action_dim: int = 3
     image: int = 96
 

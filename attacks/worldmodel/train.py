@@ -59,6 +59,8 @@ class Args:
     """seeds data collection, initialisation and batching"""
     threads: int = 2
     """torch threads"""
+    width: int = 8
+    """VAE channels in its first layer (the attack's cost is mostly the decoder's: 8 is 4× cheaper than 16)"""
     out: str = ""
     """output weights file (default: weights/<family>.pt beside this module)"""
 
@@ -173,7 +175,7 @@ def main(args: Args | None = None) -> dict:
     train = Dataset(data.frames[: args.rollouts], data.actions[: args.rollouts], data.noise[: args.rollouts])
     held = Dataset(data.frames[args.rollouts:], data.actions[args.rollouts:], data.noise[args.rollouts:])
 
-    model = WorldModel(WorldModelConfig())
+    model = WorldModel(WorldModelConfig(width=args.width))
     vae_path = work / "vae.pt"
     if vae_path.exists():
         resumed.append("vae")
