@@ -107,6 +107,18 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     })
 
 
+def _expected_cost(cell: Cell) -> float:
+    """Rough relative cost, for scheduling only: optimising attacks first, by budget."""
+    from roadside.attacks import get_attack_class
+
+    try:
+        optimises = "iterations" in get_attack_class(cell.attack).hyperparameters
+    except Exception:  # an unknown attack fails in its worker, with its error
+        optimises = False
+    iterations = dict(cell.params).get("iterations", cell.iterations)
+    return (float(iterations) if optimises else 0.0) * (1 + cell.robustness_grid)
+
+
 def cache_path(cell: Cell, cache_dir: Path = CACHE_DIR) -> Path:
     return Path(cache_dir) / f"{cell.key()}.json"
 
@@ -246,6 +258,7 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
             results[cell] = hit
         else:
             todo.append(cell)
+    todo.sort(key=_expected_cost, reverse=True)  # longest first: the pool's last cells are short
     cached = len(results)
     bar = tqdm(total=len(cells), initial=cached, desc="benchmark cells", disable=not progress, position=0)
     bars = CellBars(todo, progress)
