@@ -142,11 +142,17 @@ def store(cell: Cell, result: dict, cache_dir: Path = CACHE_DIR) -> Path:
     return write_text_atomic(cache_path(cell, cache_dir), json.dumps(result))
 
 
+def label(cell: Cell) -> str:
+    """``attack/scenario``, with the cell's own parameters when it has any (ablations)."""
+    params = ",".join(f"{k}={v}" for k, v in cell.params)
+    return f"{cell.attack}/{cell.scenario}" + (f" {params}" if params else "")
+
+
 class CellBars:
     """A progress bar per running cell, below the overall bar; fed ``(key, stage, done, total)``."""
 
     def __init__(self, cells: list[Cell], enabled: bool):
-        self.labels = {c.key(): f"{c.attack}/{c.scenario}" for c in cells}
+        self.labels = {c.key(): label(c) for c in cells}
         self.enabled = enabled
         self.bars: dict[str, tuple] = {}  # key → (tqdm bar, stage, position)
         self.finished: set[str] = set()  # late messages of these are dropped
@@ -199,7 +205,7 @@ class CellBars:
 
         def halt() -> None:
             stop.set()
-            thread.join(timeout=10)
+            thread.join(timeout=60)
 
         return halt
 
@@ -271,7 +277,7 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         else:
             failures[cell] = error
         bar.update(1)
-        bar.set_postfix_str(f"{cell.attack}/{cell.scenario}{' FAILED' if error else ''}")
+        bar.set_postfix_str(f"{label(cell)}{' FAILED' if error else ''}")
 
     if backend == "ray":
         _run_ray(todo, address, runner, done, bars if progress else None)

@@ -1,5 +1,9 @@
-"""Timings of the attack's inner pieces: the differentiable composite of a window, and one
-``targeted`` iteration (env rollout + one batched forward and backward)."""
+"""Timings of the attack's inner pieces: the differentiable composite of a window, the two
+halves of one ``targeted`` iteration — the env rollout under a texture (no gradient) and the
+loss's batched forward and backward over its T stacks — and whole iterations.
+
+The halves are sequential in Algorithm 2 (the next rollout needs the updated texture), so
+an iteration costs their sum; these tests say where the time goes."""
 
 from __future__ import annotations
 
@@ -47,3 +51,51 @@ def test_targeted_iteration(benchmark, victim, full, capsys):
     with capsys.disabled():
         print(f"\ntargeted: {per_iteration * 1e3:.0f} ms per iteration → I = 1000 would take ≈ {per_iteration * 1000:.0f} s")
     assert np.isfinite(result.losses).all()
+
+
+@pytest.fixture(scope="module")
+def straight_window(victim):
+    from roadside.attacks.window import WindowEnv
+
+    torch.set_num_threads(1)
+    scenario = get_scenario("straight")
+    texture = np.random.default_rng(0).random(scenario.object_shape).astype(np.float32)
+    return scenario, WindowEnv(scenario), texture
+
+
+def test_targeted_rollout_half(benchmark, victim, straight_window):
+    """25 env steps with the victim acting on the composited frames (batch 1, no gradient)."""
+    from roadside.attacks.window import rollout
+
+    scenario, start, texture = straight_window
+    roll = benchmark(lambda: rollout(start, victim, texture, 25))
+    assert roll.window == 25
+
+
+def test_targeted_gradient_half(benchmark, victim, straight_window):
+    """Eq. 3.4's loss over a fixed window — composite, victim, world model — and its backward."""
+    from roadside.attacks import get_attack
+    from roadside.attacks.targeted import target_gray
+    from roadside.attacks.window import rollout
+    from roadside.attacks.worldmodel import list_world_models, load_world_model
+
+    if "carracing" not in list_world_models():
+        pytest.skip("no CarRacing world model shipped")
+    scenario, start, texture = straight_window
+    wm = load_world_model("carracing")
+    roll = rollout(start, victim, texture, 25)
+    attack, target = get_attack("targeted"), target_gray(scenario)
+    ctx = type("Ctx", (), {"victim": victim, "world_model": wm})()
+    delta = torch.from_numpy(texture).requires_grad_(True)
+    frozen = [p.requires_grad_(False) for p in list(victim.parameters()) + list(wm.parameters())]
+
+    def step():
+        delta.grad = None
+        attack.loss(ctx, roll, delta, target).backward()
+
+    try:
+        benchmark(step)
+    finally:
+        for p in frozen:
+            p.requires_grad_(True)
+    assert delta.grad is not None and delta.grad.abs().sum() > 0
