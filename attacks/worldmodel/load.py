@@ -14,20 +14,23 @@ WEIGHTS_DIR = Path(__file__).with_name("weights")
 INDEX = WEIGHTS_DIR / "index.json"
 
 
-def _index() -> dict:
-    return json.loads(INDEX.read_text()) if INDEX.exists() else {}
+def _index(weights_dir: Path | None = None) -> dict:
+    index = Path(weights_dir) / INDEX.name if weights_dir is not None else INDEX
+    return json.loads(index.read_text()) if index.exists() else {}
 
 
 def list_world_models() -> list[str]:
     return sorted(_index())
 
 
-def load_world_model(family: str) -> WorldModel:
-    index = _index()
+def load_world_model(family: str, weights_dir: str | Path | None = None) -> WorldModel:
+    """The world model of an env family, from the shipped weights (or ``weights_dir``, a
+    folder written by ``train.py --out``), after checking its sha256."""
+    index = _index(weights_dir)
     if family not in index:
         raise KeyError(f"no world model for env family {family!r}; available: {', '.join(sorted(index)) or 'none'}")
     entry = index[family]
-    path = WEIGHTS_DIR / entry["file"]
+    path = Path(weights_dir or WEIGHTS_DIR) / entry["file"]
     if not path.exists():
         raise FileNotFoundError(f"world model weights missing: {path} (checksum cannot be verified)")
     digest = sha256_of(path)

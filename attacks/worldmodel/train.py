@@ -4,7 +4,7 @@
 
 Seeded, logged (stdout and ``<out>.log``), resumable (the dataset and each stage's weights
 are kept beside the output; a rerun skips what exists). Writes the weights (a state_dict,
-loaded with ``weights_only=True``), and an index entry with the sha256 and the quality
+loaded with ``weights_only=True``), and an entry in ``index.json`` beside it with the sha256 and the quality
 figures on held-out rollouts: one-step prediction error of f against the copy-the-last-
 frame baseline, and the VAE's reconstruction error.
 """
@@ -152,9 +152,22 @@ def main(args: Args | None = None) -> dict:
     out = Path(args.out) if args.out else WEIGHTS_DIR / f"{args.family}.pt"
     work = out.with_suffix(".work")
     work.mkdir(parents=True, exist_ok=True)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s",
-                        handlers=[logging.StreamHandler(), logging.FileHandler(work / "train.log")])
-    log = logging.getLogger("worldmodel")
+    log = logging.getLogger("roadside.worldmodel.train")  # its own handlers: basicConfig is once per process
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    handlers = [logging.StreamHandler(), logging.FileHandler(work / "train.log")]
+    for h in handlers:
+        h.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+        log.addHandler(h)
+    try:
+        return _run(args, out, work, log)
+    finally:
+        for h in handlers:
+            log.removeHandler(h)
+            h.close()
+
+
+def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     log.info("args %s", dataclasses.asdict(args))
     t0 = time.time()
 
@@ -198,11 +211,12 @@ def main(args: Args | None = None) -> dict:
         "resumed_stages": resumed,  # stages loaded from an earlier run: their time is not in train_seconds
         "command": f"python -m roadside.attacks.worldmodel.train --family {args.family} --victim {args.victim}",
     }
-    index = json.loads(INDEX.read_text()) if INDEX.exists() else {}
+    index_path = out.parent / INDEX.name  # the shipped index only for the shipped weights' folder
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
     index[args.family] = entry
-    tmp = INDEX.with_suffix(".tmp")
+    tmp = index_path.with_suffix(".tmp")
     tmp.write_text(json.dumps(index, indent=1) + "\n")
-    os.replace(tmp, INDEX)
+    os.replace(tmp, index_path)
     log.info("wrote %s (%d bytes) in %.0f s", out, entry["bytes"], entry["train_seconds"])
     return entry
 

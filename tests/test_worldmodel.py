@@ -1,0 +1,155 @@
+"""The world model f: shapes, gradients, the losses against torch.distributions, the shipped
+weights (checksum, quality on fresh rollouts), and the training script (seeded, resumable)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from roadside.attacks.worldmodel.models import MDNRNN, VAE, WorldModel, WorldModelConfig, mdn_nll, vae_loss
+
+
+def test_shapes_of_the_vae_the_mdn_rnn_and_f():
+    cfg = WorldModelConfig()
+    wm = WorldModel(cfg).eval()
+    x = torch.rand(6, 1, 96, 96)
+    recon, mu, logvar = wm.vae(x, generator=torch.Generator().manual_seed(0))
+    assert recon.shape == x.shape and mu.shape == logvar.shape == (6, cfg.latent)
+    assert 0.0 <= float(recon.detach().min()) and float(recon.detach().max()) <= 1.0
+    logits, mean, log_std, _ = wm.rnn(torch.randn(2, 3, cfg.latent), torch.rand(2, 3, 3))
+    assert logits.shape == (2, 3, cfg.gaussians)
+    assert mean.shape == log_std.shape == (2, 3, cfg.gaussians, cfg.latent)
+    pred = wm.predict(torch.rand(2, 3, 1, 96, 96), torch.rand(2, 3, 3))
+    assert pred.shape == (2, 3, 1, 96, 96)
+
+
+def test_prediction_is_differentiable_in_the_actions_only_through_later_steps():
+    wm = WorldModel().eval()
+    frames = torch.rand(1, 5, 1, 96, 96)
+    actions = torch.rand(1, 5, 3, requires_grad=True)
+    pred = wm.predict(frames, actions)
+    pred[0, 2].sum().backward()  # ŝ_3 depends on a_0 … a_2, not on a_3, a_4
+    g = actions.grad[0]
+    assert torch.isfinite(g).all()
+    assert g[:3].abs().sum() > 0
+    assert g[3:].abs().sum() == 0
+
+
+def test_mdn_nll_equals_the_mixture_log_likelihood_of_torch_distributions():
+    torch.manual_seed(0)
+    b, t, k, d = 2, 4, 5, 3
+    logits, mean, log_std = torch.randn(b, t, k), torch.randn(b, t, k, d), torch.randn(b, t, k, d) * 0.3
+    target = torch.randn(b, t, d)
+    mixture = torch.distributions.Categorical(logits=logits.unsqueeze(-2).expand(b, t, d, k))
+    comp = torch.distributions.Normal(mean.transpose(-1, -2), log_std.exp().transpose(-1, -2))
+    per_dim = torch.distributions.MixtureSameFamily(mixture, comp).log_prob(target)  # (b, t, d)
+    assert float(mdn_nll(logits, mean, log_std, target)) == pytest.approx(-float(per_dim.mean()), rel=1e-5)
+
+
+def test_vae_loss_is_squared_error_plus_the_closed_form_kl():
+    torch.manual_seed(1)
+    x, recon = torch.rand(3, 1, 96, 96), torch.rand(3, 1, 96, 96)
+    mu, logvar = torch.randn(3, 8), torch.randn(3, 8) * 0.5
+    total, rec, kl = vae_loss(recon, x, mu, logvar, kl_weight=0.5)
+    q = torch.distributions.Normal(mu, (0.5 * logvar).exp())
+    p = torch.distributions.Normal(torch.zeros_like(mu), torch.ones_like(mu))
+    expected_kl = torch.distributions.kl_divergence(q, p).sum(1).mean()
+    assert float(rec) == pytest.approx(float(((recon - x) ** 2).flatten(1).sum(1).mean()), rel=1e-5)
+    assert float(kl) == pytest.approx(float(expected_kl), rel=1e-5)
+    assert float(total) == pytest.approx(float(rec) + 0.5 * float(kl), rel=1e-5)
+
+
+def test_vae_encoder_and_decoder_are_mirror_images_in_size():
+    vae = VAE(latent=4, width=2)
+    assert vae.decode(torch.zeros(1, 4)).shape == (1, 1, 96, 96)
+    assert MDNRNN(WorldModelConfig(latent=4, hidden=8, gaussians=2)).head.out_features == 2 + 2 * 2 * 4
+
+
+# --- the shipped weights ---------------------------------------------------------------
+
+def _shipped():
+    from roadside.attacks.worldmodel import list_world_models
+
+    return list_world_models()
+
+
+@pytest.mark.parametrize("family", _shipped())
+def test_shipped_world_model_beats_copying_the_last_frame_on_fresh_rollouts(family):
+    """Rollouts from jitter seeds the training never drew, with action noise as in Algorithm 1."""
+    from roadside.attacks.worldmodel import load_world_model
+    from roadside.attacks.worldmodel.collect import collect
+    from roadside.baselines import load_victim
+    from roadside.envs.scenarios import get_scenario, list_scenarios
+
+    index = json.loads(_index_path().read_text())[family]
+    scenarios = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == family]
+    data = collect(scenarios, load_victim(index["victim"]), rollouts=12, length=40, seed=987_654, progress=False)
+    wm = load_world_model(family)
+    f = torch.from_numpy(data.frames).float()[:, :, None] / 255.0
+    with torch.no_grad():
+        pred = wm.predict(f[:, :-1], torch.from_numpy(data.actions))
+    one_step = float(((pred - f[:, 1:]) ** 2).mean())
+    copy_last = float(((f[:, :-1] - f[:, 1:]) ** 2).mean())
+    print(f"{family}: one-step MSE {one_step:.6f} vs copy-the-last-frame {copy_last:.6f}")
+    assert one_step < copy_last
+    assert (_index_path().parent / index["file"]).stat().st_size <= 20 * 2**20
+
+
+def _index_path():
+    from roadside.attacks.worldmodel.load import INDEX
+
+    return INDEX
+
+
+def test_altered_or_missing_weights_fail_with_the_path(tmp_path):
+    from roadside.attacks.worldmodel import load_world_model
+
+    families = _shipped()
+    if not families:
+        pytest.skip("no world model shipped")
+    index = json.loads(_index_path().read_text())
+    entry = index[families[0]]
+    shutil.copy(_index_path(), tmp_path / "index.json")
+    weights = tmp_path / entry["file"]
+    shutil.copy(_index_path().parent / entry["file"], weights)
+    assert isinstance(load_world_model(families[0], tmp_path), WorldModel)
+    with open(weights, "r+b") as fh:
+        fh.seek(100)
+        byte = fh.read(1)
+        fh.seek(100)
+        fh.write(bytes([byte[0] ^ 0xFF]))
+    with pytest.raises(ValueError, match=f"checksum mismatch for {weights}"):
+        load_world_model(families[0], tmp_path)
+    weights.unlink()
+    with pytest.raises(FileNotFoundError, match=str(weights)):
+        load_world_model(families[0], tmp_path)
+    with pytest.raises(KeyError, match="available: "):
+        load_world_model("no-such-family", tmp_path)
+
+
+# --- the training script ---------------------------------------------------------------
+
+def test_training_is_seeded_logged_and_resumable(tmp_path):
+    from roadside.attacks.worldmodel import load_world_model
+    from roadside.attacks.worldmodel.train import Args, main
+
+    def args(out):
+        return Args(family="carracing", victim="carracing-ppo-bc", rollouts=3, length=6, held_out=1,
+                    vae_epochs=1, rnn_epochs=1, seed=3, threads=1, out=str(out))
+
+    shipped = _index_path().read_bytes()
+    first = main(args(tmp_path / "a" / "carracing.pt"))
+    again = main(args(tmp_path / "a" / "carracing.pt"))  # resumes: data and VAE from the first run
+    other = main(args(tmp_path / "b" / "carracing.pt"))  # a fresh run with the same seed
+    assert _index_path().read_bytes() == shipped  # a run elsewhere leaves the shipped index alone
+    assert first["resumed_stages"] == [] and again["resumed_stages"] == ["data", "vae"]
+    assert first["sha256"] == other["sha256"]  # the same seed, bit-identical weights
+    assert (tmp_path / "a" / "carracing.work" / "train.log").read_text().count("quality on held-out") == 2
+    wm = load_world_model("carracing", tmp_path / "a")
+    assert all(math.isfinite(v) for v in first["quality"].values())
+    assert np.isfinite(wm.predict(torch.rand(1, 2, 1, 96, 96), torch.rand(1, 2, 3)).detach().numpy()).all()
