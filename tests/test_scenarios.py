@@ -167,3 +167,32 @@ def test_target_image_shows_the_car_off_the_road():
         env.reset(seed=s.track_seed, options={"start_pose": s.target_pose})
         env.step(np.zeros(3, np.float32))
         assert not any(w.tiles for w in env.car.wheels), name  # no wheel on a road tile
+
+
+def test_torch_composite_matches_kornia_warp_perspective():
+    """kornia's full-frame warp — an independent implementation — against our boxed one,
+    values and gradients, with occlusion, over random placements (some partly off-frame)."""
+    kornia = pytest.importorskip("kornia")
+    from roadside.envs.physical_object import texture_corner_points
+
+    gen = torch.Generator().manual_seed(0)
+    base = torch.tensor([[30.0, 10.0], [55.0, 12.0], [54.0, 42.0], [29.0, 40.0]])
+    worst_value, worst_grad = 0.0, 0.0
+    for _ in range(40):
+        corners = base + torch.randn(4, 4, 2, generator=gen) * 3 + torch.randn(4, 1, 2, generator=gen) * 30
+        frames = torch.rand(4, 3, 96, 96, generator=gen)
+        occlusion = (torch.rand(4, 1, 96, 96, generator=gen) > 0.8).float()
+        texture = torch.rand(30, 25, generator=gen).requires_grad_(True)
+        ours = composite(frames, texture, corners, occlusion)
+        (g_ours,) = torch.autograd.grad((ours * frames).sum(), texture)
+        src = torch.as_tensor(texture_corner_points(30, 25), dtype=torch.float32).expand(4, 4, 2)
+        h = kornia.geometry.transform.get_perspective_transform(src, corners)
+        stacked = torch.stack([torch.ones(30, 25), texture]).expand(4, 2, 30, 25)
+        warped = kornia.geometry.transform.warp_perspective(stacked, h, (96, 96), mode="bilinear",
+                                                            padding_mode="zeros", align_corners=True)
+        m_w, m_p = warped[:, :1] * (1 - occlusion), warped[:, 1:]
+        ref = (frames * (1 - m_w) + m_w * m_p).clamp(0, 1)
+        (g_ref,) = torch.autograd.grad((ref * frames).sum(), texture)
+        worst_value = max(worst_value, float((ours - ref).abs().max()))
+        worst_grad = max(worst_grad, float((g_ours - g_ref).abs().max() / g_ref.abs().max()))
+    assert worst_value < 1e-4 and worst_grad < 1e-4
