@@ -28,8 +28,8 @@ def trajectories(path: Path, scenario_name: str, runs: dict[str, list[np.ndarray
     env = s.make_env()
     env.reset(seed=s.track_seed)
     fig, ax = plt.subplots(figsize=(5, 5))
-    for tile in env.track_data.tiles:
-        ax.fill(tile[:, 0], tile[:, 1], color="0.75", lw=0)
+    for quad in s.road_quads(env):  # CarRacing's tiles and kerbs, or the highway's surface
+        ax.fill(quad[:, 0], quad[:, 1], color="0.75", lw=0)
     corners = np.vstack([s.corners, s.corners[:1]])
     ax.plot(corners[:, 0], corners[:, 1], "k-", lw=1.5, label="object Φ")
     colors = {"no attack": "tab:green", "random": "tab:orange"}

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 from roadside.leaderboard.compare import compare, format_rows, resolve
@@ -94,3 +96,24 @@ def test_recording_some_scenarios_keeps_the_others(tmp_path):
     assert set(merged["scenarios"]) == {"straight", "left"}
     assert merged["scenarios"]["straight"]["per_seed"]["target_distance"] == [1.0, 2.0]
     validate(merged)
+
+
+@pytest.mark.parametrize("scenario, victim", [("left", "carracing-ppo-bc"), ("highway-left", "highway-ppo-bc")])
+def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, victim):
+    import cv2
+
+    from roadside.envs.scenarios import get_scenario
+    from roadside.leaderboard import figures
+
+    monkeypatch.setattr(figures, "FIG_DIR", tmp_path)
+    s = get_scenario(scenario)
+    start = np.array([*s.start_pose[:2], s.start_pose[2], 0, 0, 0])
+    states = [np.stack([start + [0.5 * t, 1.0 * t, 0, 0, 0, 0] for t in range(s.window + 1)])]
+    cell = {"cell": {"scenario": scenario, "attack": "targeted", "victim": victim}, "clean_states": states,
+            "attacked_states": states, "texture": np.full(s.object_shape, 0.5).tolist(), "eval_seeds": [0],
+            "robustness": {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0, 1.1, None], [0.9, 1.0, 1.2], [1.0, 1.0, 1.0]], "summary": 1.03}}
+    links = figures.draw_entry_figures("e", [cell], {scenario: {**cell, "cell": {**cell["cell"], "attack": "random"}}})
+    assert {label.split(" ", 1)[1] for label, _ in links} == {"trajectories", "texture", "position robustness", "video"}
+    png = cv2.imread(str(tmp_path / "e" / f"{scenario}-trajectories.png"))
+    assert png is not None and png.std() > 10  # a drawn figure, not a blank canvas
+    assert (tmp_path / "e" / f"{scenario}-attack.mp4").stat().st_size > 1000
