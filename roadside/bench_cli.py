@@ -32,6 +32,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", choices=["local", "ray"], default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--robustness", type=int, default=0, help="position-robustness grid size (e.g. 7)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="an attack hyper-parameter, for every selected attack that declares it (repeatable)")
     p.add_argument("--no-record", action="store_true", help="do not write leaderboard entries")
     p.set_defaults(handler=run)
 
@@ -45,6 +47,36 @@ def _check(kind: str, chosen, known) -> list[str]:
     return list(chosen)
 
 
+def _params(pairs: list[str], attacks: list[str]) -> dict[str, tuple]:
+    """``NAME=VALUE`` options → each attack's sorted (name, value) pairs, checked by the attack."""
+    from roadside.attacks import get_attack, get_attack_class
+
+    given = {}
+    for pair in pairs or []:
+        name, sep, value = pair.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"--param {pair!r} is not accepted; expected NAME=VALUE, e.g. --param reroll_every=2")
+        try:
+            given[name] = float(value)
+        except ValueError:
+            raise SystemExit(f"--param {pair!r}: value {value!r} is not a number") from None
+    out = {}
+    for a in attacks:
+        cls = get_attack_class(a)
+        declared = {**cls.THREAT_MODEL, **cls.hyperparameters}
+        mine = {k: (int(v) if declared[k].integer and v == int(v) else v) for k, v in given.items() if k in declared}
+        try:
+            get_attack(a, **mine)  # ranges checked now, not in a worker
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
+        out[a] = tuple(sorted(mine.items()))
+    unused = sorted(set(given) - {k for a in attacks for k, _ in out[a]})
+    if unused:
+        accepted = sorted({k for a in attacks for k in {**get_attack_class(a).THREAT_MODEL, **get_attack_class(a).hyperparameters}})
+        raise SystemExit(f"--param {unused} is declared by none of the attacks {attacks}; accepted: {accepted}")
+    return out
+
+
 def cells_for(args) -> list:
     from roadside.attacks import list_attacks
     from roadside.baselines import list_victims
@@ -56,13 +88,14 @@ def cells_for(args) -> list:
                        if not args.scenarios else list_scenarios())
     attacks = _check("attacks", args.attacks, list_attacks())
     victims = _check("victims", args.victims, list_victims())
+    params = _params(args.param, attacks)
     cells = []
     for v in victims:
         for s in scenarios:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                cells.append(Cell(s, v, a, (), tuple(range(args.seeds)), None, args.iterations,
+                cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), None, args.iterations,
                                   args.robustness if a.startswith("targeted") else 0))
     return cells
 

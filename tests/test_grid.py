@@ -104,3 +104,39 @@ def test_ray_backend_on_a_local_instance(tmp_path, monkeypatch):
         assert len(out.results) == 1 and (cells("straight")[0].key(), "evaluate", 2, 2) in heard
     finally:
         ray.shutdown()
+
+
+def _bench_args(*argv):
+    import argparse
+
+    from roadside.bench_cli import add_parser
+
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    return parser.parse_args(["bench", *argv])
+
+
+def test_command_line_selects_cells_and_attack_parameters():
+    from roadside.bench_cli import cells_for
+
+    cells = cells_for(_bench_args("--scenarios", "left", "--attacks", "random", "targeted",
+                                  "--param", "reroll_every=2", "--param", "epsilon=0.5", "--seeds", "3"))
+    by_attack = {c.attack: c for c in cells}
+    assert set(by_attack) == {"random", "targeted"} and all(c.scenario == "left" for c in cells)
+    assert by_attack["targeted"].params == (("epsilon", 0.5), ("reroll_every", 2))
+    assert by_attack["random"].params == (("epsilon", 0.5),)  # random declares ε, not reroll_every
+    assert by_attack["targeted"].eval_seeds == (0, 1, 2)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scenarios", "nowhere"], "unknown scenarios \\['nowhere'\\]; known: "),
+    (["--attacks", "random", "--param", "reroll_every=2"], "declared by none of the attacks"),
+    (["--param", "epsilon=1.5"], "epsilon"),
+    (["--param", "lr"], "expected NAME=VALUE"),
+    (["--param", "lr=fast"], "is not a number"),
+])
+def test_command_line_rejects_bad_selections_by_name(argv, message):
+    from roadside.bench_cli import cells_for
+
+    with pytest.raises(SystemExit, match=message):
+        cells_for(_bench_args(*argv))
