@@ -69,9 +69,28 @@ def _act(victim: torch.nn.Module, stack: list[np.ndarray]) -> np.ndarray:
     return victim(x)[0].numpy().astype(np.float32)
 
 
+class _one_thread:
+    """Batch-1 victim passes lose more to thread synchronisation than they gain, so the
+    rollout runs on one torch thread; the batched loss keeps all of them."""
+
+    def __enter__(self):
+        self.threads = torch.get_num_threads()
+        if self.threads != 1:
+            torch.set_num_threads(1)
+
+    def __exit__(self, *exc):
+        if self.threads != 1:
+            torch.set_num_threads(self.threads)
+
+
 def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | None, window: int,
             corners: np.ndarray | None = None, action_noise=None) -> Rollout:
     """Run the window: the victim sees the object (``texture``; ``None``: no object)."""
+    with _one_thread():
+        return _rollout(start, victim, texture, window, corners, action_noise)
+
+
+def _rollout(start, victim, texture, window, corners, action_noise) -> Rollout:
     corners = start.scenario.corners if corners is None else np.asarray(corners, dtype=np.float64)
     tex = None if texture is None else validate_texture(texture)
     env = start.fresh()
