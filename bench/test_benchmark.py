@@ -24,7 +24,7 @@ def selection(request, full):
         attacks=opt("--bench-attacks"), victims=opt("--bench-victims"),
         seeds=opt("--bench-seeds") or (5 if full else 2),
         iterations=opt("--bench-iterations") or (1000 if full else 2),
-        workers=opt("--bench-workers"), robustness=7 if full else 0,
+        workers=opt("--bench-workers"), robustness=7 if full else 0, param=opt("--bench-param"),
         backend="local", address=None,
     )
 

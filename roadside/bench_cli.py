@@ -88,7 +88,7 @@ def cells_for(args) -> list:
                        if not args.scenarios else list_scenarios())
     attacks = _check("attacks", args.attacks, list_attacks())
     victims = _check("victims", args.victims, list_victims())
-    params = _params(args.param, attacks)
+    params = _params(getattr(args, "param", None), attacks)
     cells = []
     for v in victims:
         for s in scenarios:
