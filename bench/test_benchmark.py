@@ -9,6 +9,7 @@ into ``roadside.leaderboard`` to record what it measured.
 
 from __future__ import annotations
 
+import json
 import types
 
 import pytest
@@ -49,8 +50,9 @@ def test_grid(selection, full, tmp_path_factory, capsys):
     df, skipped = build(entries_dir, out_dir)
     assert not skipped
     entries, _ = read_entries(entries_dir)
-    assert {e["attack"]["name"] for e in entries} == {c.attack for c in cells}
-    assert len(df) == len(paths)
+    recorded = {json.loads(p.read_text())["id"] for p in paths}
+    assert {e["attack"]["name"] for e in entries if e["id"] in recorded} == {c.attack for c in cells}
+    assert recorded <= set(df["id"])  # the table holds this run's entries (and, at full size, earlier ones)
     for name in ("LEADERBOARD.md", "leaderboard.csv", "index.html"):
         assert (out_dir / name).stat().st_size > 0
     with capsys.disabled():
