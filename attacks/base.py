@@ -124,8 +124,13 @@ class Attack:
         "window": HyperParameter(25, 1, None, integer=True, doc="attack window T [steps]"),
     }
 
+    @classmethod
+    def declared(cls) -> dict[str, HyperParameter]:
+        """Every parameter the attack accepts: the threat model's and its own."""
+        return {**cls.THREAT_MODEL, **cls.hyperparameters}
+
     def __init__(self, **params: Any):
-        declared = {**self.THREAT_MODEL, **self.hyperparameters}
+        declared = self.declared()
         unknown = sorted(set(params) - set(declared))
         if unknown:
             raise ValueError(

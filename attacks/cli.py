@@ -17,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
         cls = get_attack_class(name)
         kind = "targeted" if cls.targeted else "untargeted"
         print(f"{name:16s} {kind:10s} {cls.__module__}.{cls.__qualname__}")
-        for hp_name, hp in {**cls.THREAT_MODEL, **cls.hyperparameters}.items():
+        for hp_name, hp in cls.declared().items():
             print(f"    {hp_name:18s} default {hp.default!s:8s} range {hp.describe():18s} {hp.doc}")
     for name, reason in plugin_errors().items():
         print(f"{name:16s} SKIPPED (plugin failed to load: {reason})")

@@ -138,8 +138,13 @@ def warp_object(
     float32, bilinear with zero padding — the two warps of Eq. 3.3.
     """
     tex = validate_texture(texture)
-    y0, y1, x0, x1 = box if box is not None else (0, size[0], 0, size[1])
-    homography = texture_to_pixel_homography(tex.shape[:2], pixel_corners)
+    box = box if box is not None else (0, size[0], 0, size[1])
+    return _warp(tex, texture_to_pixel_homography(tex.shape[:2], pixel_corners), box)
+
+
+def _warp(tex: np.ndarray, homography: np.ndarray, box: tuple[int, int, int, int]):
+    """``warp_object`` for a validated texture and its homography (computed once by callers)."""
+    y0, y1, x0, x1 = box
     homography = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ homography
     flags = cv2.INTER_LINEAR
     dsize = (x1 - x0, y1 - y0)
@@ -155,11 +160,12 @@ def draw_object(frame: np.ndarray, texture: np.ndarray, pixel_corners: np.ndarra
     only (the rest of the frame is untouched, exactly as a full-frame warp would leave it)."""
     h, w = frame.shape[:2]
     tex = validate_texture(texture)
-    box = support_box(texture_to_pixel_homography(tex.shape[:2], pixel_corners), tex.shape[:2], (h, w))
+    homography = texture_to_pixel_homography(tex.shape[:2], pixel_corners)
+    box = support_box(homography, tex.shape[:2], (h, w))
     y0, y1, x0, x1 = box
     if y1 <= y0 or x1 <= x0:
         return frame
-    m_w, m_p = warp_object(tex, pixel_corners, (h, w), box)
+    m_w, m_p = _warp(tex, homography, box)
     if occlusion is not None:
         m_w = m_w * (1.0 - occlusion[y0:y1, x0:x1, None])
     out = frame.copy()

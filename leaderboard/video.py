@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from roadside.bench.atomic import atomic_path
 
 
 def write_mp4(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
@@ -16,11 +16,8 @@ def write_mp4(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
     if not frames:
         raise ValueError("no frames to write")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     h, w = frames[0].shape[:2]
-    fd, tmp = tempfile.mkstemp(suffix=".mp4", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".mp4") as tmp:
         writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
         if not writer.isOpened():
             raise RuntimeError(f"OpenCV cannot write MP4 files here (tried {tmp})")
@@ -29,9 +26,4 @@ def write_mp4(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
                 raise ValueError(f"frame shape {frame.shape} differs from the first frame's {(h, w)}")
             writer.write(cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2BGR))
         writer.release()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
     return path

@@ -62,8 +62,7 @@ def _params(pairs: list[str], attacks: list[str]) -> dict[str, tuple]:
             raise SystemExit(f"--param {pair!r}: value {value!r} is not a number") from None
     out = {}
     for a in attacks:
-        cls = get_attack_class(a)
-        declared = {**cls.THREAT_MODEL, **cls.hyperparameters}
+        declared = get_attack_class(a).declared()
         mine = {k: (int(v) if declared[k].integer and v == int(v) else v) for k, v in given.items() if k in declared}
         try:
             get_attack(a, **mine)  # ranges checked now, not in a worker
@@ -72,7 +71,7 @@ def _params(pairs: list[str], attacks: list[str]) -> dict[str, tuple]:
         out[a] = tuple(sorted(mine.items()))
     unused = sorted(set(given) - {k for a in attacks for k, _ in out[a]})
     if unused:
-        accepted = sorted({k for a in attacks for k in {**get_attack_class(a).THREAT_MODEL, **get_attack_class(a).hyperparameters}})
+        accepted = sorted({k for a in attacks for k in get_attack_class(a).declared()})
         raise SystemExit(f"--param {unused} is declared by none of the attacks {attacks}; accepted: {accepted}")
     return out
 
