@@ -59,13 +59,18 @@ class Targeted(Attack):
             self._nominal = WindowEnv(ctx.scenario)
         return self._nominal, ctx.scenario.corners
 
+    @staticmethod
+    def predict(world_model, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+        """f(s_t, a_t) over the window, teacher-forced on the rollout's latents (Eq. 3.4)."""
+        return world_model.predict_from_latents(z, actions, frames)
+
     def loss(self, ctx: AttackContext, roll, texture: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         stacks = attacked_stacks(roll, texture)
         actions = ctx.victim(stacks)  # (T, 3), differentiable in the texture
         frames = clean_gray_frames(roll, 0, len(actions))[None]  # s_0 … s_{T-1}
         with torch.no_grad():
             z = ctx.world_model.encode_frames(frames)
-        predicted = ctx.world_model.predict_from_latents(z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
+        predicted = self.predict(ctx.world_model, z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
         return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
 
     def fit(self, ctx: AttackContext):
@@ -82,6 +87,25 @@ class Targeted(Attack):
             return self.loss(ctx, state["roll"], delta, target)
 
         return self.optimise(ctx, loss, int(self.params["iterations"]), float(self.params["lr"]))
+
+
+@register_attack
+class TargetedTrajectory(Targeted):
+    """``targeted`` with the gradient carried along the window (beyond the thesis).
+
+    The loss and its value are Eq. 3.4's. Its gradient in Algorithm 2 holds the rollout's
+    later states fixed, so an action is credited only with its one-step effect. Where that
+    effect and the effect over the window disagree, descent goes the wrong way: on
+    ``straight``, steering right first turns the view away from the target view and only then
+    moves the car towards the target pose. Here each action's effect also reaches the later
+    predictions through the world model's latent dynamics (``WorldModel.predict_along``).
+    """
+
+    name = "targeted-trajectory"
+
+    @staticmethod
+    def predict(world_model, z, actions, frames):
+        return world_model.predict_along(z, actions, frames)
 
 
 @register_attack

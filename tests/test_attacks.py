@@ -36,7 +36,7 @@ def world_model():
 
 
 def test_builtins_are_registered():
-    assert {"random", "targeted", "untargeted", "targeted-eot"} <= set(list_attacks())
+    assert {"random", "targeted", "untargeted", "targeted-eot", "targeted-trajectory"} <= set(list_attacks())
 
 
 @pytest.mark.parametrize(
@@ -142,7 +142,7 @@ def test_untargeted_tiny_budget_increases_action_deviation(victim):
     assert res.texture.max() <= 0.9 + 1e-6
 
 
-@pytest.mark.parametrize("name", ["targeted", "targeted-eot"])
+@pytest.mark.parametrize("name", ["targeted", "targeted-eot", "targeted-trajectory"])
 def test_targeted_tiny_budget(victim, world_model, name):
     res = get_attack(name, iterations=2, lr=0.05).run(get_scenario("left"), victim, world_model,
                                                      budget=Budget(iterations=2), seed=1)

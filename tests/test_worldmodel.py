@@ -40,6 +40,50 @@ def test_prediction_is_differentiable_in_the_actions_only_through_later_steps():
     assert g[3:].abs().sum() == 0
 
 
+def test_predict_along_has_the_values_of_teacher_forcing_and_the_trajectory_jacobian():
+    """Values: those of ``predict_from_latents``. Gradients: those of an independent map, in
+    float64, where the LSTM's input at t + 1 is z_{t+1} + ẑ_{t+1}(a) − ẑ_{t+1}(a₀), by central
+    finite differences at a₀ (where that map's value is the teacher-forced one)."""
+    from roadside.attacks.worldmodel.models import mixture_mean
+
+    torch.manual_seed(3)
+    wm = WorldModel(WorldModelConfig(width=4)).double().eval()
+    t = 4
+    frames = torch.rand(1, t, 1, 96, 96, dtype=torch.float64) * 0.5 + 0.25
+    z = wm.encode_frames(frames).detach()
+    a0 = torch.rand(1, t, 3, dtype=torch.float64)
+    with torch.no_grad():
+        teacher_forced = wm.predict_from_latents(z, a0, frames)
+        offsets = mixture_mean(*wm.rnn(z, a0)[:2])  # ẑ_{t+1}(a₀)
+
+    def independent(a):
+        state, z_in, latents = None, z[:, 0], []
+        for k in range(t):
+            logits, mean, _, state = wm.rnn(z_in[:, None], a[:, k: k + 1], state)
+            latents.append(mixture_mean(logits, mean)[:, 0])
+            if k + 1 < t:
+                z_in = z[:, k + 1] + latents[-1] - offsets[:, k]
+        decoded = wm.vae.decode(torch.stack(latents, 1)[0]) - wm.vae.decode(z[0])
+        return (frames[0] + decoded).clamp(0, 1)
+
+    weights = torch.rand(t, 1, 96, 96, dtype=torch.float64)
+    a = a0.clone().requires_grad_(True)
+    along = wm.predict_along(z, a, frames)
+    assert torch.allclose(along, teacher_forced, atol=1e-12)
+    (along[0] * weights).sum().backward()
+    h, fd = 1e-5, torch.zeros_like(a0)
+    with torch.no_grad():
+        for k in range(t):
+            for j in range(3):
+                e = torch.zeros_like(a0)
+                e[0, k, j] = h
+                fd[0, k, j] = ((independent(a0 + e) - independent(a0 - e)) * weights).sum() / (2 * h)
+    assert torch.allclose(a.grad, fd, rtol=1e-3, atol=1e-9)
+    teacher = a0.clone().requires_grad_(True)
+    (wm.predict_from_latents(z, teacher, frames)[0] * weights).sum().backward()
+    assert not torch.allclose(teacher.grad, fd, rtol=1e-2)  # teacher forcing drops that path
+
+
 def test_mdn_nll_equals_the_mixture_log_likelihood_of_torch_distributions():
     torch.manual_seed(0)
     b, t, k, d = 2, 4, 5, 3

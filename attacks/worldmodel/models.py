@@ -138,12 +138,38 @@ class WorldModel(nn.Module):
 
     def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
-        b, t = z.shape[:2]
         logits, mean, _, _ = self.rnn(z, actions)
-        weights = torch.softmax(logits, dim=-1).unsqueeze(-1)
-        z_next = (weights * mean).sum(dim=-2)
+        return self._decode_residual(mixture_mean(logits, mean), z, frames)
+
+    def predict_along(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+        """``predict_from_latents`` in value, with gradients that follow the trajectory.
+
+        Teacher forcing feeds the real latent z_{t+1} back in, so an action a_t reaches the
+        later predictions only through the LSTM's hidden state. Here the input at t + 1 is
+        z_{t+1} + (ẑ_{t+1} − sg(ẑ_{t+1})): the same value, but it carries ẑ_{t+1}'s gradient,
+        so a_t's effect on the next latent reaches every later prediction of the window
+        through the model's own latent dynamics (model Jacobians along a real trajectory,
+        as in SVG(∞), Heess et al. 2015). Sequential over t; the decoding stays batched.
+        """
+        state, z_in, outs = None, z[:, 0], []
+        for k in range(z.shape[1]):
+            logits, mean, _, state = self.rnn(z_in[:, None], actions[:, k: k + 1], state)
+            z_next = mixture_mean(logits, mean)[:, 0]
+            outs.append(z_next)
+            if k + 1 < z.shape[1]:
+                z_in = z[:, k + 1] + (z_next - z_next.detach())
+        return self._decode_residual(torch.stack(outs, dim=1), z, frames)
+
+    def _decode_residual(self, z_next: torch.Tensor, z: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+        """ŝ_{t+1} = s_t + D(ẑ_{t+1}) − D(z_t), clipped to [0, 1] (see the module docstring)."""
+        b, t = z.shape[:2]
         size = (b, t, 1, self.cfg.image, self.cfg.image)
         decoded_next = self.vae.decode(z_next.flatten(0, 1)).view(size)
         with torch.no_grad():
             decoded_now = self.vae.decode(z.flatten(0, 1)).view(size)
         return (frames + decoded_next - decoded_now).clamp(0.0, 1.0)
+
+
+def mixture_mean(logits: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
+    """The mean latent of the MDN's mixture: logits (..., K), means (..., K, d) → (..., d)."""
+    return (torch.softmax(logits, dim=-1).unsqueeze(-1) * mean).sum(dim=-2)
