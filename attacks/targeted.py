@@ -1,4 +1,5 @@
-"""``targeted`` and ``targeted-eot``: the thesis's attack (Algorithm 2, Eq. 3.4) and its
+"""``targeted``, ``targeted-trajectory`` and ``targeted-eot``: the thesis's attack
+(Algorithm 2, Eq. 3.4), the same loss with its gradient carried along the window, and its
 expectation-over-transformation extension.
 
 ``targeted`` minimises Σ_{t<T} ‖f(s_t, π(s_m,t)) − s_target‖² over the texture Δs, with
@@ -10,6 +11,11 @@ texture. Adam, lr 0.005, I = 1000 iterations, T = 25, ε = 0.9 (thesis §4.1).
 One deviation, on purpose: Algorithm 2 starts from Δs ~ N(0, 1) and clips Δs to [−ε, ε];
 negative texels are then cut off by the clip of s_m to [0, 1] and never get a gradient
 again. We optimise on the same set of printable images, [0, ε], starting uniform in it.
+
+``targeted-trajectory`` (beyond the thesis) keeps Eq. 3.4's loss and values but not its
+gradient's blind spot: Algorithm 2 treats the rollout's later states as constants, so each
+action is credited only with its one-step effect; here that effect also reaches the later
+steps through the world model's latent dynamics (see ``TargetedTrajectory``).
 
 ``targeted-eot`` (beyond the thesis — its stated future work) minimises the same loss in
 expectation over object placements moved around Φ (up to ``placement_jitter`` world units)

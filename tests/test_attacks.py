@@ -159,3 +159,26 @@ def test_budget_seconds_stops_early(victim):
     res = get_attack("untargeted", iterations=1000).run(get_scenario("straight"), victim,
                                                          budget=Budget(iterations=1000, seconds=0.5))
     assert res.iterations < 1000
+
+
+def test_on_straight_only_the_carried_gradient_steers_the_way_the_closed_loop_goes(victim, world_model):
+    """Why ``targeted-trajectory`` exists. On ``straight`` the real env says: steer right over
+    the window and Eq. 3.4's loss falls (finite differences, the env re-run). Algorithm 2's
+    gradient, blind to the later states, says the opposite; the carried one agrees."""
+    from roadside.attacks import gradient_check as diagnose
+    from roadside.attacks.targeted import Targeted, TargetedTrajectory, target_gray
+    from roadside.attacks.window import WindowEnv, rollout
+
+    scenario = get_scenario("straight")
+    start, target = WindowEnv(scenario), target_gray(scenario)
+    frozen = [p.requires_grad_(False) for p in list(victim.parameters()) + list(world_model.parameters())]
+    try:
+        clean = rollout(start, victim, None, scenario.window)
+        real = diagnose.closed_loop_derivative(start, victim, target, scenario.window, 0, 0.1)
+        one_step = diagnose.model_derivatives(Targeted, clean, world_model, target)[0]
+        along = diagnose.model_derivatives(TargetedTrajectory, clean, world_model, target)[0]
+    finally:
+        for p in frozen:
+            p.requires_grad_(True)
+    assert real < 0  # steering right brings the view nearer the target view
+    assert one_step > 0 and along < 0
