@@ -4,8 +4,8 @@ For each scenario, the derivative of Eq. 3.4's loss Σ_t ‖s_{t+1} − s_target
 a constant offset added to one action dimension over the whole clean window, three ways:
 
 - ``closed loop``: central finite differences (offset ±h, clipped to the action bounds) of
-  the loss on the *real* frames,
-  re-running the env, so the states follow the actions — the derivative descent should follow;
+  the loss on the *real* frames, re-running the env, so the states follow the actions —
+  the derivative descent should follow;
 - ``targeted``: the world model's gradient as Algorithm 2 takes it (later states held fixed);
 - ``targeted-trajectory``: the same loss with the gradient carried along the window.
 
