@@ -35,7 +35,8 @@ def test_composite_window(benchmark):
     benchmark(step)
 
 
-def test_targeted_iteration(benchmark, victim, full, capsys):
+@pytest.mark.parametrize("name", ["targeted", "targeted-trajectory"])
+def test_targeted_iteration(benchmark, victim, full, capsys, name):
     from roadside.attacks import Budget, get_attack
     from roadside.attacks.worldmodel import list_world_models, load_world_model
 
@@ -44,12 +45,12 @@ def test_targeted_iteration(benchmark, victim, full, capsys):
     wm = load_world_model("carracing")
     scenario = get_scenario("straight")
     iterations = 20 if full else 2
-    attack = get_attack("targeted", iterations=iterations)
+    attack = get_attack(name, iterations=iterations)
     result = benchmark.pedantic(lambda: attack.run(scenario, victim, wm, budget=Budget(iterations=iterations)),
                                 rounds=1, iterations=1)
     per_iteration = result.seconds / max(result.iterations, 1)
     with capsys.disabled():
-        print(f"\ntargeted: {per_iteration * 1e3:.0f} ms per iteration → I = 1000 would take ≈ {per_iteration * 1000:.0f} s")
+        print(f"\n{name}: {per_iteration * 1e3:.0f} ms per iteration → I = 1000 would take ≈ {per_iteration * 1000:.0f} s")
     assert np.isfinite(result.losses).all()
 
 
