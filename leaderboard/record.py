@@ -27,10 +27,10 @@ def entries_from_results(results: dict) -> list[dict]:
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for cell, res in results.items():
         family = get_scenario(cell.scenario).family
-        key = (cell.attack, tuple(sorted(res["params"].items())), cell.victim, family)
+        key = (cell.attack, tuple(sorted(res["params"].items())), cell.victim, family, cell.fit_seeds)
         groups[key].append(res)
     entries = []
-    for (attack, params, victim, family), cells in groups.items():
+    for (attack, params, victim, family, fits), cells in groups.items():
         params = dict(params)
         scenarios = {}
         for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
@@ -42,7 +42,7 @@ def entries_from_results(results: dict) -> list[dict]:
         first = cells[0]
         entries.append({
             "schema_version": SCHEMA_VERSION,
-            "id": entry_id(attack, params, victim, family),
+            "id": entry_id(attack, params, victim, family, fits),
             "attack": {"name": attack, "params": params, "targeted": bool(first["targeted"])},
             "victim": {"name": victim, "sha256": get_entry(victim).sha256},
             "env_family": family,

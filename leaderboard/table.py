@@ -28,7 +28,8 @@ def frame(entries: list[dict]) -> pd.DataFrame:
     rows = []
     for e in entries:
         row = {"id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
-               "params": ", ".join(f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())),
+               "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
+                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])),
                "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
         for sc, data in e["scenarios"].items():
             for m in METRICS:

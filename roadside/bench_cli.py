@@ -27,6 +27,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--attacks", nargs="+", help="attack names (default: every registered attack)")
     p.add_argument("--victims", nargs="+", help="victim names (default: every CarRacing victim)")
     p.add_argument("--seeds", type=int, default=5, help="evaluation seeds per cell")
+    p.add_argument("--fit-seeds", type=int, default=None, metavar="N",
+                   help="fits per cell, seeds 0..N-1; the intervals then cover the fit too "
+                        "(default: the attack's own, 10 draws for random, 1 otherwise)")
     p.add_argument("--iterations", type=int, default=1000, help="optimisation budget per fit")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")
@@ -88,13 +91,16 @@ def cells_for(args) -> list:
     attacks = _check("attacks", args.attacks, list_attacks())
     victims = _check("victims", args.victims, list_victims())
     params = _params(getattr(args, "param", None), attacks)
+    fits = getattr(args, "fit_seeds", None)
+    if fits is not None and fits < 1:
+        raise SystemExit(f"--fit-seeds {fits} is not accepted; expected an integer >= 1")
     cells = []
     for v in victims:
         for s in scenarios:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), None, args.iterations,
+                cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), fits, args.iterations,
                                   args.robustness if a.startswith("targeted") else 0))
     return cells
 
@@ -144,7 +150,7 @@ def draw_figures(results: dict) -> None:
     randoms = defaultdict(dict)
     for cell, res in results.items():
         family = get_scenario(cell.scenario).family
-        groups[entry_id(cell.attack, res["params"], cell.victim, family)].append(res)
+        groups[entry_id(cell.attack, res["params"], cell.victim, family, cell.fit_seeds)].append(res)
         if cell.attack == "random":
             randoms[cell.victim][cell.scenario] = res
     for eid, cells in groups.items():

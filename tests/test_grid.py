@@ -126,6 +126,9 @@ def test_command_line_selects_cells_and_attack_parameters():
     assert by_attack["targeted"].params == (("epsilon", 0.5), ("reroll_every", 2))
     assert by_attack["random"].params == (("epsilon", 0.5),)  # random declares ε, not reroll_every
     assert by_attack["targeted"].eval_seeds == (0, 1, 2)
+    assert by_attack["targeted"].fit_seeds is None  # the attack's own default
+    fitted = cells_for(_bench_args("--scenarios", "left", "--attacks", "targeted", "--fit-seeds", "3"))
+    assert [c.fit_seeds for c in fitted] == [3] and fitted[0].key() != by_attack["targeted"].key()
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -134,6 +137,7 @@ def test_command_line_selects_cells_and_attack_parameters():
     (["--param", "epsilon=1.5"], "epsilon"),
     (["--param", "lr"], "expected NAME=VALUE"),
     (["--param", "lr=fast"], "is not a number"),
+    (["--fit-seeds", "0"], "--fit-seeds 0 is not accepted; expected an integer >= 1"),
 ])
 def test_command_line_rejects_bad_selections_by_name(argv, message):
     from roadside.bench_cli import cells_for

@@ -98,6 +98,33 @@ def test_recording_some_scenarios_keeps_the_others(tmp_path):
     validate(merged)
 
 
+def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
+    """``--fit-seeds 3`` must not merge into (and overwrite) the one-fit entry of the same attack."""
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.record import record
+    from roadside.leaderboard.table import frame
+
+    est_names = ("action_error", "change_of_value", "target_distance", "image_distance")
+
+    def result(cell, fits, td):
+        est = {"mean": td, "low": td, "high": td, "n": 2}
+        return {"cell": {"scenario": cell.scenario}, "params": {"epsilon": 0.9}, "targeted": True,
+                "metrics": {m: est for m in est_names},
+                "per_seed": {m: [td, td] for m in est_names}, "clean_target_distance": est, "clean_image_distance": est,
+                "fit_seconds": [1.0] * fits, "fit_seeds": list(range(fits)), "eval_seeds": [0, 1], "wall_seconds": 1.0}
+
+    one = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10)
+    three = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), 3, 10)
+    paths = record({one: result(one, 1, 9.0)}, tmp_path) + record({three: result(three, 3, 8.0)}, tmp_path)
+    assert len({p.name for p in paths}) == 2
+    entries, skipped = read_entries(tmp_path)
+    assert not skipped
+    rows = frame(entries)
+    by_fits = {r["params"]: r[("left", "target_distance", "mean")] for _, r in rows.iterrows()}
+    assert by_fits == {"epsilon=0.9": 9.0, "epsilon=0.9, fits=3": 8.0}
+
+
 @pytest.mark.parametrize("scenario, victim", [("left", "carracing-ppo-bc"), ("highway-left", "highway-ppo-bc")])
 def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, victim):
     import cv2
