@@ -13,12 +13,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from roadside.attacks import get_attack_class, list_attacks, plugin_errors
 
-    for name in list_attacks():
+    names = list_attacks()
+    width = max([16, *map(len, names), *map(len, plugin_errors())])
+    for name in names:
         cls = get_attack_class(name)
         kind = "targeted" if cls.targeted else "untargeted"
-        print(f"{name:16s} {kind:10s} {cls.__module__}.{cls.__qualname__}")
+        print(f"{name:{width}s} {kind:10s} {cls.__module__}.{cls.__qualname__}")
         for hp_name, hp in cls.declared().items():
             print(f"    {hp_name:18s} default {hp.default!s:8s} range {hp.describe():18s} {hp.doc}")
     for name, reason in plugin_errors().items():
-        print(f"{name:16s} SKIPPED (plugin failed to load: {reason})")
+        print(f"{name:{width}s} SKIPPED (plugin failed to load: {reason})")
     return 0
