@@ -80,7 +80,7 @@ def _params(pairs: list[str], attacks: list[str]) -> dict[str, tuple]:
 
 
 def cells_for(args) -> list:
-    from roadside.attacks import list_attacks
+    from roadside.attacks import get_attack_class, list_attacks
     from roadside.baselines import list_victims
     from roadside.bench.grid import Cell
     from roadside.baselines.zoo import get_entry
@@ -100,8 +100,9 @@ def cells_for(args) -> list:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), fits, args.iterations,
-                                  args.robustness if a.startswith("targeted") else 0))
+                own = int(getattr(get_attack_class(a), "fit_seeds", 1))  # asking for the default is the default
+                cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), None if fits == own else fits,
+                                  args.iterations, args.robustness if a.startswith("targeted") else 0))
     return cells
 
 

@@ -129,6 +129,10 @@ def test_command_line_selects_cells_and_attack_parameters():
     assert by_attack["targeted"].fit_seeds is None  # the attack's own default
     fitted = cells_for(_bench_args("--scenarios", "left", "--attacks", "targeted", "--fit-seeds", "3"))
     assert [c.fit_seeds for c in fitted] == [3] and fitted[0].key() != by_attack["targeted"].key()
+    same = cells_for(_bench_args("--scenarios", "left", "--attacks", "random", "targeted", "--fit-seeds", "1", "--seeds", "3",
+                                 "--param", "reroll_every=2", "--param", "epsilon=0.5"))
+    assert {c.attack: c.fit_seeds for c in same} == {"random": 1, "targeted": None}  # 1 is targeted's own default
+    assert next(c for c in same if c.attack == "targeted").key() == by_attack["targeted"].key()
 
 
 @pytest.mark.parametrize("argv, message", [
