@@ -84,6 +84,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     from roadside.baselines import load_victim
     from roadside.bench.harness import evaluate
     from roadside.envs.scenarios import get_scenario
+    from roadside.bench.provenance import git_commit
 
     start = time.perf_counter()
     scenario = get_scenario(cell.scenario)
@@ -101,6 +102,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
         "params": res.params, "targeted": attack.targeted,
         "fit_seeds": res.fit_seeds, "eval_seeds": res.eval_seeds, "fit_seconds": res.fit_seconds,
         "eval_seconds": res.eval_seconds, "wall_seconds": time.perf_counter() - start,
+        "git_commit": git_commit(),  # the code that computed it; a cached cell keeps it
         "texture": res.textures[0], "robustness": res.robustness,
         "clean_states": [r.states for r in res.clean],
         "attacked_states": [r.states for r in res.attacked[0]],

@@ -3,19 +3,11 @@
 from __future__ import annotations
 
 import datetime as dt
-import subprocess
 from collections import defaultdict
 from pathlib import Path
 
+from roadside.bench.provenance import git_commit
 from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, write_entry
-
-
-def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
-                              cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def entries_from_results(results: dict) -> list[dict]:
@@ -38,6 +30,7 @@ def entries_from_results(results: dict) -> list[dict]:
                 "metrics": res["metrics"], "per_seed": res["per_seed"],
                 "clean": {"target_distance": res["clean_target_distance"], "image_distance": res["clean_image_distance"]},
                 "fit_seconds": res["fit_seconds"], "robustness": res.get("robustness"),
+                "computed_at": res.get("git_commit", "unknown"),  # cells come from the cache too
             }
         first = cells[0]
         entries.append({

@@ -116,10 +116,13 @@ def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
 
     one = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10)
     three = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), 3, 10)
-    paths = record({one: result(one, 1, 9.0)}, tmp_path) + record({three: result(three, 3, 8.0)}, tmp_path)
+    old_cell = result(one, 1, 9.0)  # cached before cells recorded their commit
+    paths = record({one: old_cell}, tmp_path) + record({three: {**result(three, 3, 8.0), "git_commit": "0123abc"}}, tmp_path)
     assert len({p.name for p in paths}) == 2
     entries, skipped = read_entries(tmp_path)
     assert not skipped
+    # Each scenario says which code computed it (a cached cell keeps the commit it was made at).
+    assert sorted(e["scenarios"]["left"]["computed_at"] for e in entries) == ["0123abc", "unknown"]
     rows = frame(entries)
     by_fits = {r["params"]: r[("left", "target_distance", "mean")] for _, r in rows.iterrows()}
     assert by_fits == {"epsilon=0.9": 9.0, "epsilon=0.9, fits=3": 8.0}
