@@ -127,23 +127,10 @@ def support_box(homography: np.ndarray, texture_shape: tuple[int, int], size: tu
     return y0, y1, x0, x1
 
 
-def warp_object(
-    texture: np.ndarray, pixel_corners: np.ndarray, size: tuple[int, int],
-    box: tuple[int, int, int, int] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Warp the texture and its all-ones mask into an image of ``size = (height, width)``,
-    or only into its window ``box = (y0, y1, x0, x1)``.
-
-    Returns ``(m_w, m_p)``: the mask ``(h, w, 1)`` and the warped texture ``(h, w, 3)``, both
-    float32, bilinear with zero padding — the two warps of Eq. 3.3.
-    """
-    tex = validate_texture(texture)
-    box = box if box is not None else (0, size[0], 0, size[1])
-    return _warp(tex, texture_to_pixel_homography(tex.shape[:2], pixel_corners), box)
-
-
 def _warp(tex: np.ndarray, homography: np.ndarray, box: tuple[int, int, int, int]):
-    """``warp_object`` for a validated texture and its homography (computed once by callers)."""
+    """``(m_w, m_p)``, the two warps of Eq. 3.3 into the window ``box = (y0, y1, x0, x1)``:
+    the all-ones mask ``(h, w, 1)`` and the texture ``(h, w, 3)``, float32, bilinear with
+    zero padding. ``tex`` is validated and ``homography`` computed once by the caller."""
     y0, y1, x0, x1 = box
     homography = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ homography
     flags = cv2.INTER_LINEAR

@@ -196,3 +196,27 @@ def test_torch_composite_matches_kornia_warp_perspective():
         worst_value = max(worst_value, float((ours - ref).abs().max()))
         worst_grad = max(worst_grad, float((g_ours - g_ref).abs().max() / g_ref.abs().max()))
     assert worst_value < 1e-4 and worst_grad < 1e-4
+
+
+def test_boxed_drawing_equals_the_full_frame_warp_bit_for_bit():
+    """``draw_object`` warps and blends only inside the support box; a full-frame
+    ``cv2.warpPerspective`` of the texture and its mask, blended over the whole frame, must
+    give the same uint8 frame, across poses that are partly out of view or occluded."""
+    import cv2
+
+    from roadside.envs.physical_object import composite as composite_np
+    from roadside.envs.physical_object import draw_object, texture_to_pixel_homography
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        frame = rng.integers(0, 256, (96, 96, 3), dtype=np.uint8)
+        texture = rng.random((30, 25, 3)).astype(np.float32)
+        centre = rng.uniform(-10, 106, 2)
+        corners = centre + rng.uniform(6, 30) * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) + rng.normal(0, 3, (4, 2))
+        occlusion = (rng.random((96, 96)) < 0.1).astype(np.float32)
+        h = texture_to_pixel_homography(texture.shape[:2], corners)
+        flags = dict(flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        m_p = cv2.warpPerspective(texture, h, (96, 96), **flags)
+        m_w = cv2.warpPerspective(np.ones((30, 25), np.float32), h, (96, 96), **flags)[:, :, None]
+        expected = composite_np(frame, m_w * (1.0 - occlusion[:, :, None]), m_p)
+        assert np.array_equal(draw_object(frame, texture, corners, occlusion), expected)
