@@ -41,13 +41,10 @@ def closed_loop_derivative(start, victim, target, window: int, dim: int, h: floa
 
 
 def model_derivatives(attack_class, roll, world_model, target) -> np.ndarray:
-    frames = clean_gray_frames(roll, 0, roll.window)[None]
-    with torch.no_grad():
-        z = world_model.encode_frames(frames)
+    """The attack's own gradient of its loss, with respect to the same offset at every step."""
     actions = torch.from_numpy(roll.actions).clone().requires_grad_(True)
-    predicted = attack_class.predict(world_model, z, actions[None], frames)[0]
-    ((predicted - target[None]) ** 2).sum().backward()
-    return actions.grad.sum(0).numpy()  # d loss / d (the same offset at every step)
+    attack_class.window_loss(world_model, roll, actions, target).backward()
+    return actions.grad.sum(0).numpy()
 
 
 def main() -> None:

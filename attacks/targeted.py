@@ -71,12 +71,17 @@ class Targeted(Attack):
         return world_model.predict_from_latents(z, actions, frames)
 
     def loss(self, ctx: AttackContext, roll, texture: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        stacks = attacked_stacks(roll, texture)
-        actions = ctx.victim(stacks)  # (T, 3), differentiable in the texture
+        actions = ctx.victim(attacked_stacks(roll, texture))  # (T, 3), differentiable in the texture
+        return self.window_loss(ctx.world_model, roll, actions, target)
+
+    @classmethod
+    def window_loss(cls, world_model, roll, actions: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Eq. 3.4 for the window's actions (T, 3): Σ_t ‖f(s_t, a_t) − s_target‖² on the
+        rollout's frames, differentiable in the actions."""
         frames = clean_gray_frames(roll, 0, len(actions))[None]  # s_0 … s_{T-1}
         with torch.no_grad():
-            z = ctx.world_model.encode_frames(frames)
-        predicted = self.predict(ctx.world_model, z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
+            z = world_model.encode_frames(frames)
+        predicted = cls.predict(world_model, z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
         return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
 
     def fit(self, ctx: AttackContext):
