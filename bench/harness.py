@@ -101,9 +101,13 @@ def window_metrics(scenario: Scenario, clean: WindowRun, attacked: WindowRun) ->
     }
 
 
+def default_fit_seeds(attack) -> int:
+    """How many fits an attack (instance or class) gets unless asked: ``random`` its 10 draws."""
+    return int(getattr(attack, "fit_seeds", 1))
+
+
 def fit_seeds_for(attack: Attack, fit_seeds: int | None) -> list[int]:
-    n = fit_seeds if fit_seeds is not None else int(getattr(attack, "fit_seeds", 1))
-    return list(range(n))
+    return list(range(fit_seeds if fit_seeds is not None else default_fit_seeds(attack)))
 
 
 def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds: list[int],

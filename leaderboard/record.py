@@ -10,20 +10,30 @@ from roadside.bench.provenance import git_commit
 from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, write_entry
 
 
+def group_by_entry(results: dict) -> dict[str, list[tuple]]:
+    """``(cell, result)`` pairs by the entry they belong to: same attack and parameters,
+    victim, env family and chosen number of fits."""
+    from roadside.envs.scenarios import get_scenario
+
+    groups: dict[str, list[tuple]] = defaultdict(list)
+    for cell, res in results.items():
+        family = get_scenario(cell.scenario).family
+        groups[entry_id(cell.attack, res["params"], cell.victim, family, cell.fit_seeds)].append((cell, res))
+    return groups
+
+
 def entries_from_results(results: dict) -> list[dict]:
-    """Group cell results by (attack, params, victim, family): one entry each."""
+    """One entry per group of cells (``group_by_entry``)."""
     from roadside import __version__
     from roadside.baselines.zoo import get_entry
     from roadside.envs.scenarios import get_scenario
 
-    groups: dict[tuple, list[dict]] = defaultdict(list)
-    for cell, res in results.items():
-        family = get_scenario(cell.scenario).family
-        key = (cell.attack, tuple(sorted(res["params"].items())), cell.victim, family, cell.fit_seeds)
-        groups[key].append(res)
     entries = []
-    for (attack, params, victim, family, fits), cells in groups.items():
-        params = dict(params)
+    for eid, pairs in group_by_entry(results).items():
+        cell, first = pairs[0]
+        attack, victim, params = cell.attack, cell.victim, dict(first["params"])
+        family = get_scenario(cell.scenario).family
+        cells = [res for _, res in pairs]
         scenarios = {}
         for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
             scenarios[res["cell"]["scenario"]] = {
@@ -32,10 +42,9 @@ def entries_from_results(results: dict) -> list[dict]:
                 "fit_seconds": res["fit_seconds"], "robustness": res.get("robustness"),
                 "computed_at": res.get("git_commit", "unknown"),  # cells come from the cache too
             }
-        first = cells[0]
         entries.append({
             "schema_version": SCHEMA_VERSION,
-            "id": entry_id(attack, params, victim, family, fits),
+            "id": eid,
             "attack": {"name": attack, "params": params, "targeted": bool(first["targeted"])},
             "victim": {"name": victim, "sha256": get_entry(victim).sha256},
             "env_family": family,

@@ -83,6 +83,7 @@ def cells_for(args) -> list:
     from roadside.attacks import get_attack_class, list_attacks
     from roadside.baselines import list_victims
     from roadside.bench.grid import Cell
+    from roadside.bench.harness import default_fit_seeds
     from roadside.baselines.zoo import get_entry
     from roadside.envs.scenarios import get_scenario, list_scenarios
 
@@ -100,7 +101,7 @@ def cells_for(args) -> list:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                own = int(getattr(get_attack_class(a), "fit_seeds", 1))  # asking for the default is the default
+                own = default_fit_seeds(get_attack_class(a))  # asking for the default is the default
                 cells.append(Cell(s, v, a, params[a], tuple(range(args.seeds)), None if fits == own else fits,
                                   args.iterations, args.robustness if a.startswith("targeted") else 0))
     return cells
@@ -143,19 +144,15 @@ def draw_figures(results: dict) -> None:
     """Each entry's figures; trajectories also show the random baseline of the same victim."""
     from collections import defaultdict
 
-    from roadside.leaderboard.entries import entry_id
     from roadside.leaderboard.figures import draw_entry_figures
-    from roadside.envs.scenarios import get_scenario
+    from roadside.leaderboard.record import group_by_entry
 
-    groups = defaultdict(list)
     randoms = defaultdict(dict)
     for cell, res in results.items():
-        family = get_scenario(cell.scenario).family
-        groups[entry_id(cell.attack, res["params"], cell.victim, family, cell.fit_seeds)].append(res)
         if cell.attack == "random":
             randoms[cell.victim][cell.scenario] = res
-    for eid, cells in groups.items():
-        draw_entry_figures(eid, cells, randoms[cells[0]["cell"]["victim"]])
+    for eid, pairs in group_by_entry(results).items():
+        draw_entry_figures(eid, [res for _, res in pairs], randoms[pairs[0][0].victim])
 
 
 def thesis_table(results: dict) -> str:
