@@ -83,8 +83,8 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     from roadside.attacks.worldmodel import list_world_models, load_world_model
     from roadside.baselines import load_victim
     from roadside.bench.harness import evaluate
-    from roadside.envs.scenarios import get_scenario
     from roadside.bench.provenance import git_commit
+    from roadside.envs.scenarios import get_scenario
 
     start = time.perf_counter()
     scenario = get_scenario(cell.scenario)
