@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.bench.atomic import write_text_atomic
+from roadside.files import write_text_atomic
 
 CACHE_DIR = Path(os.environ.get("ROADSIDE_CACHE", Path.home() / ".cache" / "roadside" / "cells"))
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from roadside.bench.atomic import write_text_atomic
+from roadside.files import write_text_atomic
 from roadside.bench.metrics import METRICS
 
 SCHEMA_VERSION = 1

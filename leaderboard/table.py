@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from roadside.bench.atomic import write_text_atomic
+from roadside.files import write_text_atomic
 from roadside.bench.metrics import METRICS
 from roadside.leaderboard.entries import ENTRIES_DIR, read_entries
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from roadside.bench.atomic import atomic_path
+from roadside.files import atomic_path
 
 
 def write_mp4(path: Path, frames: Sequence[np.ndarray], fps: int = 50) -> Path:
