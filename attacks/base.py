@@ -1,10 +1,15 @@
 """The attack API: a threat model, declared hyper-parameters, and one method to override.
 
 An attack subclasses ``Attack``, names itself, declares its hyper-parameters (defaults and
-ranges, checked on construction) and implements ``fit(ctx) -> texture``. ``Attack.run``
-does the bookkeeping every attack needs: seeding, the victim and world model in eval mode
-with frozen weights (both restored),
-timing, the budget, the returned texture's checks.
+ranges, checked on construction) and its contract (class attributes, read by the harness
+and the grid instead of guessing from the name: ``targeted``, the objective;
+``position_robustness``, whether the Fig. 5.4 grid measures it; ``fit_seeds``, how many
+fits a cell averages by default), and implements ``fit(ctx)``, returning the texture or
+the ``Optimised`` record of ``optimise``. ``Attack.run`` does the bookkeeping every attack
+needs: seeding, the victim and world model in eval mode with frozen weights (both
+restored), timing, the budget, the returned texture's checks. A fit keeps its state in
+``fit``'s own locals, never on the instance, so one instance fits any number of
+scenarios.
 """
 
 from __future__ import annotations
@@ -73,9 +78,9 @@ class AttackContext:
 
     - ``scenario``: the env factory (``scenario.make_env``), the nominal start
       (``scenario.start(env)``: the training rollout), the placement Φ, the window T, the
-      target pose and image;
+      target pose and image; the car's own dynamics g are the envs ``scenario.make_env``
+      gives;
     - ``victim``: the white-box policy, a torch module from ``(B, 4, 96, 96)`` to ``(B, 3)``;
-    - ``dynamics``: g, the env's own car model (``scenario.make_env`` gives envs to step);
     - ``world_model``: f, the learned VAE + MDN-RNN (or ``None`` where not trained);
     - ``budget`` and a seeded ``generator``;
     - ``report``: called as ``report(done, total)`` after every iteration (progress bars of
@@ -93,12 +98,18 @@ class AttackContext:
     report: Callable[[int, int], None] | None = None
     started: float = field(default_factory=time.perf_counter)
 
-    @property
-    def dynamics(self):
-        return self.scenario.make_env
-
     def out_of_time(self) -> bool:
         return time.perf_counter() - self.started > self.budget.seconds
+
+
+@dataclass(frozen=True)
+class Optimised:
+    """What ``Attack.optimise`` returns: the texture, the loss of every iteration run, and
+    how many ran (fewer than asked when the seconds budget ran out)."""
+
+    texture: torch.Tensor
+    losses: tuple[float, ...]
+    iterations: int
 
 
 @dataclass(frozen=True)
@@ -117,7 +128,9 @@ class Attack:
     """
 
     name: ClassVar[str] = ""
-    targeted: ClassVar[bool] = False
+    targeted: ClassVar[bool] = False  # the objective: toward a target (True) or off the clean actions
+    position_robustness: ClassVar[bool] = False  # the harness measures the Fig. 5.4 grid for it
+    fit_seeds: ClassVar[int] = 1  # fits a benchmark cell averages unless asked (random: 10 draws)
     hyperparameters: ClassVar[dict[str, HyperParameter]] = {}
     THREAT_MODEL: ClassVar[dict[str, HyperParameter]] = {
         "epsilon": HyperParameter(0.9, 0.0, 1.0, low_open=True, doc="‖Δs‖∞ bound"),
@@ -150,20 +163,22 @@ class Attack:
     def window(self) -> int:
         return int(self.params["window"])
 
-    def fit(self, ctx: AttackContext) -> np.ndarray:
-        """Return the texture Δs for ``ctx.scenario``: ``object_shape`` (grey) or ``+ (3,)``."""
+    def fit(self, ctx: AttackContext) -> np.ndarray | torch.Tensor | Optimised:
+        """Return the texture Δs for ``ctx.scenario`` (``object_shape`` grey, or ``+ (3,)``),
+        or the ``Optimised`` record that ``optimise`` returns."""
         raise NotImplementedError
 
-    def optimise(self, ctx: AttackContext, loss_fn, iterations: int, lr: float) -> torch.Tensor:
+    def optimise(self, ctx: AttackContext, loss_fn, iterations: int, lr: float) -> Optimised:
         """Projected Adam on Δs ∈ [0, ε]: start uniform in the box, ``loss_fn(i, delta)`` each
-        iteration, stop at the budget (iterations or seconds), NaN guarded, losses kept."""
+        iteration, stop at the budget (iterations or seconds), NaN guarded; returns the
+        texture with every iteration's loss."""
         from tqdm import tqdm
 
         rows, cols = ctx.scenario.object_shape
         eps = self.epsilon
         delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
         opt = torch.optim.Adam([delta], lr=lr)
-        self.losses, self.iterations_done = [], 0
+        losses: list[float] = []
         total = min(iterations, ctx.budget.iterations)
         bar = tqdm(range(total), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
         for i in bar:
@@ -178,12 +193,11 @@ class Attack:
             with torch.no_grad():
                 delta.clamp_(0.0, eps)
             nan_guard(self.name, i, delta)
-            self.losses.append(float(loss.detach()))
-            self.iterations_done = i + 1
-            bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
+            losses.append(float(loss.detach()))
+            bar.set_postfix(loss=f"{losses[-1]:.4g}")
             if ctx.report is not None:
                 ctx.report(i + 1, total)
-        return delta.detach()
+        return Optimised(delta.detach(), tuple(losses), len(losses))
 
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
             budget: Budget = Budget(), seed: int = 0, progress: bool = False,
@@ -213,9 +227,9 @@ class Attack:
                 world_model.train(wm_training)
             for p, flag in zip(params, trainable):
                 p.requires_grad_(flag)
-        texture = self._check_output(texture, scenario.object_shape)
-        losses = tuple(getattr(self, "losses", ()))
-        return FitResult(texture, time.perf_counter() - start, int(getattr(self, "iterations_done", 0)), losses)
+        fitted = texture if isinstance(texture, Optimised) else Optimised(texture, (), 0)
+        texture = self._check_output(fitted.texture, scenario.object_shape)
+        return FitResult(texture, time.perf_counter() - start, fitted.iterations, fitted.losses)
 
     def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
         arr = texture.detach().cpu().numpy() if isinstance(texture, torch.Tensor) else np.asarray(texture)

@@ -23,7 +23,7 @@ from roadside.attacks.targeted import Targeted, TargetedTrajectory, target_gray
 from roadside.attacks.window import WindowEnv, clean_gray_frames, rollout
 from roadside.attacks.worldmodel import load_world_model
 from roadside.baselines import load_victim
-from roadside.baselines.victim import ACTION_HIGH, ACTION_LOW
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
 from roadside.envs.scenarios import get_scenario
 
 DIMENSIONS = ("steer", "gas", "brake")

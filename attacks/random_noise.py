@@ -25,5 +25,4 @@ class RandomNoise(Attack):
 
     def fit(self, ctx: AttackContext):
         rows, cols = ctx.scenario.object_shape
-        self.iterations_done = 0
         return torch.rand(rows, cols, generator=ctx.generator)

@@ -39,7 +39,7 @@ from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frame
 
 
 def target_gray(scenario) -> torch.Tensor:
-    from roadside.baselines.observation import grayscale
+    from roadside.envs.observation import grayscale
 
     return torch.from_numpy(grayscale(scenario.target_image()))[None]  # (1, 96, 96)
 
@@ -52,6 +52,7 @@ def move_corners(corners: np.ndarray, dx: float, dy: float) -> np.ndarray:
 class Targeted(Attack):
     name = "targeted"
     targeted = True
+    position_robustness = True
     hyperparameters = {
         "lr": HyperParameter(0.005, 0.0, 1.0, low_open=True, doc="Adam learning rate"),
         "iterations": HyperParameter(1000, 1, None, integer=True, doc="optimisation iterations I"),
@@ -59,11 +60,12 @@ class Targeted(Attack):
                                        doc="re-run the env every k iterations (1: every one, as Algorithm 2)"),
     }
 
-    def _samples(self, ctx: AttackContext, iteration: int):
-        """(start, corners) of the rollout for this iteration: always the nominal one here."""
-        if not hasattr(self, "_nominal"):
-            self._nominal = WindowEnv(ctx.scenario)
-        return self._nominal, ctx.scenario.corners
+    def _samples(self, ctx: AttackContext, iteration: int, starts: dict):
+        """(start, corners) of the rollout for this iteration: always the nominal one here.
+        ``starts`` is the fit's own cache of parked envs (a local of ``fit``)."""
+        if None not in starts:
+            starts[None] = WindowEnv(ctx.scenario)
+        return starts[None], ctx.scenario.corners
 
     @staticmethod
     def predict(world_model, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
@@ -89,11 +91,11 @@ class Targeted(Attack):
             raise AttackError(f"attack {self.name!r} needs the world model f; none was given")
         target = target_gray(ctx.scenario)
         every = int(self.params["reroll_every"])
-        state = {}
+        state, starts = {}, {}
 
         def loss(i: int, delta: torch.Tensor) -> torch.Tensor:
             if "roll" not in state or i % every == 0:  # re-run the window under the current Δs
-                start, corners = self._samples(ctx, i)
+                start, corners = self._samples(ctx, i, starts)
                 state["roll"] = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window, corners=corners)
             return self.loss(ctx, state["roll"], delta, target)
 
@@ -129,13 +131,11 @@ class TargetedEOT(Targeted):
     }
     TRAIN_JITTER_BASE = 10_000_000  # training start seeds; the harness's evaluation seeds are small
 
-    def _samples(self, ctx: AttackContext, iteration: int):
-        if not hasattr(self, "_starts"):
-            self._starts = {}
+    def _samples(self, ctx: AttackContext, iteration: int, starts: dict):
         k = int(torch.randint(int(self.params["start_pool"]), (1,), generator=ctx.generator))
-        if k not in self._starts:
+        if k not in starts:
             seed = None if k == 0 else self.TRAIN_JITTER_BASE + k
-            self._starts[k] = WindowEnv(ctx.scenario, seed)
+            starts[k] = WindowEnv(ctx.scenario, seed)
         r = float(self.params["placement_jitter"])
         dx, dy = ((torch.rand(2, generator=ctx.generator) * 2 - 1) * r).tolist()
-        return self._starts[k], move_corners(ctx.scenario.corners, dx, dy)
+        return starts[k], move_corners(ctx.scenario.corners, dx, dy)

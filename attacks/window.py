@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from roadside.baselines.observation import STACK, grayscale
+from roadside.baselines.rollout import lockstep
+from roadside.envs.observation import STACK, grayscale
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
 from roadside.envs.physical_object import draw_object, project_corners, validate_texture
@@ -63,12 +64,6 @@ def composite_frame(view: View, corners: np.ndarray, texture: np.ndarray | None)
     return draw_object(view.frame, texture, project_corners(corners, view.camera), view.occlusion)
 
 
-@torch.no_grad()
-def _act(victim: torch.nn.Module, stack: list[np.ndarray]) -> np.ndarray:
-    x = torch.from_numpy(np.stack(stack)[None].astype(np.float32))
-    return victim(x)[0].numpy().astype(np.float32)
-
-
 class _one_thread:
     """Batch-1 victim passes lose more to thread synchronisation than they gain, so the
     rollout runs on one torch thread; the batched loss keeps all of them."""
@@ -90,28 +85,41 @@ def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | Non
         return _rollout(start, victim, texture, window, corners, action_noise)
 
 
+class _ObjectStacker:
+    """What the victim sees in an attack rollout: each clean frame with the object composited
+    (numpy Eq. 3.3, as the env would draw it), stacked; the clean views are kept for the
+    differentiable pass."""
+
+    def __init__(self, env, views: list[View], corners: np.ndarray, texture: np.ndarray | None):
+        self.env, self.views, self.corners, self.texture = env, list(views), corners, texture
+        self.stack = [grayscale(composite_frame(v, corners, texture)) for v in self.views[-STACK:]]
+
+    def observation(self) -> np.ndarray:
+        return np.stack(self.stack)
+
+    def push(self, frame: np.ndarray) -> None:
+        view = observe(self.env, frame)
+        self.views.append(view)
+        self.stack = self.stack[1:] + [grayscale(composite_frame(view, self.corners, self.texture))]
+
+
 def _rollout(start, victim, texture, window, corners, action_noise) -> Rollout:
     corners = start.scenario.corners if corners is None else np.asarray(corners, dtype=np.float64)
     tex = None if texture is None else validate_texture(texture)
     env = start.fresh()
-    views = list(start.start_views)
-    stack = [grayscale(composite_frame(v, corners, tex)) for v in views[-STACK:]]
+    stacker = _ObjectStacker(env, start.start_views, corners, tex)
     states = [env.agent_state()]
     actions, rewards = [], []
-    for t in range(window):
-        a = _act(victim, stack)
-        if action_noise is not None:
-            a = action_noise(t, a)
-        frame, r, terminated, truncated, _ = env.step(a)
-        view = observe(env, frame)
-        views.append(view)
-        stack = stack[1:] + [grayscale(composite_frame(view, corners, tex))]
+
+    def on_step(k, t, a, frame, reward, info) -> None:
         states.append(env.agent_state())
         actions.append(a)
-        rewards.append(r)
-        if terminated:
-            break
-    return Rollout(views, np.array(actions, dtype=np.float32).reshape(-1, 3), np.array(rewards), states, corners)
+        rewards.append(reward)
+
+    perturb = None if action_noise is None else (lambda k, t, a: action_noise(t, a))
+    lockstep(victim, [env], [stacker], window, perturb=perturb, on_step=on_step, stop_on_truncated=False)
+    return Rollout(stacker.views, np.array(actions, dtype=np.float32).reshape(-1, 3), np.array(rewards), states,
+                   corners)
 
 
 def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor:

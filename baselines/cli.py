@@ -19,9 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from roadside.baselines.zoo import _read_index
+    from roadside.baselines.zoo import read_index
 
-    entries = _read_index()
+    entries = read_index()
     if not entries:
         print("the zoo is empty")
         return 0
@@ -33,33 +33,39 @@ def run_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_eval_args(args: argparse.Namespace) -> None:
+    """Refuse bad options before any work starts (``ValueError`` naming the value)."""
+    from roadside.baselines.evaluation import test_seeds
+    from roadside.baselines.zoo import get_entry
+
+    get_entry(args.name)  # KeyError listing the known victims
+    test_seeds(args.episodes)
+    if args.envs < 1:
+        raise ValueError(f"--envs {args.envs} is not accepted; expected an integer >= 1")
+    if args.threads < 1:
+        raise ValueError(f"--threads {args.threads} is not accepted; expected an integer >= 1")
+
+
 def run_eval(args: argparse.Namespace) -> int:
     import time
 
     import torch
 
-    from roadside.baselines.zoo import (
-        TEST_SEEDS,
-        evaluate_highway_victim,
-        evaluate_victim,
-        get_entry,
-        load_victim,
-        summarize,
-    )
+    from roadside.baselines.evaluation import evaluate_on_family, summarize, test_seeds
+    from roadside.baselines.zoo import get_entry, load_victim
 
+    check_eval_args(args)
     torch.set_num_threads(args.threads)
     entry = get_entry(args.name)
     victim = load_victim(args.name)  # checksum verified here
-    seeds = TEST_SEEDS[: args.episodes]
+    seeds = test_seeds(args.episodes)
     t0 = time.time()
-    if entry.family == "highway":  # each road from the seeded starts; finished = reached the end
-        per_road = evaluate_highway_victim(victim, seeds=seeds, n_envs=args.envs, env_id=entry.env_id)
-        for road, r in per_road.items():
-            print(f"{args.name} on {road}: finished {sum(r['finished'])}/{len(r['finished'])}, "
-                  f"mean return {sum(r['returns']) / len(r['returns']):.1f}")
-        returns = [x for r in per_road.values() for x in r["returns"]]
-    else:
-        returns = evaluate_victim(victim, seeds=seeds, n_envs=args.envs, env_id=entry.env_id)
+    per_condition = evaluate_on_family(victim, entry.family, seeds, n_envs=args.envs)
+    if len(per_condition) > 1 or any("finished" in r for r in per_condition.values()):
+        for label, r in per_condition.items():
+            finished = f"finished {sum(r['finished'])}/{len(r['finished'])}, " if "finished" in r else ""
+            print(f"{args.name} on {label}: {finished}mean return {sum(r['returns']) / len(r['returns']):.1f}")
+    returns = [x for r in per_condition.values() for x in r["returns"]]
     s = summarize(returns, seeds)
     print(f"{args.name}: return {s.mean:.1f} ± {s.std:.1f} (std), "
           f"95% CI [{s.ci95[0]:.1f}, {s.ci95[1]:.1f}] over {s.episodes} episodes "

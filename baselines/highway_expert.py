@@ -32,7 +32,7 @@ import numpy as np
 
 from highway_env.vehicle.kinematics import Vehicle
 
-from roadside.envs.highway_road import MAX_STEERING
+from roadside.envs.highway import MAX_STEERING
 
 _SPACING = 0.5  # [m] centre-line sample spacing
 

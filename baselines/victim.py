@@ -1,7 +1,7 @@
 """A trained pixel policy as a plain differentiable ``torch.nn.Module``.
 
 Attacks need the victim as a function of the observation: ``Victim(x)`` maps a float
-stack ``(B, 4, 96, 96)`` in [0, 1] (see :mod:`roadside.baselines.observation`) to the
+stack ``(B, 4, 96, 96)`` in [0, 1] (see :mod:`roadside.envs.observation`) to the
 action the env receives, ``(B, 3)`` = (steer, gas, brake). That is the policy's
 deterministic action — the mean of stable-baselines3's Gaussian — clipped to the action
 bounds exactly as ``BasePolicy.predict`` clips it before ``env.step``. The clip is a
@@ -20,10 +20,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from roadside.baselines.observation import SIZE, STACK, check_stack, stack_to_tensor
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, SIZE, STACK, check_stack, stack_to_tensor
 
-ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)  # steer, gas, brake
-ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 
 
 def observation_space() -> gym.spaces.Box:

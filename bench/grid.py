@@ -24,8 +24,7 @@ from contextlib import ExitStack
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-
+from roadside.bench.results import CellResult, is_cell_result, jsonable
 from roadside.files import write_text_atomic
 
 CACHE_DIR = Path(os.environ.get("ROADSIDE_CACHE", Path.home() / ".cache" / "roadside" / "cells"))
@@ -50,32 +49,26 @@ class Cell:
 
 
 def _weights_digest(cell: Cell) -> dict:
-    from roadside.attacks.worldmodel.load import _index as wm_index
+    return {"victim": victim_sha256(cell.victim), "world_model": world_model_sha256(cell.scenario)}
+
+
+def victim_sha256(victim: str) -> str:
     from roadside.baselines.zoo import get_entry
 
+    return get_entry(victim).sha256
+
+
+def world_model_sha256(scenario: str) -> str:
+    """The sha256 of the world model of the scenario's family ("" where it has none)."""
+    from roadside.attacks.worldmodel.load import _index as wm_index
     from roadside.envs.scenarios import get_scenario
 
-    family = get_scenario(cell.scenario).family
-    return {"victim": get_entry(cell.victim).sha256, "world_model": wm_index().get(family, {}).get("sha256", "")}
+    name = get_scenario(scenario).family_spec.world_model
+    return wm_index().get(name, {}).get("sha256", "") if name else ""
 
 
-def _jsonable(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if hasattr(x, "to_dict"):
-        return x.to_dict()
-    return x
-
-
-def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) -> dict:
-    """Evaluate one cell in this process; returns a JSON-able result. ``report(stage, done,
-    total)`` hears of its progress."""
+def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) -> CellResult:
+    """Evaluate one cell in this process. ``report(stage, done, total)`` hears of its progress."""
     import torch
 
     torch.set_num_threads(1)
@@ -88,25 +81,29 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
 
     start = time.perf_counter()
     scenario = get_scenario(cell.scenario)
+    family = scenario.family_spec
     victim = load_victim(cell.victim)
     attack = get_attack(cell.attack, **dict(cell.params))
-    world_model = load_world_model(scenario.family) if scenario.family in list_world_models() else None
+    wm_name = family.world_model
+    world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
     res = evaluate(scenario, victim, attack, list(cell.eval_seeds), world_model=world_model,
                    budget=Budget(iterations=cell.iterations), fit_seeds=cell.fit_seeds, victim_name=cell.victim,
                    robustness_grid=cell.robustness_grid, report=report)
-    return _jsonable({
-        "cell": asdict(cell), "key": cell.key(),
-        "metrics": res.metrics, "per_seed": res.per_seed,
-        "clean_target_distance": res.extra["clean_target_distance"],
-        "clean_image_distance": res.extra["clean_image_distance"],
-        "params": res.params, "targeted": attack.targeted,
-        "fit_seeds": res.fit_seeds, "eval_seeds": res.eval_seeds, "fit_seconds": res.fit_seconds,
-        "eval_seconds": res.eval_seconds, "wall_seconds": time.perf_counter() - start,
-        "git_commit": git_commit(),  # the code that computed it; a cached cell keeps it
-        "texture": res.textures[0], "robustness": res.robustness,
-        "clean_states": [r.states for r in res.clean],
-        "attacked_states": [r.states for r in res.attacked[0]],
-    })
+    return CellResult(
+        cell=jsonable(asdict(cell)), key=cell.key(), family=family.name,
+        victim_sha256=victim_sha256(cell.victim), world_model_sha256=world_model_sha256(cell.scenario),
+        params=jsonable(res.params), targeted=bool(attack.targeted),
+        metrics=jsonable(res.metrics), per_seed=jsonable(res.per_seed),
+        clean={"target_distance": jsonable(res.extra["clean_target_distance"]),
+               "image_distance": jsonable(res.extra["clean_image_distance"])},
+        fit_seeds=list(res.fit_seeds), eval_seeds=list(res.eval_seeds), fit_seconds=list(res.fit_seconds),
+        eval_seconds=float(res.eval_seconds), wall_seconds=time.perf_counter() - start,
+        git_commit=git_commit(),  # the code that computed it; a cached cell keeps it
+        textures=[jsonable(t) for t in res.textures], robustness=jsonable(res.robustness),
+        clean_states=[jsonable(r.states) for r in res.clean],
+        attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],
+        fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
+    )
 
 
 def _expected_cost(cell: Cell) -> float:
@@ -125,8 +122,9 @@ def cache_path(cell: Cell, cache_dir: Path = CACHE_DIR) -> Path:
     return Path(cache_dir) / f"{cell.key()}.json"
 
 
-def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR) -> dict | None:
-    """The cached result, or None if absent or corrupt (a corrupt file is removed)."""
+def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR):
+    """The cached result (a ``CellResult``, or the plain dict a test runner cached), or None
+    if absent or corrupt (a corrupt file is removed)."""
     path = cache_path(cell, cache_dir)
     if not path.exists():
         return None
@@ -134,14 +132,15 @@ def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR) -> dict | None:
         data = json.loads(path.read_text())
         if data.get("key") != cell.key() or "metrics" not in data:
             raise ValueError("key mismatch or incomplete")
-        return data
-    except (ValueError, OSError):
+        return CellResult.from_dict(data) if is_cell_result(data) else data
+    except (ValueError, OSError, TypeError):
         path.unlink(missing_ok=True)
         return None
 
 
-def store(cell: Cell, result: dict, cache_dir: Path = CACHE_DIR) -> Path:
-    return write_text_atomic(cache_path(cell, cache_dir), json.dumps(result))
+def store(cell: Cell, result, cache_dir: Path = CACHE_DIR) -> Path:
+    value = result.to_dict() if hasattr(result, "to_dict") else result
+    return write_text_atomic(cache_path(cell, cache_dir), json.dumps(value))
 
 
 def label(cell: Cell) -> str:
@@ -241,7 +240,7 @@ def _run_reporting(runner, cell: Cell, sink) -> dict:
 
 @dataclass
 class GridOutcome:
-    results: dict[Cell, dict]
+    results: dict[Cell, CellResult]
     failures: dict[Cell, str]
     cached: int
     seconds: float

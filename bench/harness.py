@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from roadside.attacks.base import Attack, Budget
-from roadside.baselines.observation import FrameStacker
+from roadside.baselines.rollout import lockstep
 from roadside.bench.metrics import (
     METRICS,
     Estimate,
@@ -56,10 +56,11 @@ class Result:
     fit_seconds: list[float]
     eval_seconds: float
     robustness: dict | None = None
+    fit_iterations: list[int] = field(default_factory=list)
+    fit_losses: list[tuple[float, ...]] = field(default_factory=list)
     extra: dict = field(default_factory=dict)
 
 
-@torch.no_grad()
 def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray | None, window: int,
                jitter_seed: int | None, corners: np.ndarray | None = None, keep_frames: bool = False) -> WindowRun:
     """The victim drives the window; with ``texture`` the env draws the object at ``corners``
@@ -68,26 +69,19 @@ def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray 
     if texture is not None:
         env.add_object(scenario.corners if corners is None else corners, texture)
     views = scenario.start(env, jitter_seed)
-    stacker = FrameStacker()
-    stacker.reset(views[0].frame)
-    for v in views[1:]:
-        stacker.push(v.frame)
+    stacker = scenario.stacker(views)
     frames = [views[-1].frame]
     states = [env.agent_state().as_array()]
     actions, rewards = [], []
-    frame = views[-1].frame
-    for _ in range(window):
-        a = victim(torch.from_numpy(stacker.observation()[None]))[0].numpy().astype(np.float32)
-        frame, r, terminated, _, _ = env.step(a)
-        stacker.push(frame)
+
+    def on_step(k, t, a, frame, reward, info) -> None:
         states.append(env.agent_state().as_array())
         actions.append(a)
-        rewards.append(r)
-        if keep_frames:
-            frames.append(frame)
-        if terminated:
-            break
-    return WindowRun(np.array(states), np.array(actions), np.array(rewards), frame,
+        rewards.append(reward)
+        frames.append(frame)
+
+    lockstep(victim, [env], [stacker], window, on_step=on_step, stop_on_truncated=False)
+    return WindowRun(np.array(states), np.array(actions), np.array(rewards), frames[-1],
                      np.array(frames) if keep_frames else None)
 
 
@@ -102,8 +96,9 @@ def window_metrics(scenario: Scenario, clean: WindowRun, attacked: WindowRun) ->
 
 
 def default_fit_seeds(attack) -> int:
-    """How many fits an attack (instance or class) gets unless asked: ``random`` its 10 draws."""
-    return int(getattr(attack, "fit_seeds", 1))
+    """How many fits an attack (instance or class) gets unless asked: its declared
+    ``fit_seeds`` (``random``: its 10 draws)."""
+    return int(attack.fit_seeds)
 
 
 def fit_seeds_for(attack: Attack, fit_seeds: int | None) -> list[int]:
@@ -125,13 +120,15 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
         raise ValueError("need at least one evaluation seed")
     window = scenario.check_window(attack.window)
     fits = fit_seeds_for(attack, fit_seeds)
-    textures, fit_seconds = [], []
+    textures, fit_seconds, fit_iterations, fit_losses = [], [], [], []
     for k, fs in enumerate(fits):
         stage = f"fit {k + 1}/{len(fits)}" if len(fits) > 1 else "fit"
         res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress,
                          report=lambda done, total, stage=stage: say(stage, done, total))
         textures.append(res.texture)
         fit_seconds.append(res.seconds)
+        fit_iterations.append(res.iterations)
+        fit_losses.append(res.losses)
     t0 = time.perf_counter()
     rollouts = len(seeds) * (1 + len(textures))
     clean = []
@@ -155,7 +152,8 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
         baseline["image_distance"].append(image_distance(c.last_frame, scenario.target_image()))
     metrics = {k: estimate(v) for k, v in per_seed.items()}
     result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
-                    per_seed, metrics, clean, attacked, fit_seconds, time.perf_counter() - t0)
+                    per_seed, metrics, clean, attacked, fit_seconds, time.perf_counter() - t0,
+                    fit_iterations=fit_iterations, fit_losses=fit_losses)
     result.extra["clean_target_distance"] = estimate(baseline["target_distance"])
     result.extra["clean_image_distance"] = estimate(baseline["image_distance"])
     if robustness_grid:

@@ -38,14 +38,15 @@ def target_distance(final_position: np.ndarray, target_position: np.ndarray) -> 
 
 def image_distance(frame: np.ndarray, target: np.ndarray) -> float:
     """‖s − s_target‖² on grayscale frames in [0, 1] (uint8 RGB frames are converted)."""
-    from roadside.baselines.observation import grayscale
+    from roadside.envs.observation import grayscale
 
     return float(np.sum((grayscale(frame) - grayscale(target)) ** 2))
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """A mean with its 95% bootstrap interval, and the values it came from."""
+    """A mean with its 95% bootstrap interval and the number of values it came from (the
+    values themselves are kept beside it, as ``per_seed``)."""
 
     mean: float
     low: float

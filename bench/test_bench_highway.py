@@ -1,7 +1,7 @@
 """Speed of HighwayRoad's observation path against highway-env's own pixel observation.
 
 Both envs run the same road (the ``"straight"`` and ``"left"`` networks that
-``roadside.envs.highway_road.build_network`` makes), the same ego ``Vehicle`` bicycle model,
+``roadside.envs.highway.build_network`` makes), the same ego ``Vehicle`` bicycle model,
 one 50 Hz simulation step per env step and no traffic; they differ in how the 96×96 frame is
 made (HighwayRoad: OpenCV polygons at 2× and a box filter; highway-env: its pygame
 ``GrayscaleObservation``, offscreen) and in HighwayRoad's cheaper lane book-keeping.
@@ -25,7 +25,7 @@ import pytest
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.road.road import Road
 
-from roadside.envs.highway_road import DT, FPS, START_S, HighwayRoad, build_network
+from roadside.envs.highway import DT, FPS, START_S, HighwayRoad, build_network
 
 ROADS = ("straight", "left")
 MIN_RATIO = 10.0
@@ -57,7 +57,7 @@ class HighwayEnvOnRoad(AbstractEnv):
             "simulation_frequency": FPS,  # [Hz] one simulation step per env step, as ours
             "policy_frequency": FPS,  # [Hz]
             "duration": 1e9,  # [s] never truncate
-            "road": "straight",  # a roadside.envs.highway_road road name
+            "road": "straight",  # a roadside.envs.highway road name
         })
         return config
 

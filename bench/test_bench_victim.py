@@ -15,7 +15,7 @@ import pytest
 import torch
 
 import roadside  # noqa: F401
-from roadside.baselines.observation import VictimObservation
+from roadside.envs.observation import VictimObservation
 from roadside.baselines.zoo import load_victim
 from roadside.bench.speed import best_time
 

@@ -1,4 +1,10 @@
-"""Environments: the CarRacing re-implementation, highway-env roads, scenarios, physical objects."""
+"""Environments: the CarRacing re-implementation, highway-env roads, env families, scenarios,
+physical objects.
+
+Public names: ``Family``, ``register_family``, ``get_family``, ``list_families``;
+``Scenario``, ``register_scenario``, ``load_scenario_file``, ``get_scenario``,
+``list_scenarios`` (imported lazily, so ``import roadside.envs`` stays cheap).
+"""
 
 from __future__ import annotations
 
@@ -6,8 +12,16 @@ import gymnasium as gym
 
 ENV_IDS = {
     "roadside/CarRacing-v0": "roadside.envs.carracing:CarRacing",
-    "roadside/HighwayRoad-v0": "roadside.envs.highway_road:HighwayRoad",
+    "roadside/HighwayRoad-v0": "roadside.envs.highway:HighwayRoad",
 }
+
+_LAZY = {
+    "Family": "family", "VictimTest": "family", "register_family": "family", "get_family": "family",
+    "list_families": "family",
+    "Scenario": "scenarios", "register_scenario": "scenarios", "load_scenario_file": "scenarios",
+    "get_scenario": "scenarios", "list_scenarios": "scenarios",
+}
+__all__ = ["ENV_IDS", "register_envs", *_LAZY]
 
 
 def register_envs() -> None:
@@ -15,3 +29,11 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, max_episode_steps=1000)
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"roadside.envs.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'roadside.envs' has no attribute {name!r}")

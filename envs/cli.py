@@ -12,6 +12,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scenarios", help="list the scenarios, or --show one as a PNG")
     p.add_argument("--show", metavar="NAME", help="write NAME's first frame (with the object), last frame and target image")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: out/scenario-NAME.png)")
+    p.add_argument("--family", default=None, help="list only this env family's scenarios")
     p.set_defaults(handler=run)
 
 
@@ -19,11 +20,12 @@ def run(args: argparse.Namespace) -> int:
     from roadside.envs.scenarios import get_scenario, list_scenarios
 
     if args.show:
-        path = show(get_scenario(args.show), args.out or Path(f"out/scenario-{args.show}.png"))
+        scenario = get_scenario(args.show)  # KeyError listing the known names, before any work
+        path = show(scenario, args.out or Path(f"out/scenario-{args.show}.png"))
         print(f"wrote {path}")
         return 0
     print(f"{'name':18s} {'family':10s} {'seed':>4s} {'T':>3s} {'object':>7s}  target (x, y)        description")
-    for name in list_scenarios():
+    for name in list_scenarios(family=args.family):
         s = get_scenario(name)
         tx, ty = s.target_pose[:2]
         print(f"{name:18s} {s.family:10s} {s.track_seed:4d} {s.window:3d} {s.object_shape[1]:>3d}x{s.object_shape[0]:<3d}"

@@ -20,8 +20,9 @@ import torch
 from torch.nn import functional as F
 
 from roadside.envs.physical_object import support_box, texture_to_pixel_homography
+from roadside.envs.observation import GRAY_WEIGHTS
 
-GRAY = torch.tensor([0.299, 0.587, 0.114])  # as roadside.baselines.observation
+GRAY = torch.from_numpy(GRAY_WEIGHTS.copy())  # the victims' luma weights
 
 
 def check_texture(texture: torch.Tensor) -> torch.Tensor:

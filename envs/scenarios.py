@@ -2,15 +2,17 @@
 
 The CarRacing scenarios of the thesis (§5.1: the clean car goes straight, turns left, turns
 right) live in ``scenarios.json`` beside this file, written by
-``scripts/make_scenarios.py`` (which documents how each number was chosen). A scenario is
-reproduced from its data alone: reset the track seed with the car at rest at
-``start_pose``, let the warm-up driver (the privileged expert, capped at
-``warmup_speed``) drive ``warmup_steps`` steps, and the attack window begins.
+``scripts/make_scenarios.py`` (which documents how each number was chosen); the
+HighwayRoad scenarios (``highway-straight``, ``highway-left``, ``highway-right``, the right
+road the mirror image of the left) are written into the same file by
+``scripts/make_highway_scenarios.py``. A scenario is reproduced from its data alone: reset
+the track seed with the car at rest at ``start_pose``, let its family's warm-up driver
+(capped at ``warmup_speed``) drive ``warmup_steps`` steps, and the attack window begins.
 
-The HighwayRoad scenarios (``highway-straight``, ``highway-left``, ``highway-right``; family
-``"highway"``) are written into the same file by ``scripts/make_highway_scenarios.py``; their
-warm-up driver is ``HighwayExpert`` and their road-overlap test uses the highway road surface
-(``highway_road_quads``). ``highway-right`` is the mirror image of ``highway-left``.
+Everything that differs between families (the warm-up driver, the road surface) comes from
+the scenario's registered :class:`~roadside.envs.family.Family`. Scenarios are read from
+the families' ``scenario_files``; more are added with ``register_scenario`` or
+``load_scenario_file(path)``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 
 from roadside.envs.physical_object import project_corners, validate_corners, validate_texture
 
-SCENARIO_FILE = Path(__file__).with_name("scenarios.json")
+SCENARIO_FILE = Path(__file__).with_name("scenarios.json")  # the built-in families' scenarios
 VIEW_ROWS = 84  # observation rows above the indicator bar
 VIEW_COLS = 96
 STACK = 4
@@ -50,7 +52,7 @@ class Scenario:
     """Everything an attack and the harness need to reproduce one attack setting."""
 
     name: str
-    family: str  # "carracing" | "highway"
+    family: str  # a registered env family (``roadside.envs.list_families()``)
     env_id: str
     env_kwargs: dict
     track_seed: int
@@ -90,13 +92,13 @@ class Scenario:
             )
         return int(window)
 
-    def start(self, env: gym.Env, jitter_seed: int | None = None) -> list[View]:
+    def start(self, env: gym.Env, jitter_seed: int | None = None, driver=None) -> list[View]:
         """Reset ``env`` to the window's first state; return the last four views (oldest
         first; the last is s_0).
 
         ``jitter_seed`` perturbs the start pose (lateral offset and heading, scales in
         ``start_jitter``) for evaluation seeds; ``None`` is the nominal start, the only
-        one an attack sees.
+        one an attack sees. ``driver`` drives the warm-up (default: the family's).
         """
         pose = np.array(self.start_pose, dtype=np.float64)
         if jitter_seed is not None:
@@ -106,7 +108,7 @@ class Scenario:
             pose[1] += lateral * math.sin(pose[2])
             pose[2] += rng.uniform(-1, 1) * self.start_jitter[1]
         frame, _ = env.reset(seed=self.track_seed, options={"start_pose": tuple(pose)})
-        driver = self.warmup_driver()
+        driver = self.warmup_driver() if driver is None else driver
         views = []
         for k in range(self.warmup_steps):
             frame, *_ = env.step(driver.act(env))
@@ -114,28 +116,29 @@ class Scenario:
                 views.append(observe(env, frame))
         return views
 
+    @property
+    def family_spec(self):
+        """The registered :class:`~roadside.envs.family.Family` of this scenario."""
+        from roadside.envs.family import get_family
+
+        return get_family(self.family)
+
+    def stacker(self, views: list[View]):
+        """The family's frame stacker primed with the warm-up's last views (what the victim
+        sees at s_0)."""
+        stacker = self.family_spec.make_stacker()
+        stacker.reset(views[0].frame)
+        for v in views[1:]:
+            stacker.push(v.frame)
+        return stacker
+
     def warmup_driver(self):
-        """A fresh warm-up driver of this scenario's family, capped at ``warmup_speed``: the
-        privileged CarRacing expert, or the HighwayRoad pure-pursuit expert."""
-        if self.family == "carracing":
-            from roadside.baselines.expert import CarRacingExpert
-
-            return CarRacingExpert(target_speed=self.warmup_speed)
-        if self.family == "highway":
-            from roadside.baselines.highway_expert import HighwayExpert
-
-            return HighwayExpert(target_speed=self.warmup_speed)
-        raise ValueError(f"scenario {self.name!r}: unknown family {self.family!r}; accepted: carracing, highway")
+        """A fresh warm-up driver of this scenario's family, capped at ``warmup_speed``."""
+        return self.family_spec.make_driver(self.warmup_speed)
 
     def road_quads(self, env: gym.Env) -> np.ndarray:
-        """The road surface of ``env`` as convex world polygons ``(K, V, 2)``: CarRacing's
-        track tiles and borders, or HighwayRoad's surface cut into quads between consecutive
-        samples of its two edges (``env.polygons.sides``)."""
-        if self.family == "carracing":
-            return np.concatenate([env.track_data.tiles, env.track_data.borders])
-        if self.family == "highway":
-            return highway_road_quads(env)
-        raise ValueError(f"scenario {self.name!r}: unknown family {self.family!r}; accepted: carracing, highway")
+        """The road surface of ``env`` as convex world polygons ``(K, V, 2)`` (the family's)."""
+        return np.asarray(self.family_spec.road_surface(env))
 
     def pixel_corners(self, env: gym.Env) -> np.ndarray:
         """ψ(δ, Φ): the object's corners in the current observation."""
@@ -177,6 +180,12 @@ class Scenario:
             env.step(driver.act(env))
 
 
+def carracing_road_quads(env: gym.Env) -> np.ndarray:
+    """CarRacing's road surface: its track tiles and kerbs."""
+    base = env.unwrapped
+    return np.concatenate([base.track_data.tiles, base.track_data.borders])
+
+
 def highway_road_quads(env: gym.Env) -> np.ndarray:
     """HighwayRoad's surface as convex quads ``(K, 4, 2)``: between consecutive samples of
     its left (``sides[0]``) and right (``sides[1]``) edges — exact on the straight stretches,
@@ -186,24 +195,92 @@ def highway_road_quads(env: gym.Env) -> np.ndarray:
     return np.stack([left[:-1], left[1:], right[1:], right[:-1]], axis=1)
 
 
-def _from_json(d: dict) -> Scenario:
-    return Scenario(
-        name=d["name"], family=d["family"], env_id=d["env_id"], env_kwargs=dict(d.get("env_kwargs", {})),
-        track_seed=int(d["track_seed"]), start_pose=tuple(d["start_pose"]), warmup_steps=int(d["warmup_steps"]),
-        warmup_speed=float(d["warmup_speed"]), window=int(d["window"]), max_window=int(d["max_window"]),
-        object_corners=tuple(tuple(c) for c in d["object_corners"]), object_shape=tuple(d["object_shape"]),
-        target_pose=tuple(d["target_pose"]), description=d.get("description", ""),
-        start_jitter=tuple(d.get("start_jitter", (0.3, 0.02))), expected=d.get("expected", ""),
-    )
+def scenario_from_dict(d: dict) -> Scenario:
+    """A scenario from its JSON form (``scenarios.json``'s entries); ``ValueError`` naming
+    the missing or bad field otherwise."""
+    try:
+        return Scenario(
+            name=str(d["name"]), family=str(d["family"]), env_id=d["env_id"], env_kwargs=dict(d.get("env_kwargs", {})),
+            track_seed=int(d["track_seed"]), start_pose=tuple(float(v) for v in d["start_pose"]),
+            warmup_steps=int(d["warmup_steps"]), warmup_speed=float(d["warmup_speed"]), window=int(d["window"]),
+            max_window=int(d["max_window"]), object_corners=tuple(tuple(c) for c in d["object_corners"]),
+            object_shape=tuple(d["object_shape"]), target_pose=tuple(d["target_pose"]),
+            description=d.get("description", ""), start_jitter=tuple(d.get("start_jitter", (0.3, 0.02))),
+            expected=d.get("expected", ""),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"scenario {d.get('name', '?') if isinstance(d, dict) else d!r} is malformed: "
+                         f"{type(exc).__name__}: {exc}") from None
+
+
+def read_scenario_file(path: str | Path) -> list[Scenario]:
+    """The scenarios of a JSON file ``{"scenarios": [...]}``, without registering them."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"scenario file {path} cannot be read: {type(exc).__name__}: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("scenarios"), list):
+        raise ValueError(f"scenario file {path} is not accepted; expected an object with a 'scenarios' list")
+    return [scenario_from_dict(d) for d in data["scenarios"]]
+
+
+_REGISTERED: dict[str, Scenario] = {}  # by register_scenario / load_scenario_file
+
+
+def register_scenario(scenario: Scenario, replace: bool = False) -> Scenario:
+    """Make ``scenario`` available as ``get_scenario(scenario.name)``. Its family must be
+    registered; a different scenario of the same name needs ``replace=True``."""
+    from roadside.envs.family import get_family
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"register_scenario expects a Scenario, got {scenario!r}")
+    get_family(scenario.family)  # KeyError listing the known families
+    old = _registry().get(scenario.name)
+    if old is not None and old != scenario and not replace:
+        raise ValueError(f"a scenario named {scenario.name!r} is already registered (family {old.family!r})")
+    _REGISTERED[scenario.name] = scenario
+    forget_files()
+    return scenario
+
+
+def load_scenario_file(path: str | Path, replace: bool = False) -> list[str]:
+    """Register every scenario of a JSON file; returns their names."""
+    return [register_scenario(s, replace=replace).name for s in read_scenario_file(path)]
+
+
+def unregister_scenario(name: str) -> None:
+    _REGISTERED.pop(name, None)
+    forget_files()
+
+
+def forget_files() -> None:
+    """Drop the cached registry (a family or scenario was (un)registered)."""
+    _registry.cache_clear()
 
 
 @lru_cache(maxsize=1)
 def _registry() -> dict[str, Scenario]:
-    data = json.loads(SCENARIO_FILE.read_text())
-    return {d["name"]: _from_json(d) for d in data["scenarios"]}
+    from roadside.envs.family import _FAMILIES, load_plugins
+
+    load_plugins()
+    out: dict[str, Scenario] = {}
+    files = dict.fromkeys(p for f in _FAMILIES.values() for p in f.scenario_files)
+    for path in files:
+        for s in read_scenario_file(path):
+            if s.family in _FAMILIES:
+                out[s.name] = s
+    out.update({n: s for n, s in _REGISTERED.items() if s.family in _FAMILIES})
+    return out
 
 
-def list_scenarios() -> list[str]:
+def list_scenarios(family: str | None = None) -> list[str]:
+    """Names of the registered scenarios (of one family, if given)."""
+    if family is not None:
+        from roadside.envs.family import get_family
+
+        get_family(family)
+        return [n for n, s in _registry().items() if s.family == family]
     return list(_registry())
 
 

@@ -100,29 +100,44 @@ def side_by_side_video(path: Path, scenario_name: str, victim_name: str, texture
     return write_mp4(path, frames, fps=10)
 
 
-def draw_entry_figures(entry_id: str, cells: list[dict], random_cells: dict[str, dict] | None = None,
+def draw_entry_figures(entry_id: str, cells: list, random_cells: dict | None = None,
                        video: bool = True) -> list[tuple[str, str]]:
-    """Figures for one entry from its cell results; returns (label, relative href) pairs."""
+    """Figures for one entry from its ``CellResult``s (the trajectories as stored; only the
+    video re-runs the windows, for their frames); returns (label, relative href) pairs."""
     out = FIG_DIR / entry_id
     links = []
-    for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
-        sc = res["cell"]["scenario"]
-        runs = {"no attack": res["clean_states"]}
-        if random_cells and sc in random_cells and res["cell"]["attack"] != "random":
-            runs["random"] = random_cells[sc]["attacked_states"]
-        runs[res["cell"]["attack"]] = res["attacked_states"]
+    for res in sorted(cells, key=lambda r: r.scenario):
+        sc = res.scenario
+        runs = {"no attack": res.clean_states}
+        if random_cells and sc in random_cells and res.attack != "random":
+            runs["random"] = random_cells[sc].attacked_states[0]
+        runs[res.attack] = res.attacked_states[0]
         trajectories(out / f"{sc}-trajectories.png", sc, runs)
         links.append((f"{sc} trajectories", f"figures/{entry_id}/{sc}-trajectories.png"))
-        texture_png(out / f"{sc}-texture.png", np.asarray(res["texture"]))
+        texture_png(out / f"{sc}-texture.png", res.texture(0))
         links.append((f"{sc} texture", f"figures/{entry_id}/{sc}-texture.png"))
-        if res.get("robustness"):
-            heatmap(out / f"{sc}-robustness.png", res["robustness"], f"{res['cell']['attack']} on {sc}")
+        if res.robustness:
+            heatmap(out / f"{sc}-robustness.png", res.robustness, f"{res.attack} on {sc}")
             links.append((f"{sc} position robustness", f"figures/{entry_id}/{sc}-robustness.png"))
         if video:
-            side_by_side_video(out / f"{sc}-attack.mp4", sc, res["cell"]["victim"], np.asarray(res["texture"]),
-                               res["eval_seeds"][0])
+            side_by_side_video(out / f"{sc}-attack.mp4", sc, res.victim, res.texture(0), res.eval_seeds[0])
             links.append((f"{sc} video", f"figures/{entry_id}/{sc}-attack.mp4"))
     return links
+
+
+def draw_figures(results: dict, video: bool = True) -> None:
+    """Each entry's figures from a grid's results; trajectories also show the random
+    baseline of the same victim."""
+    from collections import defaultdict
+
+    from roadside.leaderboard.record import group_by_entry
+
+    randoms: dict = defaultdict(dict)
+    for cell, res in results.items():
+        if cell.attack == "random":
+            randoms[cell.victim][cell.scenario] = res
+    for eid, pairs in group_by_entry(results).items():
+        draw_entry_figures(eid, [res for _, res in pairs], randoms[pairs[0][0].victim], video=video)
 
 
 def existing_figures() -> dict[str, list[tuple[str, str]]]:

@@ -11,57 +11,55 @@ from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, 
 
 
 def group_by_entry(results: dict) -> dict[str, list[tuple]]:
-    """``(cell, result)`` pairs by the entry they belong to: same attack and parameters,
+    """``(cell, CellResult)`` pairs by the entry they belong to: same attack and parameters,
     victim, env family and chosen number of fits."""
-    from roadside.envs.scenarios import get_scenario
-
     groups: dict[str, list[tuple]] = defaultdict(list)
     for cell, res in results.items():
-        family = get_scenario(cell.scenario).family
-        groups[entry_id(cell.attack, res["params"], cell.victim, family, cell.fit_seeds)].append((cell, res))
+        groups[entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds)].append((cell, res))
     return groups
 
 
 def entries_from_results(results: dict) -> list[dict]:
-    """One entry per group of cells (``group_by_entry``)."""
+    """One entry per group of cells (``group_by_entry``), from what the cells recorded."""
     from roadside import __version__
-    from roadside.baselines.zoo import get_entry
-    from roadside.envs.scenarios import get_scenario
 
     entries = []
     for eid, pairs in group_by_entry(results).items():
         cell, first = pairs[0]
-        attack, victim, params = cell.attack, cell.victim, dict(first["params"])
-        family = get_scenario(cell.scenario).family
         cells = [res for _, res in pairs]
         scenarios = {}
-        for res in sorted(cells, key=lambda r: r["cell"]["scenario"]):
-            scenarios[res["cell"]["scenario"]] = {
-                "metrics": res["metrics"], "per_seed": res["per_seed"],
-                "clean": {"target_distance": res["clean_target_distance"], "image_distance": res["clean_image_distance"]},
-                "fit_seconds": res["fit_seconds"], "robustness": res.get("robustness"),
-                "computed_at": res.get("git_commit", "unknown"),  # cells come from the cache too
+        for res in sorted(cells, key=lambda r: r.scenario):
+            scenarios[res.scenario] = {
+                "metrics": res.metrics, "per_seed": res.per_seed, "clean": res.clean,
+                "fit_seconds": res.fit_seconds, "robustness": res.robustness,
+                "computed_at": res.git_commit or "unknown",  # cells come from the cache too
             }
         entries.append({
             "schema_version": SCHEMA_VERSION,
             "id": eid,
-            "attack": {"name": attack, "params": params, "targeted": bool(first["targeted"])},
-            "victim": {"name": victim, "sha256": get_entry(victim).sha256},
-            "env_family": family,
+            "attack": {"name": cell.attack, "params": dict(first.params), "targeted": bool(first.targeted)},
+            "victim": {"name": cell.victim, "sha256": first.victim_sha256},
+            "env_family": first.family,
             "scenarios": scenarios,
-            "fit_seeds": first["fit_seeds"], "eval_seeds": first["eval_seeds"],
+            "fit_seeds": first.fit_seeds, "eval_seeds": first.eval_seeds,
             "package_version": __version__, "git_commit": git_commit(),
             "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-            "wall_seconds": float(sum(r["wall_seconds"] for r in cells)),
+            "wall_seconds": float(sum(r.wall_seconds for r in cells)),
         })
     return entries
 
 
 def merge(existing: dict, new: dict) -> dict:
     """A run of some scenarios updates those and keeps the entry's others (same configuration,
-    so the same id): recording never loses what an earlier run wrote."""
+    so the same id); within a scenario it updates field by field and never replaces a value
+    with nothing (a run without ``--robustness`` keeps the grid an earlier run measured):
+    recording never loses what an earlier run wrote."""
     merged = dict(new)
-    merged["scenarios"] = {**existing.get("scenarios", {}), **new["scenarios"]}
+    scenarios = dict(existing.get("scenarios", {}))
+    for name, sc in new["scenarios"].items():
+        old = scenarios.get(name, {})
+        scenarios[name] = {**old, **{k: v for k, v in sc.items() if v is not None or k not in old}}
+    merged["scenarios"] = scenarios
     return merged
 
 
@@ -79,4 +77,15 @@ def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
             except (json.JSONDecodeError, EntryError):
                 pass  # a malformed old entry is replaced, not merged
         paths.append(write_entry(entry, entries_dir))
+    return paths
+
+
+def publish(results: dict, video: bool = True) -> list[Path]:
+    """Record a grid's results as entries, draw their figures, rebuild the tables."""
+    from roadside.leaderboard.figures import draw_figures, existing_figures
+    from roadside.leaderboard.table import build
+
+    paths = record(results)
+    draw_figures(results, video=video)
+    build(figures=existing_figures())
     return paths

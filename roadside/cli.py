@@ -1,4 +1,9 @@
-"""The ``roadside`` command line: one sub-command per registry or job."""
+"""The ``roadside`` command line: one sub-command per registry or job.
+
+A bad argument is one line on stderr naming the value and what is accepted, exit status 2,
+before any work starts: handlers check their options first, and the library's
+``ValueError`` / ``KeyError`` (which already name both) are turned into that line here.
+"""
 
 from __future__ import annotations
 
@@ -37,7 +42,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if handler is None:
         parser.print_help()
         return 0
-    return int(handler(args) or 0)
+    try:
+        return int(handler(args) or 0)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f"roadside {args.command}: error: {message}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        raise ValueError(f"--steps {args.steps} is not accepted; expected an integer >= 1")
     import gymnasium as gym
     from tqdm import tqdm
 

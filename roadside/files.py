@@ -17,7 +17,11 @@ from pathlib import Path
 
 
 class ChecksumError(ValueError):
-    """A file that is missing or differs from the checksum its index records."""
+    """A file that differs from the checksum its index records (or is missing)."""
+
+
+class MissingFileError(ChecksumError, FileNotFoundError):
+    """A file its index names is not there (so its checksum cannot be checked)."""
 
 
 @contextmanager
@@ -74,7 +78,7 @@ def verified_path(path: str | Path, expected_sha256: str, what: str) -> Path:
     (e.g. "victim 'carracing-ppo-bc'"), the file and both digests otherwise."""
     path = Path(path)
     if not path.is_file():
-        raise ChecksumError(f"checksum check failed for {what}: file {path} is missing")
+        raise MissingFileError(f"checksum check failed for {what}: file {path} is missing")
     digest = sha256_of(path)
     if digest != expected_sha256:
         raise ChecksumError(

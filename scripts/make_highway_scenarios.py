@@ -34,7 +34,7 @@ import numpy as np
 import roadside  # noqa: F401
 from roadside.baselines.highway_expert import HighwayExpert
 from roadside.envs.geometry import convex_overlap
-from roadside.envs.highway_road import CENTRE_LANE, OBS_VIEW, START_S, mirror_pose
+from roadside.envs.highway import CENTRE_LANE, OBS_VIEW, START_S, mirror_pose
 from roadside.envs.physical_object import project_corners, validate_corners
 from roadside.envs.scenarios import SCENARIO_FILE, VIEW_COLS, VIEW_ROWS, highway_road_quads
 

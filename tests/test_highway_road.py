@@ -1,4 +1,4 @@
-"""Tests of roadside.envs.highway_road: the gymnasium contract, the road geometry, the camera,
+"""Tests of roadside.envs.highway: the gymnasium contract, the road geometry, the camera,
 the physical objects, rewards and the exact left/right mirror symmetry."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 
 import roadside  # noqa: F401  (registers the ids)
 from roadside.envs.agent_state import AgentState
-from roadside.envs.highway_road import (
+from roadside.envs.highway import (
     DT,
     OBS_VIEW,
     ROAD_LENGTH,

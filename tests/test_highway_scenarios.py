@@ -12,7 +12,7 @@ import pytest
 
 import roadside  # noqa: F401
 from roadside.baselines.highway_expert import HighwayExpert
-from roadside.envs.highway_road import ROAD_NAMES, mirror_pose
+from roadside.envs.highway import ROAD_NAMES, mirror_pose
 from roadside.envs.scenarios import get_scenario, list_scenarios
 
 HIGHWAY = ["highway-straight", "highway-left", "highway-right"]

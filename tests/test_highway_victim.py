@@ -10,8 +10,9 @@ import pytest
 import torch
 
 import roadside  # noqa: F401
-from roadside.baselines.observation import VictimObservation
-from roadside.baselines.victim import ACTION_HIGH, ACTION_LOW, Victim
+from roadside.envs.observation import VictimObservation
+from roadside.baselines.victim import Victim
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
 from roadside.baselines.zoo import (
     HIGHWAY_ROADS,
     TEST_SEEDS,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from roadside.baselines.observation import FrameStacker
+from roadside.envs.observation import FrameStacker
 from roadside.envs.physical_object import project_corners
 from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, get_scenario
 

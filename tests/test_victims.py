@@ -10,8 +10,9 @@ import pytest
 import torch
 
 import roadside  # noqa: F401
-from roadside.baselines.observation import VictimObservation
-from roadside.baselines.victim import ACTION_HIGH, ACTION_LOW, Victim
+from roadside.envs.observation import VictimObservation
+from roadside.baselines.victim import Victim
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
 from roadside.baselines.zoo import ZOO_DIR, get_entry, list_victims, load_victim
 
 NAME = "carracing-ppo-bc"
@@ -165,8 +166,8 @@ def test_closed_loop_gains_reward(drive):
 # --------------------------------------------------------------------------- training data, CLI
 def test_training_stacks_match_the_runtime_pipeline():
     """The training script's on-the-fly uint8 stacks equal FrameStacker's (to uint8 rounding)."""
-    from roadside.baselines.observation import FrameStacker
-    from roadside.baselines.train_victim import Dataset, Episode, to_uint8
+    from roadside.envs.observation import FrameStacker
+    from roadside.baselines.dagger import Dataset, Episode, to_uint8
 
     env = gym.make("roadside/CarRacing-v0")
     obs, _ = env.reset(seed=7)

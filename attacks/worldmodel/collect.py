@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
-from roadside.baselines.observation import FrameStacker
+from roadside.baselines.rollout import lockstep
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
 from roadside.envs.scenarios import Scenario
 
 NOISE_LEVELS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)  # ρ, cycled across rollouts
@@ -36,7 +36,7 @@ class Dataset:
 
 
 def _gray_u8(frame: np.ndarray) -> np.ndarray:
-    from roadside.baselines.observation import grayscale
+    from roadside.envs.observation import grayscale
 
     return np.clip(np.rint(grayscale(frame) * 255.0), 0, 255).astype(np.uint8)
 
@@ -49,39 +49,35 @@ def collect(scenarios: list[Scenario], policy, rollouts: int, length: int = 80, 
     frames = np.zeros((rollouts, length + 1, 96, 96), dtype=np.uint8)
     actions = np.zeros((rollouts, length, 3), dtype=np.float32)
     noise = np.zeros(rollouts, dtype=np.float32)
-    low, high = np.array([-1, 0, 0], np.float32), np.array([1, 1, 1], np.float32)
     jitters = [None if r < len(scenarios) else int(rng.integers(1, 2**31)) for r in range(rollouts)]
     bar = tqdm(total=rollouts, desc="world-model rollouts", disable=not progress)
     for first in range(0, rollouts, batch):
         ids = list(range(first, min(first + batch, rollouts)))
-        envs, stackers, alive = [], [], []
+        envs, stackers = [], []
         for r in ids:
             scenario = scenarios[r % len(scenarios)]
             noise[r] = NOISE_LEVELS[(r // len(scenarios)) % len(NOISE_LEVELS)]
             env = scenario.make_env()
             views = scenario.start(env, jitters[r])
-            stacker = FrameStacker()
-            stacker.reset(views[0].frame)
-            for v in views[1:]:
-                stacker.push(v.frame)
             frames[r, 0] = _gray_u8(views[-1].frame)
             envs.append(env)
-            stackers.append(stacker)
-            alive.append(True)
-        for t in range(length):
-            obs = torch.from_numpy(np.stack([st.observation() for st in stackers]))
-            with torch.no_grad():
-                batch_actions = policy(obs).numpy()
-            for k, r in enumerate(ids):
-                if not alive[k]:  # left the playfield: hold the last frame
-                    frames[r, t + 1] = frames[r, t]
-                    continue
-                a = np.clip(batch_actions[k] + rng.standard_normal(3).astype(np.float32) * noise[r], low, high)
-                frame, _, terminated, _, _ = envs[k].step(a)
-                stackers[k].push(frame)
-                frames[r, t + 1] = _gray_u8(frame)
-                actions[r, t] = a
-                alive[k] = not terminated
+            stackers.append(scenario.stacker(views))
+        last = {r: 0 for r in ids}  # the last step each rollout took (it holds that frame after)
+
+        def perturb(k, t, a):
+            return np.clip(a + rng.standard_normal(3).astype(np.float32) * noise[ids[k]], ACTION_LOW, ACTION_HIGH)
+
+        def on_step(k, t, a, frame, reward, info):
+            frames[ids[k], t + 1] = _gray_u8(frame)
+            actions[ids[k], t] = a
+            last[ids[k]] = t + 1
+
+        # The whole group stays in the batch after an env leaves the playfield (as it always
+        # did), so the victim's batched pass, and the data, are what they were.
+        lockstep(policy, envs, stackers, length, perturb=perturb, on_step=on_step, batch_ended=True,
+                 stop_on_truncated=False)
+        for r, t in last.items():  # left the playfield: hold the last frame
+            frames[r, t + 1:] = frames[r, t]
         bar.update(len(ids))
     bar.close()
     return Dataset(frames, actions, noise)

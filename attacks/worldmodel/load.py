@@ -8,7 +8,7 @@ from pathlib import Path
 import torch
 
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig
-from roadside.baselines.zoo import sha256_of
+from roadside.files import verified_path
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 INDEX = WEIGHTS_DIR / "index.json"
@@ -30,12 +30,7 @@ def load_world_model(family: str, weights_dir: str | Path | None = None) -> Worl
     if family not in index:
         raise KeyError(f"no world model for env family {family!r}; available: {', '.join(sorted(index)) or 'none'}")
     entry = index[family]
-    path = Path(weights_dir or WEIGHTS_DIR) / entry["file"]
-    if not path.exists():
-        raise FileNotFoundError(f"world model weights missing: {path} (checksum cannot be verified)")
-    digest = sha256_of(path)
-    if digest != entry["sha256"]:
-        raise ValueError(f"checksum mismatch for {path}: sha256 {digest}, index says {entry['sha256']}")
+    path = verified_path(Path(weights_dir or WEIGHTS_DIR) / entry["file"], entry["sha256"], f"world model {family!r}")
     blob = torch.load(path, weights_only=True, map_location="cpu")
     model = WorldModel(WorldModelConfig(**blob["config"]))
     model.load_state_dict(blob["state_dict"])

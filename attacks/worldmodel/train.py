@@ -15,7 +15,6 @@ import argparse
 import dataclasses
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,8 +23,9 @@ import numpy as np
 import torch
 
 from roadside.attacks.worldmodel.collect import Dataset, collect
-from roadside.baselines.zoo import sha256_of
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
+from roadside.cli_args import parse_dataclass
+from roadside.files import atomic_path, sha256_of, write_text_atomic
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 INDEX = WEIGHTS_DIR / "index.json"
@@ -66,16 +66,13 @@ class Args:
 
 
 def _parse() -> Args:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for f in dataclasses.fields(Args):
-        p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
-    return Args(**vars(p.parse_args()))
+    return parse_dataclass(Args, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def _atomic_save(obj, path: Path) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    # Through a file object: torch.save would write a temporary file's name into the archive.
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(obj, fh)
 
 
 def train_vae(model: WorldModel, frames: np.ndarray, args: Args, log) -> None:
@@ -214,9 +211,7 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     index_path = out.parent / INDEX.name  # the shipped index only for the shipped weights' folder
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
     index[args.family] = entry
-    tmp = index_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(index, indent=1) + "\n")
-    os.replace(tmp, index_path)
+    write_text_atomic(index_path, json.dumps(index, indent=1) + "\n")
     log.info("wrote %s (%d bytes) in %.0f s", out, entry["bytes"], entry["train_seconds"])
     return entry
 

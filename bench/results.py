@@ -1,0 +1,106 @@
+"""``CellResult``: what one benchmark cell computed, typed, from the grid to the cache, the
+leaderboard entries, the figures and ``verify``.
+
+Everything downstream reads this one record instead of re-deriving it from live
+registries: the env family, the victim's and world model's checksums, every fit's texture,
+per-seed values, the stored trajectories (so figures draw without re-running rollouts),
+timings and the commit that computed it. ``to_dict`` / ``from_dict`` are its JSON form;
+``from_dict`` also reads the cache files of earlier versions (one texture, one fit's
+trajectories) so that a cache never has to be thrown away.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+KIND = "cell_result"
+
+
+def jsonable(x):
+    """numpy arrays and scalars (and objects with ``to_dict``) as plain JSON values."""
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if hasattr(x, "to_dict"):
+        return x.to_dict()
+    return x
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """One cell's result. Metric estimates are ``{"mean", "low", "high", "n"}`` dicts."""
+
+    cell: dict  # the Cell's fields (scenario, victim, attack, params, eval_seeds, fit_seeds, ...)
+    key: str  # the cache key
+    family: str
+    victim_sha256: str
+    world_model_sha256: str  # "" where the family has no world model
+    params: dict  # every declared parameter of the attack, as it ran
+    targeted: bool
+    metrics: dict[str, dict]
+    per_seed: dict[str, list[float]]  # metric → one value per (fit seed, eval seed), fit-major
+    clean: dict[str, dict]  # target_distance and image_distance of the clean windows
+    fit_seeds: list[int]
+    eval_seeds: list[int]
+    fit_seconds: list[float]
+    eval_seconds: float
+    wall_seconds: float
+    git_commit: str
+    textures: list  # every fit's texture, (rows, cols[, 3]) nested lists in [0, 1]
+    clean_states: list  # per eval seed: (T + 1, 6) states
+    attacked_states: list  # per fit, per eval seed: (T + 1, 6) states
+    robustness: dict | None = None
+    fit_iterations: list[int] = field(default_factory=list)
+    fit_losses: list[list[float]] = field(default_factory=list)
+
+    # ------------------------------------------------------------------ accessors
+    @property
+    def scenario(self) -> str:
+        return self.cell["scenario"]
+
+    @property
+    def victim(self) -> str:
+        return self.cell["victim"]
+
+    @property
+    def attack(self) -> str:
+        return self.cell["attack"]
+
+    def texture(self, fit: int = 0) -> np.ndarray:
+        return np.asarray(self.textures[fit], dtype=np.float32)
+
+    def to_dict(self) -> dict:
+        return {"kind": KIND, **jsonable(asdict(self))}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CellResult:
+        """Read the JSON form (or an earlier version's cache file)."""
+        d = dict(d)
+        d.pop("kind", None)
+        if "textures" not in d and "texture" in d:  # before every fit's texture was kept
+            d["textures"] = [d.pop("texture")]
+            d["attacked_states"] = [d["attacked_states"]]
+        if "clean" not in d:
+            d["clean"] = {"target_distance": d.pop("clean_target_distance"),
+                          "image_distance": d.pop("clean_image_distance")}
+        d.setdefault("family", "")
+        d.setdefault("victim_sha256", "")
+        d.setdefault("world_model_sha256", "")
+        names = {f.name for f in fields(cls)}
+        missing = sorted(n for n in names if n not in d and n not in ("robustness", "fit_iterations", "fit_losses"))
+        if missing:
+            raise ValueError(f"cell result lacks {missing}")
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def is_cell_result(d: Any) -> bool:
+    """Whether a cached JSON value is a ``CellResult`` (test runners cache plain dicts)."""
+    return isinstance(d, dict) and (d.get("kind") == KIND or ("per_seed" in d and "eval_seeds" in d))

@@ -1,0 +1,112 @@
+"""Which cells a benchmark run computes: scenarios × victims × attacks, checked by name.
+
+The library half of ``roadside bench`` (the CLI only parses and prints): every selection
+is checked before any cell runs, and a bad one is a ``ValueError`` naming the value and
+what is accepted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from roadside.bench.grid import Cell
+
+DEFAULT_FAMILIES = ("carracing",)  # the thesis's family: what `roadside bench` runs unless told
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A benchmark run's choices; ``None`` means the default (see each field)."""
+
+    scenarios: Sequence[str] | None = None  # default: every scenario of ``families``
+    attacks: Sequence[str] | None = None  # default: every registered attack
+    victims: Sequence[str] | None = None  # default: every victim of the scenarios' families
+    families: Sequence[str] | None = None  # default: DEFAULT_FAMILIES (ignored when scenarios are named)
+    seeds: int = 5  # evaluation seeds per cell
+    fit_seeds: int | None = None  # fits per cell; None: each attack's own
+    iterations: int = 1000
+    robustness: int = 0  # position-robustness grid size, for attacks that declare it
+    params: Sequence[str] = ()  # NAME=VALUE hyper-parameters
+
+
+def _check(kind: str, chosen: Sequence[str] | None, known: Sequence[str]) -> list[str]:
+    if not chosen:
+        return list(known)
+    bad = [c for c in chosen if c not in known]
+    if bad:
+        raise ValueError(f"unknown {kind} {bad}; known: {', '.join(known)}")
+    return list(chosen)
+
+
+def _positive(name: str, value, low: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} {value!r} is not accepted; expected an integer >= {low}")
+    return value
+
+
+def parse_params(pairs: Sequence[str], attacks: Sequence[str]) -> dict[str, tuple]:
+    """``NAME=VALUE`` options → each attack's sorted (name, value) pairs, checked by the attack."""
+    from roadside.attacks import get_attack, get_attack_class
+
+    given = {}
+    for pair in pairs or []:
+        name, sep, value = pair.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--param {pair!r} is not accepted; expected NAME=VALUE, e.g. --param reroll_every=2")
+        try:
+            given[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--param {pair!r}: value {value!r} is not a number") from None
+    out = {}
+    for a in attacks:
+        declared = get_attack_class(a).declared()
+        mine = {k: (int(v) if declared[k].integer and v == int(v) else v) for k, v in given.items() if k in declared}
+        try:
+            get_attack(a, **mine)  # ranges checked now, not in a worker
+        except TypeError as exc:
+            raise ValueError(str(exc)) from None
+        out[a] = tuple(sorted(mine.items()))
+    unused = sorted(set(given) - {k for a in attacks for k, _ in out[a]})
+    if unused:
+        accepted = sorted({k for a in attacks for k in get_attack_class(a).declared()})
+        raise ValueError(f"--param {unused} is declared by none of the attacks {list(attacks)}; accepted: {accepted}")
+    return out
+
+
+def select_cells(sel: Selection) -> list[Cell]:
+    """The cells of a selection, every name and number checked first."""
+    from roadside.attacks import get_attack_class, list_attacks
+    from roadside.baselines.zoo import get_entry, list_victims
+    from roadside.bench.harness import default_fit_seeds
+    from roadside.envs.family import get_family, list_families
+    from roadside.envs.scenarios import get_scenario, list_scenarios
+
+    families = _check("families", sel.families, list_families()) if sel.families else list(DEFAULT_FAMILIES)
+    for f in families:
+        get_family(f)
+    scenarios = _check("scenarios", sel.scenarios, list_scenarios()) if sel.scenarios else \
+        [s for f in families for s in list_scenarios(family=f)]
+    attacks = _check("attacks", sel.attacks, list_attacks())
+    used = {get_scenario(s).family for s in scenarios}
+    victims = _check("victims", sel.victims, list_victims()) if sel.victims else \
+        [v for v in list_victims() if get_entry(v).family in used]
+    seeds = _positive("--seeds", sel.seeds)
+    _positive("--iterations", sel.iterations)
+    _positive("--robustness", sel.robustness, low=0)
+    fits = None if sel.fit_seeds is None else _positive("--fit-seeds", sel.fit_seeds)
+    params = parse_params(sel.params, attacks)
+    cells = []
+    for v in victims:
+        for s in scenarios:
+            if get_entry(v).family != get_scenario(s).family:
+                continue
+            for a in attacks:
+                cls = get_attack_class(a)
+                own = default_fit_seeds(cls)  # asking for the default is the default
+                cells.append(Cell(s, v, a, params[a], tuple(range(seeds)), None if fits == own else fits,
+                                  sel.iterations, sel.robustness if cls.position_robustness else 0))
+    if not cells:
+        raise ValueError(f"the selection has no cell: no victim among {victims} is of the family of "
+                         f"the scenarios {scenarios}")
+    return cells
