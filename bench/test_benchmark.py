@@ -10,8 +10,6 @@ into ``roadside.leaderboard`` to record what it measured.
 from __future__ import annotations
 
 import json
-import types
-
 import pytest
 
 from roadside.leaderboard.entries import read_entries
@@ -20,23 +18,25 @@ from roadside.leaderboard.entries import read_entries
 @pytest.fixture(scope="session")
 def selection(request, full):
     opt = request.config.getoption
-    return types.SimpleNamespace(
+    from roadside.bench.selection import Selection
+
+    return Selection(
         scenarios=opt("--bench-scenarios") or (None if full else ["straight"]),
         attacks=opt("--bench-attacks"), victims=opt("--bench-victims"),
         seeds=opt("--bench-seeds") or (5 if full else 2),
         iterations=opt("--bench-iterations") or (1000 if full else 2),
-        workers=opt("--bench-workers"), robustness=7 if full else 0, param=opt("--bench-param"),
-        backend="local", address=None,
+        robustness=7 if full else 0, params=tuple(opt("--bench-param") or ()),
     )
 
 
-def test_grid(selection, full, tmp_path_factory, capsys):
-    from roadside.bench_cli import cells_for, thesis_table
+def test_grid(selection, full, tmp_path_factory, capsys, request):
     from roadside.bench.grid import CACHE_DIR, run_grid
+    from roadside.bench.selection import select_cells
+    from roadside.bench.thesis import thesis_table
     from roadside.leaderboard.record import record
     from roadside.leaderboard.table import ENTRIES_DIR, OUT_DIR, build
 
-    cells = cells_for(selection)
+    cells = select_cells(selection)
     if not full:  # the smoke run: random averaged over 2 draws, not 10
         import dataclasses
 
@@ -44,7 +44,7 @@ def test_grid(selection, full, tmp_path_factory, capsys):
     cache = CACHE_DIR if full else tmp_path_factory.mktemp("cells")
     entries_dir = ENTRIES_DIR if full else tmp_path_factory.mktemp("entries")
     out_dir = OUT_DIR if full else tmp_path_factory.mktemp("tables")
-    outcome = run_grid(cells, workers=1 if not full else selection.workers, cache_dir=cache, progress=full)
+    outcome = run_grid(cells, workers=1 if not full else request.config.getoption("--bench-workers"), cache_dir=cache, progress=full)
     assert not outcome.failures, outcome.failures
     paths = record(outcome.results, entries_dir)
     df, skipped = build(entries_dir, out_dir)

@@ -2,7 +2,8 @@
 
 The env draws it into its 96×96 frames with exactly the homography and bilinear sampling
 that the differentiable torch composite (Eq. 3.3) uses, so that what an attack optimises
-is what the victim sees. Everything here is numpy; the torch twin lives beside the attacks.
+is what the victim sees. Everything here is numpy; its differentiable torch twin is
+:mod:`roadside.envs.composite_torch` (the attacks composite with it; a test holds the two equal).
 
 Conventions
 -----------

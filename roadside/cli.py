@@ -44,6 +44,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(handler(args) or 0)
+    except BrokenPipeError:  # `roadside … | head`: the reader left; not an error of ours
+        sys.stderr.close()
+        return 0
     except (ValueError, KeyError, FileNotFoundError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"roadside {args.command}: error: {message}", file=sys.stderr)

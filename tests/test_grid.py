@@ -116,9 +116,15 @@ def _bench_args(*argv):
     return parser.parse_args(["bench", *argv])
 
 
-def test_command_line_selects_cells_and_attack_parameters():
-    from roadside.bench_cli import cells_for
+def cells_for(args):
+    """The CLI's parse, then the library's selection (what `roadside bench` does)."""
+    from roadside.bench.selection import select_cells
+    from roadside.bench_cli import selection
 
+    return select_cells(selection(args))
+
+
+def test_command_line_selects_cells_and_attack_parameters():
     cells = cells_for(_bench_args("--scenarios", "left", "--attacks", "random", "targeted",
                                   "--param", "reroll_every=2", "--param", "epsilon=0.5", "--seeds", "3"))
     by_attack = {c.attack: c for c in cells}
@@ -144,7 +150,5 @@ def test_command_line_selects_cells_and_attack_parameters():
     (["--fit-seeds", "0"], "--fit-seeds 0 is not accepted; expected an integer >= 1"),
 ])
 def test_command_line_rejects_bad_selections_by_name(argv, message):
-    from roadside.bench_cli import cells_for
-
-    with pytest.raises(SystemExit, match=message):
+    with pytest.raises(ValueError, match=message):
         cells_for(_bench_args(*argv))

@@ -98,6 +98,41 @@ def test_recording_some_scenarios_keeps_the_others(tmp_path):
     validate(merged)
 
 
+def fake_result(cell, td: float, fits: int = 1, commit: str = "", robustness=None, scenario_states=None):
+    """A ``CellResult`` with every metric equal to ``td`` (what record and figures read)."""
+    from dataclasses import asdict
+
+    from roadside.bench.results import CellResult
+
+    est = {"mean": td, "low": td, "high": td, "n": 2}
+    names = ("action_error", "change_of_value", "target_distance", "image_distance")
+    states = scenario_states or [[[0.0] * 6] * 3] * 2
+    return CellResult(
+        cell=asdict(cell), key=cell.key(), family="carracing", victim_sha256="ab" * 32, world_model_sha256="",
+        params={"epsilon": 0.9}, targeted=True, metrics={m: est for m in names},
+        per_seed={m: [td, td] for m in names}, clean={"target_distance": est, "image_distance": est},
+        fit_seeds=list(range(fits)), eval_seeds=[0, 1], fit_seconds=[1.0] * fits, eval_seconds=1.0, wall_seconds=1.0,
+        git_commit=commit, textures=[np.full((30, 25), 0.5).tolist()] * fits, clean_states=states,
+        attacked_states=[states] * fits, robustness=robustness)
+
+
+def test_re_recording_without_robustness_keeps_the_robustness_grid(tmp_path):
+    """A run that does not compute position robustness (the thesis run) must not drop the grid
+    an earlier ``--robustness 7`` run recorded."""
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.record import record
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10, 3)
+    grid = {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0] * 3] * 3, "summary": 1.0, "loss_at_placement": 5.0}
+    [path] = record({cell: fake_result(cell, 9.0, robustness=grid)}, tmp_path)
+    plain = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10, 0)
+    [again] = record({plain: fake_result(plain, 7.0)}, tmp_path)
+    assert again == path  # the same entry
+    sc = json.loads(path.read_text())["scenarios"]["left"]
+    assert sc["robustness"] == grid  # kept
+    assert sc["metrics"]["target_distance"]["mean"] == 7.0  # what was recomputed is updated
+
+
 def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
     """``--fit-seeds 3`` must not merge into (and overwrite) the one-fit entry of the same attack."""
     from roadside.bench.grid import Cell
@@ -107,17 +142,13 @@ def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
 
     est_names = ("action_error", "change_of_value", "target_distance", "image_distance")
 
-    def result(cell, fits, td):
-        est = {"mean": td, "low": td, "high": td, "n": 2}
-        return {"cell": {"scenario": cell.scenario}, "params": {"epsilon": 0.9}, "targeted": True,
-                "metrics": {m: est for m in est_names},
-                "per_seed": {m: [td, td] for m in est_names}, "clean_target_distance": est, "clean_image_distance": est,
-                "fit_seconds": [1.0] * fits, "fit_seeds": list(range(fits)), "eval_seeds": [0, 1], "wall_seconds": 1.0}
+    def result(cell, fits, td, commit=""):
+        return fake_result(cell, td, fits=fits, commit=commit)
 
     one = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10)
     three = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), 3, 10)
     old_cell = result(one, 1, 9.0)  # cached before cells recorded their commit
-    paths = record({one: old_cell}, tmp_path) + record({three: {**result(three, 3, 8.0), "git_commit": "0123abc"}}, tmp_path)
+    paths = record({one: old_cell}, tmp_path) + record({three: result(three, 3, 8.0, "0123abc")}, tmp_path)
     assert len({p.name for p in paths}) == 2
     entries, skipped = read_entries(tmp_path)
     assert not skipped
@@ -139,10 +170,16 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     s = get_scenario(scenario)
     start = np.array([*s.start_pose[:2], s.start_pose[2], 0, 0, 0])
     states = [np.stack([start + [0.5 * t, 1.0 * t, 0, 0, 0, 0] for t in range(s.window + 1)])]
-    cell = {"cell": {"scenario": scenario, "attack": "targeted", "victim": victim}, "clean_states": states,
-            "attacked_states": states, "texture": np.full(s.object_shape, 0.5).tolist(), "eval_seeds": [0],
-            "robustness": {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0, 1.1, None], [0.9, 1.0, 1.2], [1.0, 1.0, 1.0]], "summary": 1.03}}
-    links = figures.draw_entry_figures("e", [cell], {scenario: {**cell, "cell": {**cell["cell"], "attack": "random"}}})
+    import dataclasses
+
+    from roadside.bench.grid import Cell
+
+    grid = {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0, 1.1, None], [0.9, 1.0, 1.2], [1.0, 1.0, 1.0]], "summary": 1.03}
+    states = [st.tolist() for st in states]
+    cell = fake_result(Cell(scenario, victim, "targeted"), 1.0, robustness=grid, scenario_states=states)
+    cell = dataclasses.replace(cell, eval_seeds=[0])
+    rand = dataclasses.replace(cell, cell={**cell.cell, "attack": "random"})
+    links = figures.draw_entry_figures("e", [cell], {scenario: rand})
     assert {label.split(" ", 1)[1] for label, _ in links} == {"trajectories", "texture", "position robustness", "video"}
     png = cv2.imread(str(tmp_path / "e" / f"{scenario}-trajectories.png"))
     assert png is not None and png.std() > 10  # a drawn figure, not a blank canvas
