@@ -6,7 +6,7 @@ one 50 Hz simulation step per env step and no traffic; they differ in how the 96
 made (HighwayRoad: OpenCV polygons at 2× and a box filter; highway-env: its pygame
 ``GrayscaleObservation``, offscreen) and in HighwayRoad's cheaper lane book-keeping.
 
-``pytest bench/test_bench_highway.py --benchmark`` measures properly and asserts the ratio
+``pytest bench/tests/test_bench_highway.py --benchmark`` measures properly and asserts the ratio
 (≥ 10×); without the flag ``test_speed_ratio`` skips, and a tiny smoke run checks that both
 paths work and prints a rough ratio without asserting it. pytest-benchmark's fixture times
 ``step()`` of each env in both cases.
@@ -35,7 +35,7 @@ ACTION = np.array([0.0, 0.3, 0.0], dtype=np.float32)  # gentle gas, straight ahe
 def _benchmark_flag(config: pytest.Config) -> bool:
     try:
         return bool(config.getoption("--benchmark", default=False))
-    except ValueError:  # the option is not registered (bench/conftest.py adds it)
+    except ValueError:  # the option is not registered (bench/tests/conftest.py adds it)
         return False
 
 
