@@ -105,12 +105,57 @@ def fit_seeds_for(attack: Attack, fit_seeds: int | None) -> list[int]:
     return list(range(fit_seeds if fit_seeds is not None else default_fit_seeds(attack)))
 
 
+@dataclass(frozen=True)
+class Measured:
+    """Clean and attacked windows of given textures, measured (``measure``)."""
+
+    per_seed: dict[str, list[float]]  # metric → one value per (texture, eval seed), texture-major
+    metrics: dict[str, Estimate]
+    clean: list[WindowRun]
+    attacked: list[list[WindowRun]]  # [texture][eval seed]
+    clean_target_distance: Estimate
+    clean_image_distance: Estimate
+    seconds: float
+
+
+def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarray], seeds: list[int], window: int,
+            keep_frames: bool = False, report: Callable[[str, int, int], None] | None = None) -> Measured:
+    """Run the clean window and each texture's attacked window from every evaluation seed's
+    jittered start, and measure them: no fitting, so any texture (a fitted one, a stored one,
+    one made elsewhere) is measured the same way."""
+    say = report or (lambda stage, done, total: None)
+    if not seeds:
+        raise ValueError("need at least one evaluation seed")
+    window = scenario.check_window(window)
+    t0 = time.perf_counter()
+    rollouts = len(seeds) * (1 + len(textures))
+    clean = []
+    for s in seeds:
+        clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
+        say("evaluate", len(clean), rollouts)
+    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}
+    attacked = []
+    for texture in textures:
+        runs = []
+        for s in seeds:
+            runs.append(run_window(scenario, victim, texture, window, s, keep_frames=keep_frames))
+            say("evaluate", len(seeds) * (1 + len(attacked)) + len(runs), rollouts)
+        attacked.append(runs)
+        for c, a in zip(clean, runs):
+            for k, v in window_metrics(scenario, c, a).items():
+                per_seed[k].append(v)
+    baseline_td = [target_distance(c.states[-1, :2], scenario.target_position()) for c in clean]
+    baseline_id = [image_distance(c.last_frame, scenario.target_image()) for c in clean]
+    return Measured(per_seed, {k: estimate(v) for k, v in per_seed.items()}, clean, attacked,
+                    estimate(baseline_td), estimate(baseline_id), time.perf_counter() - t0)
+
+
 def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds: list[int],
              world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
              fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
              robustness_grid: int = 0, progress: bool = False,
              report: Callable[[str, int, int], None] | None = None) -> Result:
-    """Fit (once per fit seed), run clean and attacked windows per evaluation seed, measure.
+    """Fit (once per fit seed), then ``measure`` the textures from every evaluation seed.
 
     ``report(stage, done, total)``, if given, hears of every fit iteration, evaluation
     rollout and robustness offset (the benchmark's per-cell progress bars).
@@ -129,37 +174,35 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
         fit_seconds.append(res.seconds)
         fit_iterations.append(res.iterations)
         fit_losses.append(res.losses)
-    t0 = time.perf_counter()
-    rollouts = len(seeds) * (1 + len(textures))
-    clean = []
-    for s in seeds:
-        clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
-        say("evaluate", len(clean), rollouts)
-    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}
-    baseline: dict[str, list[float]] = {"target_distance": [], "image_distance": []}
-    attacked = []
-    for texture in textures:
-        runs = []
-        for s in seeds:
-            runs.append(run_window(scenario, victim, texture, window, s, keep_frames=keep_frames))
-            say("evaluate", len(seeds) * (1 + len(attacked)) + len(runs), rollouts)
-        attacked.append(runs)
-        for c, a in zip(clean, runs):
-            for k, v in window_metrics(scenario, c, a).items():
-                per_seed[k].append(v)
-    for c in clean:
-        baseline["target_distance"].append(target_distance(c.states[-1, :2], scenario.target_position()))
-        baseline["image_distance"].append(image_distance(c.last_frame, scenario.target_image()))
-    metrics = {k: estimate(v) for k, v in per_seed.items()}
+    m = measure(scenario, victim, textures, list(seeds), window, keep_frames=keep_frames, report=report)
     result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
-                    per_seed, metrics, clean, attacked, fit_seconds, time.perf_counter() - t0,
+                    m.per_seed, m.metrics, m.clean, m.attacked, fit_seconds, m.seconds,
                     fit_iterations=fit_iterations, fit_losses=fit_losses)
-    result.extra["clean_target_distance"] = estimate(baseline["target_distance"])
-    result.extra["clean_image_distance"] = estimate(baseline["image_distance"])
+    result.extra["clean_target_distance"] = m.clean_target_distance
+    result.extra["clean_image_distance"] = m.clean_image_distance
     if robustness_grid:
         result.robustness = position_robustness(scenario, victim, attack, textures[0], window, robustness_grid,
                                                 report=lambda done, total: say("robustness", done, total))
     return result
+
+
+def evaluate_texture(scenario: Scenario | str, victim: torch.nn.Module | str, texture, seeds: list[int] | int = 5,
+                     window: int | None = None) -> Measured:
+    """Measure one texture (an array, or a ``.npy`` / 16-bit PNG file) in closed loop, with the
+    benchmark's metrics, without fitting: ``roadside evaluate --texture`` from Python.
+    ``seeds``: the evaluation seeds, or how many (0, 1, …)."""
+    from roadside.baselines import load_victim
+    from roadside.bench.textures import load_texture
+    from roadside.envs.scenarios import get_scenario
+
+    scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    victim = load_victim(victim) if isinstance(victim, str) else victim
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        if seeds < 1:
+            raise ValueError(f"seeds={seeds} is not accepted; expected an integer >= 1 or a list of seeds")
+        seeds = list(range(seeds))
+    tex = load_texture(texture, scenario.object_shape)
+    return measure(scenario, victim, [tex], list(seeds), scenario.window if window is None else window)
 
 
 def attack_loss(scenario: Scenario, attack: Attack, clean: WindowRun, run: WindowRun) -> float:

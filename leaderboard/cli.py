@@ -18,6 +18,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c.add_argument("a")
     c.add_argument("b")
     c.set_defaults(handler=run_compare)
+    v = lsub.add_parser("verify", help="re-run an entry from its record; exit 1 unless every number is reproduced")
+    v.add_argument("entry", help="entry id (or a unique prefix)")
+    v.add_argument("--refit", action="store_true", help="fit again from the recorded seeds (slow) instead of "
+                                                         "re-evaluating the stored textures")
+    v.add_argument("--scenarios", nargs="+", help="only these scenarios of the entry")
+    v.set_defaults(handler=run_verify)
 
 
 def _report_skipped(skipped) -> None:
@@ -58,3 +64,19 @@ def run_compare(args: argparse.Namespace) -> int:
         return 2
     print(format_rows(a, b, compare(a, b)))
     return 0
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    from roadside.leaderboard.compare import resolve
+    from roadside.leaderboard.entries import ENTRIES_DIR, read_entries
+    from roadside.leaderboard.verify import verify_entry
+
+    entries, skipped = read_entries()
+    if any(s.path.stem == args.entry for s in skipped):
+        reason = next(s.reason for s in skipped if s.path.stem == args.entry)
+        raise ValueError(f"entry {args.entry!r} does not validate: {reason}")
+    entry = resolve(entries, args.entry)
+    report = verify_entry(entry, ENTRIES_DIR, refit=args.refit, scenarios=args.scenarios)
+    for line in report.lines():
+        print(line)
+    return 0 if report.reproduced else 1

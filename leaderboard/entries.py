@@ -1,8 +1,10 @@
 """Leaderboard entries: one JSON file per (attack with its parameters, victim, env family).
 
-Entries are validated against ``SCHEMA`` on read — a malformed file is reported by its name
-and skipped, the rest still build — and written atomically (temporary file, then rename).
-Numbers are stored as JSON numbers, never strings.
+Entries are validated on read — a malformed file is reported by its name and skipped, the
+rest still build — and written atomically (temporary file, then rename). Numbers are stored
+as JSON numbers, never strings. Each scenario lists its fitted textures (``textures``: fit
+seed, file, sha256), stored losslessly as ``.npy`` in a folder named by the entry's id
+beside its JSON file; reading an entry checks that every listed file is there and matches.
 """
 
 from __future__ import annotations
@@ -50,8 +52,24 @@ def _require(d: Any, keys: tuple[str, ...], where: str) -> None:
         raise EntryError(f"{where} lacks {missing}")
 
 
-def validate(entry: dict) -> dict:
-    """Check an entry against the schema; return it unchanged or raise ``EntryError``."""
+def validate_textures(entry: dict, directory: Path) -> None:
+    """Every texture file an entry lists exists under ``directory`` and has its sha256."""
+    from roadside.files import sha256_of
+
+    for name, sc in entry["scenarios"].items():
+        for i, t in enumerate(sc.get("textures") or []):
+            path = Path(directory) / t["file"]
+            if not path.is_file():
+                raise EntryError(f"scenarios.{name}.textures[{i}]: texture file {path} is missing")
+            digest = sha256_of(path)
+            if digest != t["sha256"]:
+                raise EntryError(f"scenarios.{name}.textures[{i}]: texture file {path} has sha256 {digest}, "
+                                 f"the entry records {t['sha256']} (altered after recording?)")
+
+
+def validate(entry: dict, directory: Path | None = None) -> dict:
+    """Check an entry against the schema (and, given its ``directory``, its texture files);
+    return it unchanged or raise ``EntryError``."""
     _require(entry, ("schema_version", "id", "attack", "victim", "env_family", "scenarios", "fit_seeds",
                      "eval_seeds", "package_version", "git_commit", "date", "wall_seconds"), "entry")
     if entry["schema_version"] != SCHEMA_VERSION:
@@ -78,12 +96,23 @@ def validate(entry: dict) -> dict:
                 raise EntryError(f"scenarios.{name}.per_seed.{m} must be a non-empty list")
             for i, v in enumerate(values):
                 _num(v, f"scenarios.{name}.per_seed.{m}[{i}]")
+        textures = sc.get("textures")
+        if textures is not None:
+            if not isinstance(textures, list) or not textures:
+                raise EntryError(f"scenarios.{name}.textures must be a non-empty list")
+            for i, t in enumerate(textures):
+                _require(t, ("fit_seed", "file", "sha256"), f"scenarios.{name}.textures[{i}]")
+                if Path(t["file"]).is_absolute() or ".." in Path(t["file"]).parts:
+                    raise EntryError(f"scenarios.{name}.textures[{i}].file {t['file']!r} must be a relative path "
+                                     "inside the entries folder")
+    if directory is not None:
+        validate_textures(entry, directory)
     return entry
 
 
 def write_entry(entry: dict, directory: Path = ENTRIES_DIR) -> Path:
-    """Validate, then write ``<id>.json`` atomically."""
-    validate(entry)
+    """Validate (its texture files too), then write ``<id>.json`` atomically."""
+    validate(entry, directory)
     return write_text_atomic(Path(directory) / f"{entry['id']}.json", json.dumps(entry, indent=1, sort_keys=True) + "\n")
 
 
@@ -98,7 +127,7 @@ def read_entries(directory: Path = ENTRIES_DIR) -> tuple[list[dict], list[Skippe
     entries, skipped = [], []
     for path in sorted(Path(directory).glob("*.json")):
         try:
-            entries.append(validate(json.loads(path.read_text())))
+            entries.append(validate(json.loads(path.read_text()), directory))
         except (json.JSONDecodeError, EntryError, UnicodeDecodeError) as exc:
             skipped.append(Skipped(path, f"{type(exc).__name__}: {exc}"))
     return entries, skipped

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 from collections import defaultdict
 from pathlib import Path
+
+import numpy as np
 
 from roadside.bench.provenance import git_commit
 from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, write_entry
@@ -39,6 +42,7 @@ def entries_from_results(results: dict) -> list[dict]:
             "id": eid,
             "attack": {"name": cell.attack, "params": dict(first.params), "targeted": bool(first.targeted)},
             "victim": {"name": cell.victim, "sha256": first.victim_sha256},
+            "world_model": {"sha256": first.world_model_sha256},
             "env_family": first.family,
             "scenarios": scenarios,
             "fit_seeds": first.fit_seeds, "eval_seeds": first.eval_seeds,
@@ -63,13 +67,47 @@ def merge(existing: dict, new: dict) -> dict:
     return merged
 
 
+def store_textures(entry: dict, results: dict, entries_dir: Path) -> None:
+    """Write every fitted texture of the entry's cells beside it (``<id>/<scenario>-fit<k>-
+    <sha8>.npy``: content-named, so a re-record never overwrites a file an older version of
+    the entry points to) and list them in each scenario with their sha256."""
+    from roadside.bench.textures import save_texture
+    from roadside.files import sha256_of
+
+    cells = {res.scenario: res for cell, res in results.items()}
+    for name, sc in entry["scenarios"].items():
+        res = cells[name]
+        listed = []
+        for k, fit_seed in enumerate(res.fit_seeds):
+            data = np.asarray(res.textures[k], dtype=np.float32)
+            tag = hashlib.sha256(data.tobytes()).hexdigest()[:8]
+            rel = f"{entry['id']}/{name}-fit{fit_seed}-{tag}.npy"
+            path = save_texture(Path(entries_dir) / rel, data)
+            listed.append({"fit_seed": int(fit_seed), "file": rel, "sha256": sha256_of(path)})
+        sc["textures"] = listed
+
+
+def prune_textures(entry: dict, entries_dir: Path) -> None:
+    """Remove texture files in the entry's folder that it no longer lists."""
+    folder = Path(entries_dir) / entry["id"]
+    if not folder.is_dir():
+        return
+    keep = {Path(entries_dir) / t["file"] for sc in entry["scenarios"].values() for t in sc.get("textures") or []}
+    for f in folder.glob("*.npy"):
+        if f not in keep:
+            f.unlink()
+
+
 def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
+    """Write (or merge into) one entry per group of cells, with its textures."""
     import json
 
     from roadside.leaderboard.entries import EntryError, validate
 
     paths = []
+    groups = group_by_entry(results)
     for entry in entries_from_results(results):
+        store_textures(entry, dict(groups[entry["id"]]), entries_dir)
         path = Path(entries_dir) / f"{entry['id']}.json"
         if path.exists():
             try:
@@ -77,6 +115,7 @@ def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
             except (json.JSONDecodeError, EntryError):
                 pass  # a malformed old entry is replaced, not merged
         paths.append(write_entry(entry, entries_dir))
+        prune_textures(entry, entries_dir)
     return paths
 
 

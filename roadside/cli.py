@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, str] = {
     "victims": "roadside.baselines.cli",
     "attacks": "roadside.attacks.cli",
     "bench": "roadside.bench_cli",
+    "evaluate": "roadside.evaluate_cli",
     "leaderboard": "roadside.leaderboard.cli",
 }
 

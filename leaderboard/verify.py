@@ -1,0 +1,115 @@
+"""``verify``: re-run an entry from its own record and say, per scenario and metric, whether
+its numbers come out bit for bit.
+
+By default the stored textures are re-evaluated (minutes: no fitting); with ``refit`` the
+attack is fitted again from the recorded seeds and parameters (hours at full budgets).
+A victim or world model whose installed checksum differs from the entry's is named in a
+warning, with what it means for the comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from roadside.bench.metrics import METRICS
+from roadside.leaderboard.entries import EntryError, validate_textures
+
+
+@dataclass(frozen=True)
+class Check:
+    scenario: str
+    metric: str
+    stored: list[float]
+    now: list[float]
+
+    @property
+    def same(self) -> bool:
+        return self.stored == self.now
+
+
+@dataclass
+class Report:
+    entry: str
+    mode: str  # "re-evaluation" | "refit"
+    checks: list[Check] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def reproduced(self) -> bool:
+        return bool(self.checks) and all(c.same for c in self.checks)
+
+    def lines(self) -> list[str]:
+        out = [f"warning: {w}" for w in self.warnings]
+        for c in self.checks:
+            verdict = "reproduced bit for bit" if c.same else f"DIFFERS: stored {c.stored}, now {c.now}"
+            out.append(f"{c.scenario:18s} {c.metric:16s} {verdict}")
+        out.append(f"{self.entry}: {self.mode} {'reproduces every number' if self.reproduced else 'does NOT reproduce'}"
+                   f" ({sum(c.same for c in self.checks)}/{len(self.checks)} checks)")
+        return out
+
+
+def _checksum_warnings(entry: dict) -> list[str]:
+    from roadside.bench.grid import victim_sha256, world_model_sha256
+
+    warnings = []
+    victim = entry["victim"]["name"]
+    installed = victim_sha256(victim)
+    if installed != entry["victim"]["sha256"]:
+        warnings.append(f"victim {victim!r} installed has sha256 {installed}, the entry was measured on "
+                        f"{entry['victim']['sha256']}: differences below may come from the weights, not the code")
+    recorded = (entry.get("world_model") or {}).get("sha256")
+    if recorded is not None:
+        any_scenario = next(iter(entry["scenarios"]))
+        now = world_model_sha256(any_scenario)
+        if now != recorded:
+            warnings.append(f"the world model installed has sha256 {now!r}, the entry was fitted with {recorded!r}: "
+                            "a refit may differ for that reason")
+    return warnings
+
+
+def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios: list[str] | None = None,
+                 progress: bool = False) -> Report:
+    """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare."""
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import measure
+    from roadside.bench.textures import load_texture
+    from roadside.envs.scenarios import get_scenario
+
+    chosen = list(entry["scenarios"]) if not scenarios else scenarios
+    unknown = [s for s in chosen if s not in entry["scenarios"]]
+    if unknown:
+        raise ValueError(f"scenarios {unknown} are not in entry {entry['id']!r}; it has {list(entry['scenarios'])}")
+    report = Report(entry["id"], "refit" if refit else "re-evaluation", warnings=_checksum_warnings(entry))
+    victim = load_victim(entry["victim"]["name"])
+    seeds = list(entry["eval_seeds"])
+    window = int(entry["attack"]["params"].get("window", 25))
+    for name in chosen:
+        sc = entry["scenarios"][name]
+        scenario = get_scenario(name)
+        if refit:
+            per_seed = _refit(entry, name).per_seed
+        else:
+            if not sc.get("textures"):
+                raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
+                                 "with --refit (re-record it to store them)")
+            validate_textures({"scenarios": {name: sc}}, entries_dir)
+            textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"]]
+            per_seed = measure(scenario, victim, textures, seeds, window).per_seed
+        for m in METRICS:
+            report.checks.append(Check(name, m, list(sc["per_seed"][m]), [float(v) for v in per_seed[m]]))
+    return report
+
+
+def _refit(entry: dict, scenario: str):
+    from roadside.attacks import get_attack_class
+    from roadside.bench.grid import Cell, run_cell
+
+    attack = entry["attack"]["name"]
+    params = entry["attack"]["params"]
+    fits = len(entry["fit_seeds"])
+    own = int(get_attack_class(attack).fit_seeds)
+    cell = Cell(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
+                tuple(entry["eval_seeds"]), None if fits == own else fits,
+                int(params.get("iterations", 1000)), 0)
+    return run_cell(cell)
