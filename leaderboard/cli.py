@@ -7,7 +7,8 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("leaderboard", help="build, show or compare leaderboard entries")
+    p = sub.add_parser("leaderboard", help="build, show, compare or verify leaderboard entries")
+    add_leaderboard_option(p)
     lsub = p.add_subparsers(dest="leaderboard_command", metavar="ACTION", required=True)
     b = lsub.add_parser("build", help="regenerate LEADERBOARD.md, leaderboard.csv and index.html from entries/")
     b.add_argument("--figures", action="store_true", help="also (re)draw each entry's figures")
@@ -26,22 +27,42 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     v.set_defaults(handler=run_verify)
 
 
+def add_leaderboard_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--leaderboard", metavar="DIR", type=str, default=None,
+                   help="the leaderboard folder (entries/, figures/, the tables); default: $ROADSIDE_LEADERBOARD, "
+                        "else the checkout's leaderboard/ when run from a checkout, else ./leaderboard")
+
+
+def use_leaderboard_option(args: argparse.Namespace) -> None:
+    """``--leaderboard DIR`` → ``$ROADSIDE_LEADERBOARD`` for this process (and its workers)."""
+    import os
+
+    from roadside.leaderboard.paths import VARIABLE
+
+    if getattr(args, "leaderboard", None):
+        os.environ[VARIABLE] = args.leaderboard
+
+
 def _report_skipped(skipped) -> None:
     for s in skipped:
         print(f"skipped {s.path.name}: {s.reason}", file=sys.stderr)
 
 
 def run_build(args: argparse.Namespace) -> int:
+    use_leaderboard_option(args)
     from roadside.leaderboard.figures import existing_figures
-    from roadside.leaderboard.table import OUT_DIR, build
+    from roadside.leaderboard.paths import leaderboard_dir
+    from roadside.leaderboard.table import build
 
     df, skipped = build(figures=existing_figures())
     _report_skipped(skipped)
-    print(f"{len(df)} entries → {OUT_DIR / 'LEADERBOARD.md'}, {OUT_DIR / 'leaderboard.csv'}, {OUT_DIR / 'index.html'}")
+    out = leaderboard_dir()
+    print(f"{len(df)} entries → {out / 'LEADERBOARD.md'}, {out / 'leaderboard.csv'}, {out / 'index.html'}")
     return 0
 
 
 def run_show(args: argparse.Namespace) -> int:
+    use_leaderboard_option(args)
     from roadside.leaderboard.entries import read_entries
     from roadside.leaderboard.table import frame, markdown
 
@@ -52,6 +73,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_compare(args: argparse.Namespace) -> int:
+    use_leaderboard_option(args)
     from roadside.leaderboard.compare import compare, format_rows, resolve
     from roadside.leaderboard.entries import read_entries
 
@@ -67,8 +89,10 @@ def run_compare(args: argparse.Namespace) -> int:
 
 
 def run_verify(args: argparse.Namespace) -> int:
+    use_leaderboard_option(args)
     from roadside.leaderboard.compare import resolve
-    from roadside.leaderboard.entries import ENTRIES_DIR, read_entries
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.paths import entries_dir
     from roadside.leaderboard.verify import verify_entry
 
     entries, skipped = read_entries()
@@ -76,7 +100,7 @@ def run_verify(args: argparse.Namespace) -> int:
         reason = next(s.reason for s in skipped if s.path.stem == args.entry)
         raise ValueError(f"entry {args.entry!r} does not validate: {reason}")
     entry = resolve(entries, args.entry)
-    report = verify_entry(entry, ENTRIES_DIR, refit=args.refit, scenarios=args.scenarios)
+    report = verify_entry(entry, entries_dir(), refit=args.refit, scenarios=args.scenarios)
     for line in report.lines():
         print(line)
     return 0 if report.reproduced else 1

@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from roadside.files import write_text_atomic
+from roadside.leaderboard.paths import entries_dir
 from roadside.bench.metrics import METRICS
 
 SCHEMA_VERSION = 1
-ENTRIES_DIR = Path(__file__).with_name("entries")
 
 ESTIMATE_KEYS = ("mean", "low", "high", "n")
 
@@ -110,8 +110,10 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
     return entry
 
 
-def write_entry(entry: dict, directory: Path = ENTRIES_DIR) -> Path:
-    """Validate (its texture files too), then write ``<id>.json`` atomically."""
+def write_entry(entry: dict, directory: Path | None = None) -> Path:
+    """Validate (its texture files too), then write ``<id>.json`` atomically (default folder:
+    ``paths.entries_dir()``)."""
+    directory = entries_dir() if directory is None else directory
     validate(entry, directory)
     return write_text_atomic(Path(directory) / f"{entry['id']}.json", json.dumps(entry, indent=1, sort_keys=True) + "\n")
 
@@ -122,8 +124,9 @@ class Skipped:
     reason: str
 
 
-def read_entries(directory: Path = ENTRIES_DIR) -> tuple[list[dict], list[Skipped]]:
+def read_entries(directory: Path | None = None) -> tuple[list[dict], list[Skipped]]:
     """Every valid entry, and the files skipped with the reason."""
+    directory = entries_dir() if directory is None else directory
     entries, skipped = [], []
     for path in sorted(Path(directory).glob("*.json")):
         try:

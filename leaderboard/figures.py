@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-FIG_DIR = Path(__file__).with_name("figures")
+from roadside.leaderboard.paths import figures_dir
 
 
 def _plt():
@@ -104,7 +104,7 @@ def draw_entry_figures(entry_id: str, cells: list, random_cells: dict | None = N
                        video: bool = True) -> list[tuple[str, str]]:
     """Figures for one entry from its ``CellResult``s (the trajectories as stored; only the
     video re-runs the windows, for their frames); returns (label, relative href) pairs."""
-    out = FIG_DIR / entry_id
+    out = figures_dir() / entry_id
     links = []
     for res in sorted(cells, key=lambda r: r.scenario):
         sc = res.scenario
@@ -143,8 +143,9 @@ def draw_figures(results: dict, video: bool = True) -> None:
 def existing_figures() -> dict[str, list[tuple[str, str]]]:
     """The figures already drawn, by entry id, for the HTML page's links."""
     found = {}
-    if FIG_DIR.exists():
-        for d in sorted(p for p in FIG_DIR.iterdir() if p.is_dir()):
+    fig_dir = figures_dir()
+    if fig_dir.exists():
+        for d in sorted(p for p in fig_dir.iterdir() if p.is_dir()):
             found[d.name] = [(f.stem.replace("-", " "), f"figures/{d.name}/{f.name}") for f in sorted(d.iterdir())
                              if f.suffix in (".png", ".mp4")]
     return found

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from roadside.bench.provenance import git_commit
-from roadside.leaderboard.entries import ENTRIES_DIR, SCHEMA_VERSION, entry_id, write_entry
+from roadside.leaderboard.entries import SCHEMA_VERSION, entry_id, write_entry
+from roadside.leaderboard.paths import entries_dir as default_entries_dir
 
 
 def group_by_entry(results: dict) -> dict[str, list[tuple]]:
@@ -98,8 +99,9 @@ def prune_textures(entry: dict, entries_dir: Path) -> None:
             f.unlink()
 
 
-def record(results: dict, entries_dir: Path = ENTRIES_DIR) -> list[Path]:
+def record(results: dict, entries_dir: Path | None = None) -> list[Path]:
     """Write (or merge into) one entry per group of cells, with its textures."""
+    entries_dir = default_entries_dir() if entries_dir is None else entries_dir
     import json
 
     from roadside.leaderboard.entries import EntryError, validate

@@ -15,9 +15,10 @@ import pandas as pd
 
 from roadside.files import write_text_atomic
 from roadside.bench.metrics import METRICS
-from roadside.leaderboard.entries import ENTRIES_DIR, read_entries
+from roadside.leaderboard.entries import read_entries
+from roadside.leaderboard.paths import entries_dir as default_entries_dir
+from roadside.leaderboard.paths import leaderboard_dir
 
-OUT_DIR = Path(__file__).parent
 SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
 RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
                 "then untargeted attacks, ranked by mean action error (higher is stronger)")
@@ -132,9 +133,11 @@ figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><b
 """
 
 
-def build(entries_dir: Path = ENTRIES_DIR, out_dir: Path = OUT_DIR, figures: dict | None = None):
-    """Write the three tables; return (dataframe, skipped files)."""
-    entries, skipped = read_entries(entries_dir)
+def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures: dict | None = None):
+    """Write the three tables (default: into ``paths.leaderboard_dir()``); return
+    (dataframe, skipped files)."""
+    out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
+    entries, skipped = read_entries(default_entries_dir() if entries_dir is None else entries_dir)
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))

@@ -31,6 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="an attack hyper-parameter, for every selected attack that declares it (repeatable)")
     p.add_argument("--no-record", action="store_true", help="do not write leaderboard entries")
+    from roadside.leaderboard.cli import add_leaderboard_option
+
+    add_leaderboard_option(p)
     p.set_defaults(handler=run)
 
 
@@ -58,6 +61,9 @@ def execute(cells, args):
 
 def run(args: argparse.Namespace) -> int:
     from roadside.bench.selection import select_cells
+    from roadside.leaderboard.cli import use_leaderboard_option
+
+    use_leaderboard_option(args)
     from roadside.bench.thesis import THESIS_ATTACKS, ablation_cells, ablation_table, thesis_table
 
     if args.what == "ablation":

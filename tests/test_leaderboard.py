@@ -166,7 +166,8 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     from roadside.envs.scenarios import get_scenario
     from roadside.leaderboard import figures
 
-    monkeypatch.setattr(figures, "FIG_DIR", tmp_path)
+    monkeypatch.setenv("ROADSIDE_LEADERBOARD", str(tmp_path.parent))
+    monkeypatch.setattr(figures, "figures_dir", lambda: tmp_path)
     s = get_scenario(scenario)
     start = np.array([*s.start_pose[:2], s.start_pose[2], 0, 0, 0])
     states = [np.stack([start + [0.5 * t, 1.0 * t, 0, 0, 0, 0] for t in range(s.window + 1)])]

@@ -34,7 +34,8 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
     from roadside.bench.selection import select_cells
     from roadside.bench.thesis import thesis_table
     from roadside.leaderboard.record import record
-    from roadside.leaderboard.table import ENTRIES_DIR, OUT_DIR, build
+    from roadside.leaderboard.paths import entries_dir, leaderboard_dir
+    from roadside.leaderboard.table import build
 
     cells = select_cells(selection)
     if not full:  # the smoke run: random averaged over 2 draws, not 10
@@ -42,8 +43,8 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
 
         cells = [dataclasses.replace(c, fit_seeds=2 if c.attack == "random" else 1) for c in cells]
     cache = CACHE_DIR if full else tmp_path_factory.mktemp("cells")
-    entries_dir = ENTRIES_DIR if full else tmp_path_factory.mktemp("entries")
-    out_dir = OUT_DIR if full else tmp_path_factory.mktemp("tables")
+    entries_dir = entries_dir() if full else tmp_path_factory.mktemp("entries")
+    out_dir = leaderboard_dir() if full else tmp_path_factory.mktemp("tables")
     outcome = run_grid(cells, workers=1 if not full else request.config.getoption("--bench-workers"), cache_dir=cache, progress=full)
     assert not outcome.failures, outcome.failures
     paths = record(outcome.results, entries_dir)

@@ -1,0 +1,32 @@
+"""Where the leaderboard lives: a choice, not the installed package's own folder.
+
+``$ROADSIDE_LEADERBOARD`` (or ``--leaderboard DIR`` on the command line, which sets it)
+wins; otherwise, when the package runs from a checkout (an editable install), the
+checkout's ``leaderboard/``; otherwise ``./leaderboard`` in the working directory — never
+site-packages.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+VARIABLE = "ROADSIDE_LEADERBOARD"
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def leaderboard_dir() -> Path:
+    chosen = os.environ.get(VARIABLE)
+    if chosen:
+        return Path(chosen)
+    if (PACKAGE_DIR.parent / "pyproject.toml").is_file():  # running from a checkout
+        return PACKAGE_DIR
+    return Path.cwd() / "leaderboard"
+
+
+def entries_dir() -> Path:
+    return leaderboard_dir() / "entries"
+
+
+def figures_dir() -> Path:
+    return leaderboard_dir() / "figures"

@@ -1,0 +1,120 @@
+"""Entries anyone can verify: textures stored with the entry, re-evaluated bit for bit,
+tampering caught; any texture evaluated without fitting; bad texture files refused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from roadside.bench.grid import Cell, run_cell
+from roadside.cli import main
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A real cell (two random draws on `left`, two evaluation seeds) recorded as an entry."""
+    from roadside.leaderboard.record import record
+
+    folder = tmp_path_factory.mktemp("leaderboard")
+    entries = folder / "entries"
+    cell = Cell("left", "carracing-ppo-bc", "random", (), (0, 1), 2, 1, 0)
+    res = run_cell(cell)
+    [path] = record({cell: res}, entries)
+    return folder, entries, path, res
+
+
+def test_every_fitted_texture_is_stored_losslessly_with_its_checksum(recorded):
+    from roadside.files import sha256_of
+
+    _, entries, path, res = recorded
+    sc = json.loads(path.read_text())["scenarios"]["left"]
+    assert [t["fit_seed"] for t in sc["textures"]] == [0, 1]
+    for k, t in enumerate(sc["textures"]):
+        stored = np.load(entries / t["file"])
+        assert stored.dtype == np.float32 and np.array_equal(stored, res.texture(k))  # lossless
+        assert sha256_of(entries / t["file"]) == t["sha256"]
+
+
+def test_verify_reproduces_the_entry_bit_for_bit(recorded, capsys):
+    from roadside.leaderboard.verify import verify_entry
+
+    folder, entries, path, _ = recorded
+    report = verify_entry(json.loads(path.read_text()), entries)
+    assert report.reproduced and len(report.checks) == 4 and not report.warnings
+    entry_id = path.stem
+    assert main(["leaderboard", "--leaderboard", str(folder), "verify", entry_id]) == 0
+    assert "re-evaluation reproduces every number" in capsys.readouterr().out
+
+
+def test_a_tampered_texture_is_caught_by_the_validator_and_by_verify(recorded, tmp_path, capsys):
+    import shutil
+
+    from roadside.leaderboard.entries import read_entries
+
+    folder, entries, path, _ = recorded
+    copy = tmp_path / "lb"
+    shutil.copytree(folder, copy)
+    sc = json.loads(path.read_text())["scenarios"]["left"]
+    target = copy / "entries" / sc["textures"][1]["file"]
+    arr = np.load(target)
+    arr[0, 0] = 1.0 - arr[0, 0]
+    np.save(target, arr)
+    good, skipped = read_entries(copy / "entries")
+    assert not good and len(skipped) == 1 and "altered after recording" in skipped[0].reason
+    assert main(["leaderboard", "--leaderboard", str(copy), "verify", path.stem]) == 2
+    err = capsys.readouterr().err
+    assert "does not validate" in err and sc["textures"][1]["file"] in err
+    target.unlink()
+    _, skipped = read_entries(copy / "entries")
+    assert "is missing" in skipped[0].reason
+
+
+def test_a_changed_number_is_reported_and_verify_exits_1(recorded, tmp_path, capsys):
+    import shutil
+
+    folder, _, path, _ = recorded
+    copy = tmp_path / "lb"
+    shutil.copytree(folder, copy)
+    entry_path = copy / "entries" / path.name
+    entry = json.loads(entry_path.read_text())
+    entry["scenarios"]["left"]["per_seed"]["action_error"][0] += 1e-9
+    entry_path.write_text(json.dumps(entry))
+    assert main(["leaderboard", "--leaderboard", str(copy), "verify", path.stem]) == 1
+    out = capsys.readouterr().out
+    assert "action_error     DIFFERS" in out and "does NOT reproduce" in out
+
+
+def test_evaluate_texture_gives_the_cell_numbers_for_the_cells_texture(recorded):
+    from roadside.bench.harness import evaluate_texture
+
+    _, entries, path, res = recorded
+    sc = json.loads(path.read_text())["scenarios"]["left"]
+    m = evaluate_texture("left", "carracing-ppo-bc", entries / sc["textures"][0]["file"], seeds=[0, 1])
+    assert m.per_seed["target_distance"] == res.per_seed["target_distance"][:2]
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: np.save(p, np.zeros((25, 30), np.float32)), "has shape (25, 30); expected (30, 25)"),
+    (lambda p: np.save(p, np.full((30, 25), np.nan, np.float32)), "holds NaN"),
+    (lambda p: np.save(p, np.full((30, 25), 1.5, np.float32)), "spans [1.5, 1.5]"),
+    (lambda p: np.save(p, np.zeros((30, 25), bool)), "dtype bool"),
+    (lambda p: p.write_text("not an array"), "is not a plain .npy array"),
+])
+def test_bad_texture_files_are_refused_with_what_was_expected(tmp_path, capsys, make, message):
+    path = tmp_path / "t.npy"
+    make(path)
+    assert main(["evaluate", "--texture", str(path), "--scenario", "left"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_sixteen_bit_png_texture_reads_back_to_its_values(tmp_path):
+    import cv2
+
+    from roadside.bench.textures import load_texture
+
+    values = np.linspace(0, 1, 30 * 25).reshape(30, 25)
+    cv2.imwrite(str(tmp_path / "t.png"), np.rint(values * 65535).astype(np.uint16))
+    assert np.abs(load_texture(tmp_path / "t.png", (30, 25)) - values).max() < 1e-5
