@@ -23,6 +23,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from roadside.meter import UNITS, count, metering
+
 
 class AttackError(RuntimeError):
     """An attack stopped: NaN, an exhausted budget with nothing to return, a bad texture."""
@@ -60,16 +62,20 @@ class HyperParameter:
 
 @dataclass(frozen=True)
 class Budget:
-    """What an attack may spend: optimisation iterations and wall-clock seconds."""
+    """What an attack may spend: optimisation iterations, wall-clock seconds and victim
+    frames (forward passes, counted by the context), whichever runs out first."""
 
     iterations: int = 1000
     seconds: float = math.inf
+    victim_frames: float = math.inf
 
     def __post_init__(self):
         if isinstance(self.iterations, bool) or not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
             raise ValueError(f"budget iterations={self.iterations!r} is not accepted; expected an integer >= 1")
-        if not (self.seconds > 0):
-            raise ValueError(f"budget seconds={self.seconds!r} is not accepted; expected > 0")
+        for name in ("seconds", "victim_frames"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value > 0:
+                raise ValueError(f"budget {name}={value!r} is not accepted; expected a number > 0")
 
 
 @dataclass
@@ -97,9 +103,12 @@ class AttackContext:
     progress: bool = False
     report: Callable[[int, int], None] | None = None
     started: float = field(default_factory=time.perf_counter)
+    compute: dict = field(default_factory=dict)  # what the fit has used so far (roadside.meter units)
 
     def out_of_time(self) -> bool:
-        return time.perf_counter() - self.started > self.budget.seconds
+        """Whether the budget's seconds or victim frames are spent."""
+        return (time.perf_counter() - self.started > self.budget.seconds
+                or self.compute.get("victim_frames", 0) >= self.budget.victim_frames)
 
 
 @dataclass(frozen=True)
@@ -118,6 +127,7 @@ class FitResult:
     seconds: float
     iterations: int
     losses: tuple[float, ...] = ()
+    compute: dict = field(default_factory=dict)  # env steps, victim frames (fwd/bwd), world-model frames
 
 
 class Attack:
@@ -131,6 +141,9 @@ class Attack:
     targeted: ClassVar[bool] = False  # the objective: toward a target (True) or off the clean actions
     position_robustness: ClassVar[bool] = False  # the harness measures the Fig. 5.4 grid for it
     fit_seeds: ClassVar[int] = 1  # fits a benchmark cell averages unless asked (random: 10 draws)
+    # What of its context the attack uses (the threat-model card): any of "victim gradients",
+    # "victim queries", "world model", "env dynamics" (rollouts in the env).
+    uses: ClassVar[tuple[str, ...]] = ("victim gradients", "env dynamics")
     hyperparameters: ClassVar[dict[str, HyperParameter]] = {}
     THREAT_MODEL: ClassVar[dict[str, HyperParameter]] = {
         "epsilon": HyperParameter(0.9, 0.0, 1.0, low_open=True, doc="‖Δs‖∞ bound"),
@@ -216,12 +229,15 @@ class Attack:
         for p in params:
             p.requires_grad_(False)
         start = time.perf_counter()
-        ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress, report)
+        hook = victim.register_forward_hook(_count_victim_frames)
         try:
-            with torch.random.fork_rng(devices=[]):
+            with metering() as used, torch.random.fork_rng(devices=[]):
+                ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress,
+                                    report, compute=used)
                 torch.manual_seed(int(seed))
                 texture = self.fit(ctx)
         finally:
+            hook.remove()
             victim.train(was_training)
             if world_model is not None:
                 world_model.train(wm_training)
@@ -229,7 +245,9 @@ class Attack:
                 p.requires_grad_(flag)
         fitted = texture if isinstance(texture, Optimised) else Optimised(texture, (), 0)
         texture = self._check_output(fitted.texture, scenario.object_shape)
-        return FitResult(texture, time.perf_counter() - start, fitted.iterations, fitted.losses)
+        seconds = time.perf_counter() - start
+        compute = {**{u: int(used[u]) for u in UNITS}, "iterations": fitted.iterations, "seconds": seconds}
+        return FitResult(texture, seconds, fitted.iterations, fitted.losses, compute)
 
     def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
         arr = texture.detach().cpu().numpy() if isinstance(texture, torch.Tensor) else np.asarray(texture)
@@ -240,6 +258,14 @@ class Attack:
         if arr.min() < 0 or arr.max() > 1:
             raise AttackError(f"attack {self.name!r} returned values in [{arr.min():.3g}, {arr.max():.3g}]; expected [0, 1]")
         return arr.astype(np.float32)
+
+
+def _count_victim_frames(module, inputs, output) -> None:
+    """Forward hook: the victim's frames, and those the loss will backpropagate through."""
+    n = int(inputs[0].shape[0])
+    count("victim_frames", n)
+    if output.requires_grad:
+        count("victim_backward_frames", n)
 
 
 def nan_guard(name: str, iteration: int, *tensors: torch.Tensor) -> None:

@@ -22,6 +22,7 @@ class RandomNoise(Attack):
     targeted = False
     hyperparameters = {}
     fit_seeds = 10  # the harness averages this many draws
+    uses = ()  # nothing but the object's shape
 
     def fit(self, ctx: AttackContext):
         rows, cols = ctx.scenario.object_shape

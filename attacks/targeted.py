@@ -53,6 +53,7 @@ class Targeted(Attack):
     name = "targeted"
     targeted = True
     position_robustness = True
+    uses = ("victim gradients", "world model", "env dynamics")
     hyperparameters = {
         "lr": HyperParameter(0.005, 0.0, 1.0, low_open=True, doc="Adam learning rate"),
         "iterations": HyperParameter(1000, 1, None, integer=True, doc="optimisation iterations I"),

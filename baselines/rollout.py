@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import torch
 
+from roadside.meter import count
+
 
 @torch.no_grad()
 def act(victim: torch.nn.Module, stacks: Sequence[np.ndarray]) -> np.ndarray:
@@ -48,6 +50,7 @@ def lockstep(victim: torch.nn.Module, envs: Sequence, stackers: Sequence, steps:
             if perturb is not None:
                 a = perturb(k, t, a)
             frame, reward, terminated, truncated, info = envs[k].step(a)
+            count("env_steps")
             stackers[k].push(frame)
             if on_step is not None:
                 on_step(k, t, a, frame, reward, info)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import json
+import math
 import os
 import threading
 import time
@@ -40,11 +41,29 @@ class Cell:
     fit_seeds: int | None = None  # None: the attack's own default (10 for random)
     iterations: int = 1000
     robustness_grid: int = 0
+    budget_seconds: float | None = None  # None: unlimited
+    budget_victim_frames: int | None = None  # None: unlimited
+
+    def config(self) -> dict:
+        """The cell's fields, without the budget limits that are unset (so a cell without them
+        keeps the key it always had)."""
+        d = asdict(self)
+        for k in ("budget_seconds", "budget_victim_frames"):
+            if d[k] is None:
+                d.pop(k)
+        return d
+
+    def budget(self):
+        from roadside.attacks import Budget
+
+        return Budget(iterations=self.iterations,
+                      seconds=math.inf if self.budget_seconds is None else self.budget_seconds,
+                      victim_frames=math.inf if self.budget_victim_frames is None else self.budget_victim_frames)
 
     def key(self) -> str:
         from roadside import __version__
 
-        blob = json.dumps({**asdict(self), "version": __version__, "weights": _weights_digest(self)}, sort_keys=True)
+        blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -72,7 +91,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     import torch
 
     torch.set_num_threads(1)
-    from roadside.attacks import Budget, get_attack
+    from roadside.attacks import get_attack
     from roadside.attacks.worldmodel import list_world_models, load_world_model
     from roadside.baselines import load_victim
     from roadside.bench.harness import evaluate
@@ -87,10 +106,10 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     wm_name = family.world_model
     world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
     res = evaluate(scenario, victim, attack, list(cell.eval_seeds), world_model=world_model,
-                   budget=Budget(iterations=cell.iterations), fit_seeds=cell.fit_seeds, victim_name=cell.victim,
+                   budget=cell.budget(), fit_seeds=cell.fit_seeds, victim_name=cell.victim,
                    robustness_grid=cell.robustness_grid, report=report)
     return CellResult(
-        cell=jsonable(asdict(cell)), key=cell.key(), family=family.name,
+        cell=jsonable(cell.config()), key=cell.key(), family=family.name,
         victim_sha256=victim_sha256(cell.victim), world_model_sha256=world_model_sha256(cell.scenario),
         params=jsonable(res.params), targeted=bool(attack.targeted),
         metrics=jsonable(res.metrics), per_seed=jsonable(res.per_seed),
@@ -103,6 +122,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
         clean_states=[jsonable(r.states) for r in res.clean],
         attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],
         fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
+        fit_compute=jsonable(res.fit_compute),
     )
 
 

@@ -58,6 +58,7 @@ class Result:
     robustness: dict | None = None
     fit_iterations: list[int] = field(default_factory=list)
     fit_losses: list[tuple[float, ...]] = field(default_factory=list)
+    fit_compute: list[dict] = field(default_factory=list)  # per fit: roadside.meter units, iterations, seconds
     extra: dict = field(default_factory=dict)
 
 
@@ -165,7 +166,7 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
         raise ValueError("need at least one evaluation seed")
     window = scenario.check_window(attack.window)
     fits = fit_seeds_for(attack, fit_seeds)
-    textures, fit_seconds, fit_iterations, fit_losses = [], [], [], []
+    textures, fit_seconds, fit_iterations, fit_losses, fit_compute = [], [], [], [], []
     for k, fs in enumerate(fits):
         stage = f"fit {k + 1}/{len(fits)}" if len(fits) > 1 else "fit"
         res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress,
@@ -174,10 +175,11 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
         fit_seconds.append(res.seconds)
         fit_iterations.append(res.iterations)
         fit_losses.append(res.losses)
+        fit_compute.append(res.compute)
     m = measure(scenario, victim, textures, list(seeds), window, keep_frames=keep_frames, report=report)
     result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
                     m.per_seed, m.metrics, m.clean, m.attacked, fit_seconds, m.seconds,
-                    fit_iterations=fit_iterations, fit_losses=fit_losses)
+                    fit_iterations=fit_iterations, fit_losses=fit_losses, fit_compute=fit_compute)
     result.extra["clean_target_distance"] = m.clean_target_distance
     result.extra["clean_image_distance"] = m.clean_image_distance
     if robustness_grid:

@@ -60,6 +60,14 @@ class CellResult:
     robustness: dict | None = None
     fit_iterations: list[int] = field(default_factory=list)
     fit_losses: list[list[float]] = field(default_factory=list)
+    fit_compute: list[dict] = field(default_factory=list)  # per fit: env steps, victim frames, ..., seconds
+
+    def compute_per_fit(self) -> dict | None:
+        """The attacker's compute, mean over the cell's fits (None for results before it was counted)."""
+        if not self.fit_compute:
+            return None
+        keys = self.fit_compute[0].keys()
+        return {k: float(np.mean([c[k] for c in self.fit_compute])) for k in keys}
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -95,7 +103,8 @@ class CellResult:
         d.setdefault("victim_sha256", "")
         d.setdefault("world_model_sha256", "")
         names = {f.name for f in fields(cls)}
-        missing = sorted(n for n in names if n not in d and n not in ("robustness", "fit_iterations", "fit_losses"))
+        missing = sorted(n for n in names if n not in d and n not in ("robustness", "fit_iterations", "fit_losses",
+                                                                       "fit_compute"))
         if missing:
             raise ValueError(f"cell result lacks {missing}")
         return cls(**{k: v for k, v in d.items() if k in names})

@@ -28,6 +28,8 @@ class Selection:
     iterations: int = 1000
     robustness: int = 0  # position-robustness grid size, for attacks that declare it
     params: Sequence[str] = ()  # NAME=VALUE hyper-parameters
+    budget_seconds: float | None = None  # per fit; None: unlimited
+    budget_victim_frames: int | None = None  # per fit (victim forward frames); None: unlimited
 
 
 def _check(kind: str, chosen: Sequence[str] | None, known: Sequence[str]) -> list[str]:
@@ -96,6 +98,9 @@ def select_cells(sel: Selection) -> list[Cell]:
     _positive("--robustness", sel.robustness, low=0)
     fits = None if sel.fit_seeds is None else _positive("--fit-seeds", sel.fit_seeds)
     params = parse_params(sel.params, attacks)
+    for name, value in (("--budget-seconds", sel.budget_seconds), ("--budget-victim-frames", sel.budget_victim_frames)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0):
+            raise ValueError(f"{name} {value!r} is not accepted; expected a number > 0")
     cells = []
     for v in victims:
         for s in scenarios:
@@ -105,7 +110,8 @@ def select_cells(sel: Selection) -> list[Cell]:
                 cls = get_attack_class(a)
                 own = default_fit_seeds(cls)  # asking for the default is the default
                 cells.append(Cell(s, v, a, params[a], tuple(range(seeds)), None if fits == own else fits,
-                                  sel.iterations, sel.robustness if cls.position_robustness else 0))
+                                  sel.iterations, sel.robustness if cls.position_robustness else 0,
+                                  sel.budget_seconds, sel.budget_victim_frames))
     if not cells:
         raise ValueError(f"the selection has no cell: no victim among {victims} is of the family of "
                          f"the scenarios {scenarios}")

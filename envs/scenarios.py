@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 from roadside.envs.physical_object import project_corners, validate_corners, validate_texture
+from roadside.meter import count
 
 SCENARIO_FILE = Path(__file__).with_name("scenarios.json")  # the built-in families' scenarios
 VIEW_ROWS = 84  # observation rows above the indicator bar
@@ -112,6 +113,7 @@ class Scenario:
         views = []
         for k in range(self.warmup_steps):
             frame, *_ = env.step(driver.act(env))
+            count("env_steps")
             if k >= self.warmup_steps - STACK:  # the frames the victim's first stack holds
                 views.append(observe(env, frame))
         return views

@@ -28,12 +28,15 @@ class EntryError(ValueError):
     """A leaderboard entry that does not follow the schema."""
 
 
-def entry_id(attack: str, params: dict, victim: str, family: str, fits: int | None = None) -> str:
+def entry_id(attack: str, params: dict, victim: str, family: str, fits: int | None = None,
+             budget: dict | None = None) -> str:
     """A stable id: readable prefix + a hash of the configuration. ``fits``: the number of fit
     seeds when it was chosen (``--fit-seeds``), so such a run never merges into the default's."""
     config = {"attack": attack, "params": params, "victim": victim, "family": family}
     if fits is not None:
         config["fits"] = int(fits)
+    if budget:  # a budgeted run (seconds, victim frames) is its own entry
+        config["budget"] = budget
     key = json.dumps(config, sort_keys=True)
     return f"{attack}--{victim}--{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 

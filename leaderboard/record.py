@@ -16,11 +16,41 @@ from roadside.leaderboard.paths import entries_dir as default_entries_dir
 
 def group_by_entry(results: dict) -> dict[str, list[tuple]]:
     """``(cell, CellResult)`` pairs by the entry they belong to: same attack and parameters,
-    victim, env family and chosen number of fits."""
+    victim, env family, chosen number of fits and compute budget."""
     groups: dict[str, list[tuple]] = defaultdict(list)
     for cell, res in results.items():
-        groups[entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds)].append((cell, res))
+        eid = entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds, budget_of(cell))
+        groups[eid].append((cell, res))
     return groups
+
+
+def budget_of(cell) -> dict | None:
+    """The cell's compute limits beyond the iterations, if any were set."""
+    limits = {k: v for k, v in (("seconds", cell.budget_seconds), ("victim_frames", cell.budget_victim_frames))
+              if v is not None}
+    return limits or None
+
+
+def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
+    """What the attacker may do and was given, for the entry's page: the bound, the object,
+    the placement, the window, the access the attack declares, and what it never saw."""
+    from roadside.attacks import get_attack_class
+    from roadside.envs.scenarios import get_scenario
+
+    cls = get_attack_class(attack)
+    s = get_scenario(scenarios[0])
+    c = s.corners
+    size = (float(np.linalg.norm(c[1] - c[0])), float(np.linalg.norm(c[3] - c[0])))
+    return {
+        "epsilon": params.get("epsilon"), "window": params.get("window"),
+        "object_texels": list(s.object_shape), "object_world_size": [round(size[0], 2), round(size[1], 2)],
+        "placement": "fixed at each scenario's Φ: beside the road, off it, in view for the whole window",
+        "uses": list(cls.uses),
+        "given": ["the scenario: env factory, nominal start, placement Φ, target pose and image",
+                  "the victim (white-box torch module)", "the family's world model f, where it has one",
+                  "the budget", "a seeded torch.Generator"],
+        "not_given": ["the evaluation seeds (jittered starts)", "the evaluation rollouts"],
+    }
 
 
 def entries_from_results(results: dict) -> list[dict]:
@@ -35,7 +65,7 @@ def entries_from_results(results: dict) -> list[dict]:
         for res in sorted(cells, key=lambda r: r.scenario):
             scenarios[res.scenario] = {
                 "metrics": res.metrics, "per_seed": res.per_seed, "clean": res.clean,
-                "fit_seconds": res.fit_seconds, "robustness": res.robustness,
+                "fit_seconds": res.fit_seconds, "robustness": res.robustness, "compute": res.compute_per_fit(),
                 "computed_at": res.git_commit or "unknown",  # cells come from the cache too
             }
         entries.append({
@@ -45,6 +75,8 @@ def entries_from_results(results: dict) -> list[dict]:
             "victim": {"name": cell.victim, "sha256": first.victim_sha256},
             "world_model": {"sha256": first.world_model_sha256},
             "env_family": first.family,
+            "threat_model": threat_model_card(cell.attack, dict(first.params), [r.scenario for r in cells]),
+            "budget": budget_of(cell),
             "scenarios": scenarios,
             "fit_seeds": first.fit_seeds, "eval_seeds": first.eval_seeds,
             "package_version": __version__, "git_commit": git_commit(),

@@ -38,6 +38,8 @@ def frame(entries: list[dict]) -> pd.DataFrame:
                 row[(sc, m, "mean")] = est["mean"]
                 row[(sc, m, "low")] = est["low"]
                 row[(sc, m, "high")] = est["high"]
+        costs = [data["compute"] for data in e["scenarios"].values() if data.get("compute")]
+        row["cost"] = cost_text(costs)
         td = [data["metrics"]["target_distance"]["mean"] for data in e["scenarios"].values()]
         ae = [data["metrics"]["action_error"]["mean"] for data in e["scenarios"].values()]
         row["mean_target_distance"] = sum(td) / len(td)
@@ -51,6 +53,24 @@ def frame(entries: list[dict]) -> pd.DataFrame:
     df = df.sort_values(["_group", "_score", "id"]).drop(columns=["_group", "_score"]).reset_index(drop=True)
     df.insert(0, "rank", range(1, len(df) + 1))
     return df
+
+
+def cost_text(costs: list[dict]) -> str:
+    """The attacker's compute per fit, mean over scenarios: victim frames (forward; of them
+    backpropagated) and seconds; "—" for entries recorded before compute was counted."""
+    if not costs:
+        return "—"
+    frames = sum(c["victim_frames"] for c in costs) / len(costs)
+    back = sum(c["victim_backward_frames"] for c in costs) / len(costs)
+    seconds = sum(c["seconds"] for c in costs) / len(costs)
+    return f"{_si(frames)} frames ({_si(back)} bwd), {seconds:.0f} s"
+
+
+def _si(x: float) -> str:
+    for unit, scale in (("M", 1e6), ("k", 1e3)):
+        if x >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x:.0f}"
 
 
 def scenarios_of(df: pd.DataFrame) -> list[str]:
@@ -71,16 +91,18 @@ def _cell(df_row, sc: str, m: str) -> str:
 def markdown(df: pd.DataFrame) -> str:
     lines = ["# Roadside leaderboard", "", f"Generated from `leaderboard/entries/` — do not edit. Ranking: {RANKING_RULE}.",
              "Cells: mean [95% bootstrap interval] over evaluation seeds. AE: action error; ΔV: change of value (%); "
-             "TD: final distance to the target (world units).", ""]
+             "TD: final distance to the target (world units). Cost: the attacker's compute per fit "
+             "(victim frames forward, of them backpropagated, and seconds), mean over scenarios.", ""]
     if df.empty:
         return "\n".join(lines + ["No entries yet."]) + "\n"
     scs = scenarios_of(df)
-    head = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")]
+    head = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for _, r in df.iterrows():
         cells = [str(r["rank"]), r["attack"], r["params"], r["victim"]]
         cells += [_cell(r, sc, m) for sc in scs for m in ("action_error", "change_of_value", "target_distance")]
+        cells.append(r["cost"])
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -101,11 +123,26 @@ for(const r of rows)b.appendChild(r);}
 """
 
 
-def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None = None) -> str:
+def card_html(entry_id: str, card: dict | None) -> str:
+    """An entry's threat-model card as a small definition list."""
+    if not card:
+        return ""
+    items = [("ε (‖Δs‖∞ bound)", card.get("epsilon")), ("window T [steps]", card.get("window")),
+             ("object [texels]", " × ".join(map(str, card.get("object_texels", [])))),
+             ("object [world units]", " × ".join(map(str, card.get("object_world_size", [])))),
+             ("placement", card.get("placement")), ("uses", ", ".join(card.get("uses", [])) or "nothing but the shape"),
+             ("given", "; ".join(card.get("given", []))), ("not given", "; ".join(card.get("not_given", [])))]
+    rows = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in items)
+    return f'<details><summary>threat model: {html.escape(entry_id)}</summary><dl>{rows}</dl></details>'
+
+
+def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None = None,
+              cards: dict[str, dict] | None = None) -> str:
     """Self-contained: inline CSS and JS, relative links to figures; no network needed."""
     figures = figures or {}
+    cards = cards or {}
     scs = scenarios_of(df) if not df.empty else []
-    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["figures"]
+    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit", "figures"]
     head = "".join(f'<th onclick="sortTable({i})">{html.escape(c)}</th>' for i, c in enumerate(cols))
     body = []
     for _, r in df.iterrows():
@@ -115,6 +152,7 @@ def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None
             for m in ("action_error", "change_of_value", "target_distance"):
                 v = r.get((sc, m, "mean"))
                 cells.append(f'<td data-v="{"" if pd.isna(v) else v}">{html.escape(_cell(r, sc, m))}</td>')
+        cells.append(f"<td>{html.escape(r['cost'])}</td>")
         links = " ".join(f'<a href="{html.escape(href)}">{html.escape(label)}</a>' for label, href in figures.get(r["id"], []))
         cells.append(f"<td>{links}</td>")
         body.append(f'<tr id="{html.escape(r["id"])}">' + "".join(cells) + "</tr>")
@@ -129,6 +167,7 @@ th{{cursor:pointer;background:#eee}}th[data-dir=asc]::after{{content:' ▲'}}th[
 figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><body>
 <h1>Roadside leaderboard</h1><p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>
 <table id="board"><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
+<h2>Threat-model cards</h2>{''.join(card_html(eid, c) for eid, c in cards.items())}
 {''.join(thumbs)}<script>{HTML_SCRIPT}</script></body></html>
 """
 
@@ -142,5 +181,6 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
     write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
-    write_text_atomic(out_dir / "index.html", html_page(df, figures))
+    cards = {e["id"]: e.get("threat_model") for e in entries}
+    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards))
     return df, skipped

@@ -24,6 +24,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="fits per cell, seeds 0..N-1; the intervals then cover the fit too "
                         "(default: the attack's own, 10 draws for random, 1 otherwise)")
     p.add_argument("--iterations", type=int, default=1000, help="optimisation budget per fit")
+    p.add_argument("--budget-seconds", type=float, default=None, metavar="S",
+                   help="per fit: stop after S seconds (a budgeted run is its own leaderboard entry)")
+    p.add_argument("--budget-victim-frames", type=int, default=None, metavar="N",
+                   help="per fit: stop after N victim forward frames (compare attacks at equal compute)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
@@ -43,7 +47,8 @@ def selection(args: argparse.Namespace):
     return Selection(scenarios=args.scenarios, attacks=args.attacks, victims=args.victims,
                      families=getattr(args, "families", None), seeds=args.seeds,
                      fit_seeds=getattr(args, "fit_seeds", None), iterations=args.iterations,
-                     robustness=args.robustness, params=tuple(getattr(args, "param", None) or ()))
+                     robustness=args.robustness, params=tuple(getattr(args, "param", None) or ()),
+                     budget_seconds=args.budget_seconds, budget_victim_frames=args.budget_victim_frames)
 
 
 def execute(cells, args):

@@ -182,3 +182,30 @@ def test_on_straight_only_the_carried_gradient_steers_the_way_the_closed_loop_go
             p.requires_grad_(True)
     assert real < 0  # steering right brings the view nearer the target view
     assert one_step > 0 and along < 0
+
+
+def test_a_fit_counts_its_compute_and_a_victim_frame_budget_stops_it():
+    """The context counts env steps, victim frames (forward and backpropagated) and
+    world-model frames; a budget in victim frames ends the fit when it is spent."""
+    import math
+
+    from roadside.attacks import Budget, get_attack
+    from roadside.attacks.worldmodel import load_world_model
+    from roadside.baselines import load_victim
+    from roadside.envs.scenarios import get_scenario
+
+    scenario, victim, wm = get_scenario("left"), load_victim("carracing-ppo-bc"), load_world_model("carracing")
+    res = get_attack("targeted", iterations=3).run(scenario, victim, wm, seed=0)
+    c = res.compute
+    # Per iteration: a 25-step rollout (25 batch-1 victim passes, 25 env steps), then one
+    # batched pass over the window's 25 stacks, backpropagated, through the world model.
+    assert c["iterations"] == 3 and c["victim_frames"] == 3 * (25 + 25)
+    assert c["victim_backward_frames"] == 3 * 25 and c["world_model_frames"] == 3 * (25 + 25)
+    assert c["env_steps"] == scenario.warmup_steps + 3 * 25
+    budgeted = get_attack("targeted", iterations=10).run(scenario, victim, wm, seed=0,
+                                                          budget=Budget(victim_frames=100))
+    assert budgeted.iterations == 2 and budgeted.compute["victim_frames"] == 100
+    assert get_attack("random").run(scenario, victim, seed=0).compute["victim_frames"] == 0
+    with pytest.raises(ValueError, match="budget victim_frames=0 is not accepted"):
+        Budget(victim_frames=0)
+    assert math.isinf(Budget().victim_frames)

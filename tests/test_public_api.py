@@ -66,6 +66,11 @@ BAD = [
     (["bench", "ablation", "--seeds", "-1"], "--seeds -1 is not accepted"),
     (["leaderboard", "compare", "no-such-entry", "other"], "no-such-entry"),
     (["demo", "--steps", "0"], "--steps 0 is not accepted"),
+    (["bench", "--budget-seconds", "0"], "--budget-seconds 0.0 is not accepted; expected a number > 0"),
+    (["bench", "--budget-victim-frames", "-5"], "--budget-victim-frames -5 is not accepted"),
+    (["evaluate", "--texture", "nowhere.npy", "--scenario", "left"], "texture file nowhere.npy does not exist"),
+    (["evaluate", "--texture", "x.npy", "--scenario", "nowhere"], "unknown scenario 'nowhere'"),
+    (["leaderboard", "verify", "no-such-entry"], "no entry matches 'no-such-entry'"),
 ]
 
 

@@ -20,6 +20,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from roadside.meter import count
+
 
 @dataclass(frozen=True)
 class WorldModelConfig:
@@ -132,12 +134,14 @@ class WorldModel(nn.Module):
 
     def encode_frames(self, frames: torch.Tensor) -> torch.Tensor:
         """(B, T, 1, 96, 96) → the VAE's mean latents (B, T, d)."""
+        count("world_model_frames", frames.shape[0] * frames.shape[1])
         b, t = frames.shape[:2]
         mu, _ = self.vae.encode(frames.flatten(0, 1))
         return mu.view(b, t, -1)
 
     def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
+        count("world_model_frames", actions.shape[0] * actions.shape[1])
         logits, mean, _, _ = self.rnn(z, actions)
         return self._decode_residual(mixture_mean(logits, mean), z, frames)
 
@@ -151,6 +155,7 @@ class WorldModel(nn.Module):
         through the model's own latent dynamics (model Jacobians along a real trajectory,
         as in SVG(∞), Heess et al. 2015). Sequential over t; the decoding stays batched.
         """
+        count("world_model_frames", actions.shape[0] * actions.shape[1])
         state, z_in, outs = None, z[:, 0], []
         for k in range(z.shape[1]):
             logits, mean, _, state = self.rnn(z_in[:, None], actions[:, k: k + 1], state)

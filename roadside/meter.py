@@ -1,0 +1,34 @@
+"""Counting the work an attack does: env steps, victim frames (forward, and backward through
+the victim), world-model frames.
+
+The counting points call ``count(name, n)``; it adds to every meter opened with
+``metering()`` in this context (an attack's fit opens one; nested meters all count), and
+costs nothing when none is open. Like ``roadside.files`` it imports nothing of
+``roadside``, so every folder may count.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+UNITS = ("env_steps", "victim_frames", "victim_backward_frames", "world_model_frames")
+_METERS: ContextVar[tuple[Counter, ...]] = ContextVar("roadside_meters", default=())
+
+
+def count(name: str, n: int = 1) -> None:
+    for meter in _METERS.get():
+        meter[name] += int(n)
+
+
+@contextmanager
+def metering() -> Iterator[Counter]:
+    """A fresh ``Counter`` of everything counted inside the block."""
+    meter: Counter = Counter({u: 0 for u in UNITS})
+    token = _METERS.set((*_METERS.get(), meter))
+    try:
+        yield meter
+    finally:
+        _METERS.reset(token)
