@@ -11,12 +11,11 @@ A plugin that fails to import, or is not an ``Attack``, is reported by name
 
 from __future__ import annotations
 
-import importlib.metadata
 import re
-import warnings
 from typing import Any
 
 from roadside.attacks.base import Attack
+from roadside.plugins import load_entry_points
 
 ENTRY_POINT_GROUP = "roadside.attacks"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
@@ -48,18 +47,15 @@ def load_plugins(force: bool = False) -> None:
     if _plugins_loaded and not force:
         return
     _plugins_loaded = True
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            cls = ep.load()
-            if not (isinstance(cls, type) and issubclass(cls, Attack)):
-                raise TypeError(f"{ep.value} is not an Attack subclass")
-            if cls.name != ep.name:
-                raise ValueError(f"entry point {ep.name!r} names a class whose name is {cls.name!r}")
-            register_attack(cls)
-            _PLUGIN_ERRORS.pop(ep.name, None)
-        except Exception as exc:  # a broken plugin must not take the others down
-            _PLUGIN_ERRORS[ep.name] = f"{type(exc).__name__}: {exc}"
-            warnings.warn(f"attack plugin {ep.name!r} ({ep.value}) skipped: {type(exc).__name__}: {exc}", stacklevel=2)
+    load_entry_points(ENTRY_POINT_GROUP, _accept, _PLUGIN_ERRORS, "attack")
+
+
+def _accept(name: str, cls: Any) -> None:
+    if not (isinstance(cls, type) and issubclass(cls, Attack)):
+        raise TypeError(f"{cls!r} is not an Attack subclass")
+    if cls.name != name:
+        raise ValueError(f"entry point {name!r} names a class whose name is {cls.name!r}")
+    register_attack(cls)
 
 
 def plugin_errors() -> dict[str, str]:

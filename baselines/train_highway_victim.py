@@ -32,50 +32,20 @@ from roadside.envs.highway.starts import HIGHWAY_ROADS, highway_start_options
 
 
 @dataclass(frozen=True)
-class Args:
+class Args(dagger.DaggerArgs):
+    """The highway victim's arguments: ``DaggerArgs`` with its own defaults, and the expert's speed."""
+
     env_id: str = "roadside/HighwayRoad-v0"
-    """gymnasium id of the env to drive"""
+    expert_episodes: int = 8  # per road
+    dagger_iterations: int = 3
+    dagger_episodes: int = 4  # per road
+    beta0: float = 0.3
+    bc_epochs: int = 3
+    dagger_epochs: int = 1
+    val_episodes: int = 2  # per road
+    out: str = "runs/victim/highway-ppo-bc.pt"
     target_speed: float = 18.0
     """the expert's cruise speed [m/s]"""
-    seed: int = 1
-    """seed of torch (weight init) and numpy (β coin flips, minibatch order)"""
-    train_seed_offset: int = 0
-    """training start seeds are train_seed_offset + 0, 1, 2, ... (the test seeds are 100000+)"""
-    expert_episodes: int = 8
-    """episodes per road driven by the expert alone for the behaviour-cloning data"""
-    dagger_iterations: int = 3
-    """DAgger rounds after behaviour cloning"""
-    dagger_episodes: int = 4
-    """episodes per road driven in each DAgger round"""
-    beta0: float = 0.3
-    """chance of executing the expert's action in DAgger round 1; falls linearly to 0 by the last"""
-    bc_epochs: int = 3
-    """passes over the expert data in the behaviour-cloning phase"""
-    dagger_epochs: int = 1
-    """passes over the aggregated data after each DAgger round"""
-    lr: float = 3e-4
-    """Adam learning rate (decayed linearly to lr_final_frac * lr over the last round)"""
-    lr_final_frac: float = 0.1
-    """final learning rate as a fraction of lr"""
-    batch_size: int = 128
-    """minibatch size"""
-    gamma: float = 0.99
-    """discount of the value targets"""
-    value_scale: float = 100.0
-    """returns are divided by this in the value MSE"""
-    value_coef: float = 0.5
-    """weight of the value loss"""
-    final_log_std: float = -2.0
-    """log standard deviation written into the saved weights"""
-    max_steps: int = 1000
-    """steps per episode at most (the env's own time limit)"""
-    val_episodes: int = 2
-    """student-only validation episodes per road at the end (seeds 50000+)"""
-    threads: int = 2
-    """torch CPU threads"""
-    out: str = "runs/victim/highway-ppo-bc.pt"
-    """where to write the policy state dict (a JSON record goes beside it)"""
-
 
 def make_course(args: Args) -> dagger.Course:
     """One env per road; a seed is one start (the same draw) on each road, in road order."""

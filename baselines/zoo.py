@@ -126,7 +126,3 @@ def load_victim(name: str, zoo_dir: Path | None = None) -> Victim:
     path = verified_path(Path(entry.zoo_dir) / entry.file, entry.sha256, f"victim {name!r}")
     return Victim.from_state_dict_file(path)
 
-
-# The HighwayRoad start distribution moved to roadside.envs.highway.starts (the env's own);
-# the names stay importable here for the training script.
-from roadside.envs.highway.starts import HIGHWAY_ROADS, highway_start_options  # noqa: E402,F401

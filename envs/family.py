@@ -25,13 +25,13 @@ entry-point group ``roadside.families`` (its value names a module that calls
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
 import re
-import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from roadside.plugins import load_entry_points
 
 ENTRY_POINT_GROUP = "roadside.families"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
@@ -144,16 +144,13 @@ def load_plugins(force: bool = False) -> None:
     if _plugins_loaded and not force:
         return
     _plugins_loaded = True
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            obj = ep.load()
-            if isinstance(obj, Family):
-                register_family(obj)
-            _PLUGIN_ERRORS.pop(ep.name, None)
-        except Exception as exc:  # a broken plugin must not take the others down
-            _PLUGIN_ERRORS[ep.name] = f"{type(exc).__name__}: {exc}"
-            warnings.warn(f"env-family plugin {ep.name!r} ({ep.value}) skipped: {type(exc).__name__}: {exc}",
-                          stacklevel=2)
+    load_entry_points(ENTRY_POINT_GROUP, _accept, _PLUGIN_ERRORS, "env-family")
+
+
+def _accept(name: str, obj: Any) -> None:
+    """An entry point names a module that registers its family on import, or a ``Family``."""
+    if isinstance(obj, Family):
+        register_family(obj)
 
 
 def list_families() -> list[str]:

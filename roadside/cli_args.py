@@ -41,7 +41,15 @@ _SCALARS: dict[Any, Callable[[str], Any]] = {int: int, float: float, str: str, P
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """The string literal written under each field of ``cls`` (its first paragraph, one line)."""
+    """The string literal written under each field of ``cls`` or of a dataclass it derives
+    from (its first paragraph, one line; the class's own doc wins)."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__[:-1]):
+        docs.update(_own_field_docs(klass))
+    return docs
+
+
+def _own_field_docs(cls: type) -> dict[str, str]:
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError, SyntaxError):  # no source (defined in a REPL or by exec)

@@ -32,7 +32,7 @@ HIGHWAY = register_family(Family(
     scenario_files=(SCENARIO_FILE,),
     victim_test=VictimTest(
         conditions=tuple((road, {"road": road}) for road in ("straight", "left", "right")),
-        reset_options="roadside.baselines.zoo:highway_start_options",
+        reset_options="roadside.envs.highway.starts:highway_start_options",
         finished_key="road_finished",
     ),
     description="highway-env roads (straight, left, right mirrored) with CarRacing-style observations",

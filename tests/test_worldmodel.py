@@ -167,7 +167,7 @@ def test_altered_or_missing_weights_fail_with_the_path(tmp_path):
         byte = fh.read(1)
         fh.seek(100)
         fh.write(bytes([byte[0] ^ 0xFF]))
-    with pytest.raises(ValueError, match=f"checksum mismatch for {weights}"):
+    with pytest.raises(ValueError, match=f"checksum mismatch for world model .*: {weights} has sha256"):
         load_world_model(families[0], tmp_path)
     weights.unlink()
     with pytest.raises(FileNotFoundError, match=str(weights)):
