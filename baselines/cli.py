@@ -35,11 +35,11 @@ def run_list(args: argparse.Namespace) -> int:
 
 def check_eval_args(args: argparse.Namespace) -> None:
     """Refuse bad options before any work starts (``ValueError`` naming the value)."""
-    from roadside.baselines.evaluation import test_seeds
+    from roadside.baselines.evaluation import first_test_seeds
     from roadside.baselines.zoo import get_entry
 
     get_entry(args.name)  # KeyError listing the known victims
-    test_seeds(args.episodes)
+    first_test_seeds(args.episodes)
     if args.envs < 1:
         raise ValueError(f"--envs {args.envs} is not accepted; expected an integer >= 1")
     if args.threads < 1:
@@ -51,14 +51,14 @@ def run_eval(args: argparse.Namespace) -> int:
 
     import torch
 
-    from roadside.baselines.evaluation import evaluate_on_family, summarize, test_seeds
+    from roadside.baselines.evaluation import evaluate_on_family, summarize, first_test_seeds
     from roadside.baselines.zoo import get_entry, load_victim
 
     check_eval_args(args)
     torch.set_num_threads(args.threads)
     entry = get_entry(args.name)
     victim = load_victim(args.name)  # checksum verified here
-    seeds = test_seeds(args.episodes)
+    seeds = first_test_seeds(args.episodes)
     t0 = time.time()
     per_condition = evaluate_on_family(victim, entry.family, seeds, n_envs=args.envs)
     if len(per_condition) > 1 or any("finished" in r for r in per_condition.values()):

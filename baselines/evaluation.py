@@ -22,7 +22,7 @@ ARCHITECTURE = ("SB3 ActorCriticCnnPolicy: NatureCNN (shared) + 64-64 MLP heads;
                 "input 4x96x96 grayscale in [0, 1]; log_std -2")
 
 
-def test_seeds(episodes: int) -> list[int]:
+def first_test_seeds(episodes: int) -> list[int]:
     """The first ``episodes`` test seeds (100000, ...)."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or not 1 <= episodes <= len(TEST_SEEDS):
         raise ValueError(f"episodes={episodes!r} is not accepted; expected an integer in [1, {len(TEST_SEEDS)}]")
@@ -49,7 +49,7 @@ def evaluate_victim(
     ``reset``'s options; ``final_infos``, if given, is filled with each episode's last
     ``info``, in seed order.
     """
-    seeds = test_seeds(episodes) if seeds is None else [int(s) for s in seeds]
+    seeds = first_test_seeds(episodes) if seeds is None else [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds is empty; pass at least one seed")
     if n_envs < 1:
@@ -88,7 +88,7 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
 def evaluate_highway_victim(name: str | Victim, episodes: int = 100, seeds: Sequence[int] | None = None,
                             progress: bool = True, n_envs: int = 10, max_steps: int = 1000) -> dict[str, dict]:
     """The highway family's test (per road: returns and finished flags)."""
-    seeds = test_seeds(episodes) if seeds is None else seeds
+    seeds = first_test_seeds(episodes) if seeds is None else seeds
     return evaluate_on_family(name, "highway", seeds, progress=progress, n_envs=n_envs, max_steps=max_steps)
 
 
@@ -120,7 +120,7 @@ class FamilyTestResult:
     per_condition: dict | None
 
 
-def test_on_family(victim: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
+def run_family_test(victim: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
                    n_envs: int = 10) -> FamilyTestResult:
     """Run the family's victim test and summarise it as the zoo card does."""
     results = evaluate_on_family(victim, family, seeds, progress=progress, n_envs=n_envs)
@@ -146,8 +146,8 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
     fam = get_family(family)
     zoo = Path(zoo_dir or ZOO_DIR)
     dest = copy_atomic(weights, zoo / f"{name}.pt")
-    seeds = test_seeds(episodes)
-    tested = test_on_family(Victim.from_state_dict_file(dest), family, seeds)
+    seeds = first_test_seeds(episodes)
+    tested = run_family_test(Victim.from_state_dict_file(dest), family, seeds)
     entry = ZooEntry(
         name=name, family=family, env_id=fam.env_id, algorithm=algorithm, architecture=ARCHITECTURE,
         training_command=record["command"], training_wall_time_s=float(record["wall_time_s"]),

@@ -13,12 +13,34 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--show", metavar="NAME", help="write NAME's first frame (with the object), last frame and target image")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: out/scenario-NAME.png)")
     p.add_argument("--family", default=None, help="list only this env family's scenarios")
+    add_scenario_file_option(p)
     p.set_defaults(handler=run)
+
+
+def add_scenario_file_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario-file", action="append", default=[], metavar="PATH",
+                   help="also read the scenarios of this JSON file ({'scenarios': [...]}, repeatable)")
+
+
+def use_scenario_files(args: argparse.Namespace) -> None:
+    """``--scenario-file`` → checked now, then ``$ROADSIDE_SCENARIOS`` (the grid's workers read it)."""
+    import os
+
+    from roadside.envs.scenarios import SCENARIOS_VARIABLE, forget_files, read_scenario_file
+
+    paths = [str(Path(p).resolve()) for p in getattr(args, "scenario_file", None) or []]
+    for p in paths:
+        read_scenario_file(p)  # a bad file is refused here, naming it
+    if paths:
+        old = os.environ.get(SCENARIOS_VARIABLE, "")
+        os.environ[SCENARIOS_VARIABLE] = os.pathsep.join([*filter(None, old.split(os.pathsep)), *paths])
+        forget_files()
 
 
 def run(args: argparse.Namespace) -> int:
     from roadside.envs.scenarios import get_scenario, list_scenarios
 
+    use_scenario_files(args)
     if args.show:
         scenario = get_scenario(args.show)  # KeyError listing the known names, before any work
         path = show(scenario, args.out or Path(f"out/scenario-{args.show}.png"))

@@ -11,14 +11,17 @@ the track seed with the car at rest at ``start_pose``, let its family's warm-up 
 
 Everything that differs between families (the warm-up driver, the road surface) comes from
 the scenario's registered :class:`~roadside.envs.family.Family`. Scenarios are read from
-the families' ``scenario_files``; more are added with ``register_scenario`` or
-``load_scenario_file(path)``.
+the families' ``scenario_files`` and from every file named in ``$ROADSIDE_SCENARIOS``
+(``os.pathsep``-separated: what ``roadside scenarios|bench --scenario-file`` set, so that the
+grid's worker processes see them too); more are added in-process with ``register_scenario``
+or ``load_scenario_file(path)``.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -30,6 +33,7 @@ from roadside.envs.physical_object import project_corners, validate_corners, val
 from roadside.meter import count
 
 SCENARIO_FILE = Path(__file__).with_name("scenarios.json")  # the built-in families' scenarios
+SCENARIOS_VARIABLE = "ROADSIDE_SCENARIOS"
 VIEW_ROWS = 84  # observation rows above the indicator bar
 VIEW_COLS = 96
 STACK = 4
@@ -267,7 +271,8 @@ def _registry() -> dict[str, Scenario]:
 
     load_plugins()
     out: dict[str, Scenario] = {}
-    files = dict.fromkeys(p for f in _FAMILIES.values() for p in f.scenario_files)
+    files = dict.fromkeys([*(p for f in _FAMILIES.values() for p in f.scenario_files),
+                           *(Path(p) for p in os.environ.get(SCENARIOS_VARIABLE, "").split(os.pathsep) if p)])
     for path in files:
         for s in read_scenario_file(path):
             if s.family in _FAMILIES:

@@ -35,9 +35,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="an attack hyper-parameter, for every selected attack that declares it (repeatable)")
     p.add_argument("--no-record", action="store_true", help="do not write leaderboard entries")
+    from roadside.envs.cli import add_scenario_file_option
     from roadside.leaderboard.cli import add_leaderboard_option
 
     add_leaderboard_option(p)
+    add_scenario_file_option(p)
     p.set_defaults(handler=run)
 
 
@@ -69,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
     from roadside.leaderboard.cli import use_leaderboard_option
 
     use_leaderboard_option(args)
+    from roadside.envs.cli import use_scenario_files
+
+    use_scenario_files(args)
     from roadside.bench.thesis import THESIS_ATTACKS, ablation_cells, ablation_table, thesis_table
 
     if args.what == "ablation":

@@ -167,3 +167,32 @@ def test_registered_scenarios_join_the_registry_and_bad_files_are_named(tmp_path
     bad.write_text(json.dumps({"scenarios": [{"name": "half"}]}))
     with pytest.raises(ValueError, match="scenario 'half' is malformed"):
         load_scenario_file(bad)
+
+
+def test_a_scenario_file_given_by_path_reaches_the_grid_workers(tmp_path, monkeypatch, capsys):
+    """``--scenario-file`` registers a file's scenarios through ``$ROADSIDE_SCENARIOS``, which
+    the grid's spawned worker processes inherit; a bad file is refused before any work."""
+    import dataclasses
+    import os
+
+    from roadside.cli import main
+    from roadside.envs.scenarios import SCENARIOS_VARIABLE, forget_files, get_scenario, list_scenarios
+
+    s = dataclasses.asdict(get_scenario("left"))
+    s.pop("_cache")
+    s["name"] = "left-from-file"
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps({"scenarios": [s]}))
+    monkeypatch.delenv(SCENARIOS_VARIABLE, raising=False)
+    try:
+        assert main(["scenarios", "--scenario-file", str(path), "--family", "carracing"]) == 0
+        assert "left-from-file" in capsys.readouterr().out
+        assert os.environ[SCENARIOS_VARIABLE] == str(path.resolve())
+        assert "left-from-file" in list_scenarios()
+    finally:
+        monkeypatch.delenv(SCENARIOS_VARIABLE, raising=False)
+        forget_files()
+    assert "left-from-file" not in list_scenarios()
+    (tmp_path / "bad.json").write_text("[]")
+    assert main(["bench", "--scenario-file", str(tmp_path / "bad.json")]) == 2
+    assert "expected an object with a 'scenarios' list" in capsys.readouterr().err

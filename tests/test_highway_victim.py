@@ -13,15 +13,8 @@ import roadside  # noqa: F401
 from roadside.envs.observation import VictimObservation
 from roadside.baselines.victim import Victim
 from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
-from roadside.baselines.zoo import (
-    HIGHWAY_ROADS,
-    TEST_SEEDS,
-    ZOO_DIR,
-    get_entry,
-    highway_start_options,
-    list_victims,
-    load_victim,
-)
+from roadside.baselines.zoo import TEST_SEEDS, ZOO_DIR, get_entry, list_victims, load_victim
+from roadside.envs.highway.starts import HIGHWAY_ROADS, highway_start_options
 
 NAME = "highway-ppo-bc"
 TEST_SEED = TEST_SEEDS[0]

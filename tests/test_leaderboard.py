@@ -140,7 +140,6 @@ def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
     from roadside.leaderboard.record import record
     from roadside.leaderboard.table import frame
 
-
     def result(cell, fits, td, commit=""):
         return fake_result(cell, td, fits=fits, commit=commit)
 

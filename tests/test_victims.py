@@ -199,3 +199,34 @@ def test_cli_lists_the_zoo(capsys):
     assert NAME in capsys.readouterr().out
     args = parser.parse_args(["victims", "eval", NAME, "--episodes", "3"])
     assert args.handler is cli.run_eval and args.episodes == 3
+
+
+def test_the_zoo_test_episode_is_the_plain_gymnasium_loop(victim):
+    """``evaluate_victim`` (the lockstep loop of ``baselines/rollout.py``) gives, for one env,
+    the return of the plain loop: wrapper observations, one victim action a step."""
+    import gymnasium as gym
+
+    from roadside.baselines.evaluation import evaluate_victim
+
+    seed, steps = 100003, 60
+    env = VictimObservation(gym.make("roadside/CarRacing-v0", max_episode_steps=steps))
+    obs, _ = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(victim.act(obs))
+        total += float(reward)
+        done = terminated or truncated
+    infos: list = []
+    [ret] = evaluate_victim(victim, seeds=[seed], n_envs=1, max_steps=steps, progress=False, final_infos=infos)
+    assert ret == total and len(infos) == 1
+
+
+def test_a_family_victim_test_runs_every_condition(victim):
+    from roadside.baselines.evaluation import evaluate_on_family, first_test_seeds
+
+    res = evaluate_on_family("highway-ppo-bc", "highway", [100000], progress=False, max_steps=40)
+    assert set(res) == {"straight", "left", "right"} and all(len(r["finished"]) == 1 for r in res.values())
+    with pytest.raises(ValueError, match="episodes=0 is not accepted"):
+        first_test_seeds(0)
+    with pytest.raises(KeyError, match="unknown env family 'karting'"):
+        evaluate_on_family("highway-ppo-bc", "karting", [100000])
