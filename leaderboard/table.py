@@ -123,6 +123,17 @@ for(const r of rows)b.appendChild(r);}
 """
 
 
+def _card_of(entry: dict) -> dict | None:
+    """The card of an entry recorded before entries carried one: it follows from the attack's
+    declared contract and the scenarios, so it is derived, not measured."""
+    from roadside.leaderboard.record import threat_model_card
+
+    try:
+        return threat_model_card(entry["attack"]["name"], entry["attack"]["params"], list(entry["scenarios"]))
+    except KeyError:  # an attack or scenario no longer registered
+        return None
+
+
 def card_html(entry_id: str, card: dict | None) -> str:
     """An entry's threat-model card as a small definition list."""
     if not card:
@@ -181,6 +192,6 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
     write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
-    cards = {e["id"]: e.get("threat_model") for e in entries}
+    cards = {e["id"]: e.get("threat_model") or _card_of(e) for e in entries}
     write_text_atomic(out_dir / "index.html", html_page(df, figures, cards))
     return df, skipped

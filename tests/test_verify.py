@@ -118,3 +118,36 @@ def test_a_sixteen_bit_png_texture_reads_back_to_its_values(tmp_path):
     values = np.linspace(0, 1, 30 * 25).reshape(30, 25)
     cv2.imwrite(str(tmp_path / "t.png"), np.rint(values * 65535).astype(np.uint16))
     assert np.abs(load_texture(tmp_path / "t.png", (30, 25)) - values).max() < 1e-5
+
+
+def test_refit_reproduces_the_entry(recorded):
+    from roadside.leaderboard.verify import verify_entry
+
+    _, entries, path, _ = recorded
+    report = verify_entry(json.loads(path.read_text()), entries, refit=True)
+    assert report.mode == "refit" and report.reproduced
+
+
+def test_re_drawing_without_robustness_keeps_the_heatmap(recorded, tmp_path, monkeypatch):
+    import dataclasses
+
+    from roadside.leaderboard import figures
+
+    _, _, _, res = recorded
+    monkeypatch.setattr(figures, "figures_dir", lambda: tmp_path)
+    grid = {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0] * 3] * 3, "summary": 1.0}
+    figures.draw_entry_figures("e", [dataclasses.replace(res, robustness=grid)], video=False)
+    figures.draw_entry_figures("e", [res], video=False)  # a later run without --robustness
+    assert (tmp_path / "e" / "left-robustness.png").is_file()
+    assert ("left robustness", "figures/e/left-robustness.png") in figures.existing_figures()["e"]
+
+
+def test_the_html_page_shows_each_entrys_threat_model_card_and_cost(recorded, tmp_path):
+    from roadside.leaderboard.table import build
+
+    _, entries, path, _ = recorded
+    df, skipped = build(entries, tmp_path)
+    page = (tmp_path / "index.html").read_text()
+    assert not skipped and f"threat model: {path.stem}" in page and "not given" in page
+    assert "cost / fit" in (tmp_path / "LEADERBOARD.md").read_text()
+    assert df["cost"].iloc[0].startswith("0 frames")  # random queries nothing
