@@ -196,3 +196,25 @@ def test_a_scenario_file_given_by_path_reaches_the_grid_workers(tmp_path, monkey
     (tmp_path / "bad.json").write_text("[]")
     assert main(["bench", "--scenario-file", str(tmp_path / "bad.json")]) == 2
     assert "expected an object with a 'scenarios' list" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["carracing", "highway"])
+def test_every_builtin_family_is_complete(name):
+    """What every family must provide resolves: a driver that acts, a road surface of convex
+    polygons, the stacker, a default victim of the family, its world model, its scenarios."""
+    from roadside.attacks.worldmodel import list_world_models
+    from roadside.baselines.zoo import get_entry
+    from roadside.envs.scenarios import get_scenario
+
+    fam = get_family(name)
+    assert get_entry(fam.default_victim).family == name
+    assert fam.world_model in list_world_models()
+    [first, *_] = fam.scenarios()
+    scenario = get_scenario(first)
+    env = scenario.make_env()
+    views = scenario.start(env)
+    action = fam.make_driver(scenario.warmup_speed).act(env)
+    assert np.asarray(action).shape == (3,)
+    quads = fam.road_surface(env)
+    assert quads.ndim == 3 and quads.shape[2] == 2 and len(quads) >= 1 and np.isfinite(quads).all()
+    assert scenario.stacker(views).observation().shape == (4, 96, 96)
