@@ -99,6 +99,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
     from roadside.envs.scenarios import get_scenario
 
     start = time.perf_counter()
+    commit = git_commit()  # before computing: the code this process imported
     scenario = get_scenario(cell.scenario)
     family = scenario.family_spec
     victim = load_victim(cell.victim)
@@ -117,7 +118,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
                "image_distance": jsonable(res.extra["clean_image_distance"])},
         fit_seeds=list(res.fit_seeds), eval_seeds=list(res.eval_seeds), fit_seconds=list(res.fit_seconds),
         eval_seconds=float(res.eval_seconds), wall_seconds=time.perf_counter() - start,
-        git_commit=git_commit(),  # the code that computed it; a cached cell keeps it
+        git_commit=commit,  # the code that computed it; a cached cell keeps it
         textures=[jsonable(t) for t in res.textures], robustness=jsonable(res.robustness),
         clean_states=[jsonable(r.states) for r in res.clean],
         attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],

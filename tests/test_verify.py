@@ -151,3 +151,21 @@ def test_the_html_page_shows_each_entrys_threat_model_card_and_cost(recorded, tm
     assert not skipped and f"threat model: {path.stem}" in page and "not given" in page
     assert "cost / fit" in (tmp_path / "LEADERBOARD.md").read_text()
     assert df["cost"].iloc[0].startswith("0 frames")  # random queries nothing
+
+
+SHIPPED = "targeted--carracing-ppo-bc--35c90218"  # Table 5.2's targeted row
+
+
+def test_a_shipped_entry_still_reproduces_bit_for_bit():
+    """CI's guard: a change that silently moves the benchmark's numbers fails here. The
+    shipped targeted entry's stored textures are re-evaluated on two scenarios."""
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.paths import PACKAGE_DIR
+    from roadside.leaderboard.verify import verify_entry
+
+    entries, skipped = read_entries(PACKAGE_DIR / "entries")
+    assert not skipped, skipped
+    entry = next(e for e in entries if e["id"] == SHIPPED)
+    report = verify_entry(entry, PACKAGE_DIR / "entries", scenarios=["left", "right"])
+    assert not report.warnings, report.warnings
+    assert report.reproduced, "\n".join(report.lines())
