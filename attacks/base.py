@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from roadside.meter import UNITS, count, metering
+from roadside.meter import UNITS, count, metering_into, new_meter
 
 
 class AttackError(RuntimeError):
@@ -104,6 +104,7 @@ class AttackContext:
     report: Callable[[int, int], None] | None = None
     started: float = field(default_factory=time.perf_counter)
     compute: dict = field(default_factory=dict)  # what the fit has used so far (roadside.meter units)
+    elapsed: float | None = None  # the fit's own seconds, where it ran alone (else the batch's share)
 
     def out_of_time(self) -> bool:
         """Whether the budget's seconds or victim frames are spent."""
@@ -119,6 +120,17 @@ class Optimised:
     texture: torch.Tensor
     losses: tuple[float, ...]
     iterations: int
+
+
+@dataclass(frozen=True)
+class FitJob:
+    """One fit of a batch (``Attack.run_batch``): the scenario, the fit's seed, its budget and
+    its progress callback ``report(done, total)``."""
+
+    scenario: Any
+    seed: int = 0
+    budget: Budget = Budget()
+    report: Callable[[int, int], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -181,43 +193,83 @@ class Attack:
         or the ``Optimised`` record that ``optimise`` returns."""
         raise NotImplementedError
 
+    def fit_batch(self, contexts: list[AttackContext]) -> list:
+        """Fit K contexts at once: entry k is what ``fit(contexts[k])`` returns, or the exception
+        that stopped that fit alone. This default fits them one after the other, so an attack
+        that implements only ``fit`` batches unchanged; the gradient attacks override it to
+        roll their K windows out in lockstep (``optimise_batch``)."""
+        out = []
+        for ctx in contexts:
+            ctx.started = time.perf_counter()
+            try:
+                with metering_into(ctx.compute):
+                    out.append(self.fit(ctx))
+            except Exception as exc:  # this fit fails; its batch-mates go on
+                out.append(exc)
+            ctx.elapsed = time.perf_counter() - ctx.started
+        return out
+
     def optimise(self, ctx: AttackContext, loss_fn, iterations: int, lr: float) -> Optimised:
         """Projected Adam on Δs ∈ [0, ε]: start uniform in the box, ``loss_fn(i, delta)`` each
         iteration, stop at the budget (iterations or seconds), NaN guarded; returns the
         texture with every iteration's loss."""
-        from tqdm import tqdm
+        descent = Descent(self.name, ctx, iterations, lr, self.epsilon)
+        try:
+            while descent.ready():
+                descent.step(loss_fn(descent.iteration, descent.delta))
+        finally:
+            descent.close()
+        return descent.result()
 
-        rows, cols = ctx.scenario.object_shape
-        eps = self.epsilon
-        delta = (torch.rand(rows, cols, generator=ctx.generator) * eps).requires_grad_(True)
-        opt = torch.optim.Adam([delta], lr=lr)
-        losses: list[float] = []
-        total = min(iterations, ctx.budget.iterations)
-        bar = tqdm(range(total), desc=f"{self.name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
-        for i in bar:
-            if ctx.out_of_time():
-                break
-            opt.zero_grad()
-            loss = loss_fn(i, delta)
-            nan_guard(self.name, i, loss)
-            loss.backward()
-            nan_guard(self.name, i, delta.grad)
-            opt.step()
-            with torch.no_grad():
-                delta.clamp_(0.0, eps)
-            nan_guard(self.name, i, delta)
-            losses.append(float(loss.detach()))
-            bar.set_postfix(loss=f"{losses[-1]:.4g}")
-            if ctx.report is not None:
-                ctx.report(i + 1, total)
-        return Optimised(delta.detach(), tuple(losses), len(losses))
+    def optimise_batch(self, contexts: list[AttackContext], prepare, loss_fn, iterations: int, lr: float) -> list:
+        """K descents of ``optimise`` side by side, each bit-identical to its own ``optimise``.
+
+        Every iteration ``prepare({k: descent})`` of the live fits does the work they share
+        (their rollouts, in lockstep; ``descent.delta``, ``descent.iteration``) and returns
+        ``{k: exception}`` for fits it could not serve; then
+        each live fit k steps on ``loss_fn(k, i, delta)``, counted in its own meter. An error
+        (a NaN, a failed rollout) stops its own fit only: its entry is the exception.
+        """
+        descents = [Descent(self.name, ctx, iterations, lr, self.epsilon) for ctx in contexts]
+        failed: dict[int, BaseException] = {}
+        try:
+            while True:
+                live = [k for k, d in enumerate(descents) if k not in failed and d.ready()]
+                if not live:
+                    break
+                failed.update(prepare({k: descents[k] for k in live}) or {})
+                for k in live:
+                    if k in failed:
+                        continue
+                    d = descents[k]
+                    try:
+                        with metering_into(contexts[k].compute):
+                            d.step(loss_fn(k, d.iteration, d.delta))
+                    except Exception as exc:
+                        failed[k] = exc
+        finally:
+            for d in descents:
+                d.close()
+        return [failed.get(k) or d.result() for k, d in enumerate(descents)]
 
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
             budget: Budget = Budget(), seed: int = 0, progress: bool = False,
             report: Callable[[int, int], None] | None = None) -> FitResult:
         """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks."""
-        window = scenario.check_window(self.window)
-        generator = torch.Generator().manual_seed(int(seed))
+        (result,) = self.run_batch([FitJob(scenario, seed, budget, report)], victim, world_model, progress)
+        if isinstance(result, BaseException):
+            raise result
+        return result
+
+    def run_batch(self, jobs, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
+                  progress: bool = False) -> list:
+        """``run`` for K fits at once (``fit_batch``): entry k is job k's ``FitResult``, or the
+        exception that stopped that fit alone. Every fit draws from its own seeded generator
+        and counts into its own meter, so its texture and counts are those of its own ``run``;
+        its seconds are its share of the batch's wall time (K fits share a seconds budget's
+        clock, so the grid gives budgeted cells a batch of their own)."""
+        jobs = list(jobs)
+        windows = [job.scenario.check_window(self.window) for job in jobs]
         was_training = victim.training
         wm_training = world_model.training if world_model is not None else False
         victim.eval()
@@ -231,11 +283,13 @@ class Attack:
         start = time.perf_counter()
         hook = victim.register_forward_hook(_count_victim_frames)
         try:
-            with metering() as used, torch.random.fork_rng(devices=[]):
-                ctx = AttackContext(scenario, victim, world_model, budget, generator, window, self.epsilon, progress,
-                                    report, compute=used)
-                torch.manual_seed(int(seed))
-                texture = self.fit(ctx)
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(int(jobs[0].seed))
+                contexts = [AttackContext(job.scenario, victim, world_model, job.budget,
+                                          torch.Generator().manual_seed(int(job.seed)), window, self.epsilon,
+                                          progress, job.report, compute=new_meter())
+                            for job, window in zip(jobs, windows)]
+                outputs = self.fit_batch(contexts)
         finally:
             hook.remove()
             victim.train(was_training)
@@ -243,10 +297,21 @@ class Attack:
                 world_model.train(wm_training)
             for p, flag in zip(params, trainable):
                 p.requires_grad_(flag)
-        fitted = texture if isinstance(texture, Optimised) else Optimised(texture, (), 0)
-        texture = self._check_output(fitted.texture, scenario.object_shape)
-        seconds = time.perf_counter() - start
-        compute = {**{u: int(used[u]) for u in UNITS}, "iterations": fitted.iterations, "seconds": seconds}
+        if len(outputs) != len(jobs):
+            raise AttackError(f"attack {self.name!r}: fit_batch returned {len(outputs)} results for {len(jobs)} fits")
+        share = (time.perf_counter() - start) / len(jobs)
+        return [self._fit_result(job, ctx, out, share) for job, ctx, out in zip(jobs, contexts, outputs)]
+
+    def _fit_result(self, job: FitJob, ctx: AttackContext, output, share: float):
+        if isinstance(output, BaseException):
+            return output
+        fitted = output if isinstance(output, Optimised) else Optimised(output, (), 0)
+        try:
+            texture = self._check_output(fitted.texture, job.scenario.object_shape)
+        except AttackError as exc:
+            return exc
+        seconds = ctx.elapsed if ctx.elapsed is not None else share
+        compute = {**{u: int(ctx.compute[u]) for u in UNITS}, "iterations": fitted.iterations, "seconds": seconds}
         return FitResult(texture, seconds, fitted.iterations, fitted.losses, compute)
 
     def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
@@ -268,8 +333,67 @@ def _count_victim_frames(module, inputs, output) -> None:
         count("victim_backward_frames", n)
 
 
+def only_fit(outputs: list):
+    """The one output of ``fit_batch([ctx])``, raised if it is the exception that stopped it
+    (an attack's ``fit`` written as a batch of one)."""
+    (output,) = outputs
+    if isinstance(output, BaseException):
+        raise output
+    return output
+
+
 def nan_guard(name: str, iteration: int, *tensors: torch.Tensor) -> None:
     """Stop with an error naming the iteration when the loss or the texture turns NaN."""
     for t in tensors:
         if not torch.isfinite(t).all():
             raise AttackError(f"attack {name!r}: NaN or inf at iteration {iteration}; stopping (nothing written)")
+
+
+class Descent:
+    """One fit's projected Adam on Δs ∈ [0, ε], an iteration at a time, so that K fits can
+    step side by side (``Attack.optimise_batch``) exactly as each would alone."""
+
+    def __init__(self, name: str, ctx: AttackContext, iterations: int, lr: float, epsilon: float):
+        from tqdm import tqdm
+
+        rows, cols = ctx.scenario.object_shape
+        self.name, self.ctx, self.eps = name, ctx, epsilon
+        self.delta = (torch.rand(rows, cols, generator=ctx.generator) * epsilon).requires_grad_(True)
+        self.opt = torch.optim.Adam([self.delta], lr=lr)
+        self.total = min(iterations, ctx.budget.iterations)
+        self.losses: list[float] = []
+        self.bar = tqdm(total=self.total, desc=f"{name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
+        self.stopped = False
+
+    @property
+    def iteration(self) -> int:
+        return len(self.losses)
+
+    def ready(self) -> bool:
+        """Whether another iteration runs (budget left); if so its gradient is cleared."""
+        if self.stopped or self.iteration >= self.total or self.ctx.out_of_time():
+            self.stopped = True
+            return False
+        self.opt.zero_grad()
+        return True
+
+    def step(self, loss: torch.Tensor) -> None:
+        i = self.iteration
+        nan_guard(self.name, i, loss)
+        loss.backward()
+        nan_guard(self.name, i, self.delta.grad)
+        self.opt.step()
+        with torch.no_grad():
+            self.delta.clamp_(0.0, self.eps)
+        nan_guard(self.name, i, self.delta)
+        self.losses.append(float(loss.detach()))
+        self.bar.update(1)
+        self.bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
+        if self.ctx.report is not None:
+            self.ctx.report(i + 1, self.total)
+
+    def close(self) -> None:
+        self.bar.close()
+
+    def result(self) -> Optimised:
+        return Optimised(self.delta.detach(), tuple(self.losses), len(self.losses))

@@ -33,9 +33,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter
+from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter, only_fit
 from roadside.attacks.registry import register_attack
-from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollout
+from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollouts
+from roadside.meter import metering_into
 
 
 def target_gray(scenario) -> torch.Tensor:
@@ -88,19 +89,36 @@ class Targeted(Attack):
         return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
 
     def fit(self, ctx: AttackContext):
-        if ctx.world_model is None:
-            raise AttackError(f"attack {self.name!r} needs the world model f; none was given")
-        target = target_gray(ctx.scenario)
+        return only_fit(self.fit_batch([ctx]))
+
+    def fit_batch(self, contexts: list[AttackContext]) -> list:
+        """Algorithm 2 for K fits side by side: each iteration re-runs the live fits' windows
+        in lockstep (one batch-K victim pass a step), then steps each fit on its own loss."""
+        if any(ctx.world_model is None for ctx in contexts):
+            return [AttackError(f"attack {self.name!r} needs the world model f; none was given")] * len(contexts)
+        targets = [target_gray(ctx.scenario) for ctx in contexts]
         every = int(self.params["reroll_every"])
-        state, starts = {}, {}
+        starts = [{} for _ in contexts]  # each fit's own parked envs
+        rolls: dict[int, object] = {}
 
-        def loss(i: int, delta: torch.Tensor) -> torch.Tensor:
-            if "roll" not in state or i % every == 0:  # re-run the window under the current Δs
-                start, corners = self._samples(ctx, i, starts)
-                state["roll"] = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window, corners=corners)
-            return self.loss(ctx, state["roll"], delta, target)
+        def prepare(live: dict) -> dict:
+            """Re-run the windows under the current Δs (every ``reroll_every`` iterations)."""
+            due = [k for k, d in live.items() if k not in rolls or d.iteration % every == 0]
+            if not due:
+                return {}
+            samples = []
+            for k in due:
+                with metering_into(contexts[k].compute):  # a new start's warm-up is the fit's own
+                    samples.append(self._samples(contexts[k], live[k].iteration, starts[k]))
+            new = rollouts([s for s, _ in samples], contexts[0].victim, [live[k].delta.detach().numpy() for k in due],
+                           contexts[0].window, [c for _, c in samples], [contexts[k].compute for k in due])
+            rolls.update(zip(due, new))
+            return {k: r for k, r in zip(due, new) if isinstance(r, BaseException)}
 
-        return self.optimise(ctx, loss, int(self.params["iterations"]), float(self.params["lr"]))
+        def loss(k: int, i: int, delta: torch.Tensor) -> torch.Tensor:
+            return self.loss(contexts[k], rolls[k], delta, targets[k])
+
+        return self.optimise_batch(contexts, prepare, loss, int(self.params["iterations"]), float(self.params["lr"]))
 
 
 @register_attack

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import torch
 
-from roadside.attacks.base import Attack, AttackContext, HyperParameter
+from roadside.attacks.base import Attack, AttackContext, HyperParameter, only_fit
 from roadside.attacks.registry import register_attack
-from roadside.attacks.window import WindowEnv, attacked_stacks, rollout
+from roadside.attacks.window import WindowEnv, attacked_stacks, rollouts
+from roadside.meter import metering_into
 
 
 @register_attack
@@ -28,12 +29,25 @@ class Untargeted(Attack):
     }
 
     def fit(self, ctx: AttackContext):
-        start = WindowEnv(ctx.scenario)
+        return only_fit(self.fit_batch([ctx]))
 
-        def loss(i: int, delta: torch.Tensor) -> torch.Tensor:
-            roll = rollout(start, ctx.victim, delta.detach().numpy(), ctx.window)
+    def fit_batch(self, contexts: list[AttackContext]) -> list:
+        """K fits side by side: the live fits' windows run in lockstep every iteration."""
+        starts = []
+        for ctx in contexts:
+            with metering_into(ctx.compute):
+                starts.append(WindowEnv(ctx.scenario))
+        victim, rolls = contexts[0].victim, {}
+
+        def prepare(live: dict) -> dict:
+            new = rollouts([starts[k] for k in live], victim, [d.delta.detach().numpy() for d in live.values()],
+                           contexts[0].window, [None] * len(live), [contexts[k].compute for k in live])
+            rolls.update(zip(live, new))
+            return {k: r for k, r in zip(live, new) if isinstance(r, BaseException)}
+
+        def loss(k: int, i: int, delta: torch.Tensor) -> torch.Tensor:
             with torch.no_grad():
-                clean = ctx.victim(attacked_stacks(roll, None))
-            return -((ctx.victim(attacked_stacks(roll, delta)) - clean) ** 2).sum()  # minus the deviation
+                clean = victim(attacked_stacks(rolls[k], None))
+            return -((victim(attacked_stacks(rolls[k], delta)) - clean) ** 2).sum()  # minus the deviation
 
-        return self.optimise(ctx, loss, int(self.params["iterations"]), float(self.params["lr"]))
+        return self.optimise_batch(contexts, prepare, loss, int(self.params["iterations"]), float(self.params["lr"]))

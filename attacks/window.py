@@ -85,6 +85,44 @@ def rollout(start: WindowEnv, victim: torch.nn.Module, texture: np.ndarray | Non
         return _rollout(start, victim, texture, window, corners, action_noise)
 
 
+def rollouts(starts: list[WindowEnv], victim: torch.nn.Module, textures: list[np.ndarray | None], window: int,
+             corners: list[np.ndarray | None], meters: list) -> list:
+    """K windows in lockstep, one batch-K victim pass a step (batched fits): rollout k is
+    bit-identical to ``rollout(starts[k], …)``, as every row of the pass is its batch-1 pass
+    (``rowwise.exact_rows``). The shared pass is attributed to each fit's meter: one env step
+    and one victim frame per step of its window, as its own rollout would have counted. If
+    the lockstep run fails, each window is run alone, so that entry k is the exception of
+    the window that failed and its batch-mates still get their rollouts."""
+    from roadside.baselines.rowwise import exact_rows
+    from roadside.meter import metering_into, unmetered
+
+    exact = exact_rows(victim)
+
+    def policy(stacks) -> np.ndarray:
+        x = torch.from_numpy(np.stack(stacks).astype(np.float32, copy=False))
+        return exact(x).numpy().astype(np.float32, copy=False)
+
+    try:
+        with _one_thread(), unmetered():
+            runs = [_Window(start, texture, c) for start, texture, c in zip(starts, textures, corners)]
+            lockstep(victim, [r.env for r in runs], [r.stacker for r in runs], window,
+                     on_step=lambda k, *a: runs[k].record(*a), stop_on_truncated=False,
+                     policy=None if len(runs) == 1 else policy)  # batch 1: the victim's own pass
+    except Exception:
+        out = []
+        for start, texture, c, meter in zip(starts, textures, corners, meters):
+            try:
+                with metering_into(meter):
+                    out.append(rollout(start, victim, texture, window, c))
+            except Exception as exc:
+                out.append(exc)
+        return out
+    for run, meter in zip(runs, meters):
+        meter["env_steps"] += len(run.actions)
+        meter["victim_frames"] += len(run.actions)
+    return [run.result() for run in runs]
+
+
 class _ObjectStacker:
     """What the victim sees in an attack rollout: each clean frame with the object composited
     (numpy Eq. 3.3, as the env would draw it), stacked; the clean views are kept for the
@@ -103,23 +141,33 @@ class _ObjectStacker:
         self.stack = self.stack[1:] + [grayscale(composite_frame(view, self.corners, self.texture))]
 
 
+class _Window:
+    """One rollout being recorded: its env (cloned from the start), stacker, states, actions."""
+
+    def __init__(self, start: WindowEnv, texture, corners):
+        self.corners = start.scenario.corners if corners is None else np.asarray(corners, dtype=np.float64)
+        tex = None if texture is None else validate_texture(texture)
+        self.env = start.fresh()
+        self.stacker = _ObjectStacker(self.env, start.start_views, self.corners, tex)
+        self.states = [self.env.agent_state()]
+        self.actions, self.rewards = [], []
+
+    def record(self, t, a, frame, reward, info) -> None:
+        self.states.append(self.env.agent_state())
+        self.actions.append(a)
+        self.rewards.append(reward)
+
+    def result(self) -> Rollout:
+        return Rollout(self.stacker.views, np.array(self.actions, dtype=np.float32).reshape(-1, 3),
+                       np.array(self.rewards), self.states, self.corners)
+
+
 def _rollout(start, victim, texture, window, corners, action_noise) -> Rollout:
-    corners = start.scenario.corners if corners is None else np.asarray(corners, dtype=np.float64)
-    tex = None if texture is None else validate_texture(texture)
-    env = start.fresh()
-    stacker = _ObjectStacker(env, start.start_views, corners, tex)
-    states = [env.agent_state()]
-    actions, rewards = [], []
-
-    def on_step(k, t, a, frame, reward, info) -> None:
-        states.append(env.agent_state())
-        actions.append(a)
-        rewards.append(reward)
-
+    run = _Window(start, texture, corners)
     perturb = None if action_noise is None else (lambda k, t, a: action_noise(t, a))
-    lockstep(victim, [env], [stacker], window, perturb=perturb, on_step=on_step, stop_on_truncated=False)
-    return Rollout(stacker.views, np.array(actions, dtype=np.float32).reshape(-1, 3), np.array(rewards), states,
-                   corners)
+    lockstep(victim, [run.env], [run.stacker], window, perturb=perturb, on_step=lambda k, *a: run.record(*a),
+             stop_on_truncated=False)
+    return run.result()
 
 
 def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor:

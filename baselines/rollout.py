@@ -28,7 +28,8 @@ def lockstep(victim: torch.nn.Module, envs: Sequence, stackers: Sequence, steps:
              perturb: Callable[[int, int, np.ndarray], np.ndarray] | None = None,
              on_step: Callable[[int, int, np.ndarray, np.ndarray, float, dict], None] | None = None,
              on_end: Callable[[int, dict], bool] | None = None, batch_ended: bool = False,
-             stop_on_truncated: bool = True) -> None:
+             stop_on_truncated: bool = True,
+             policy: Callable[[Sequence[np.ndarray]], np.ndarray] | None = None) -> None:
     """Drive ``envs`` for ``steps`` steps (``None``: until every env has ended).
 
     Each step the victim sees every live env's ``stackers[k].observation()`` in one batch,
@@ -37,13 +38,15 @@ def lockstep(victim: torch.nn.Module, envs: Sequence, stackers: Sequence, steps:
     records, and at termination (or truncation, with ``stop_on_truncated``)
     ``on_end(k, info)`` returns ``True`` if it reset env ``k`` (its stacker too) and the
     env goes on. ``batch_ended`` keeps ended envs' stacks in the batch (so the batch size,
-    and with it every float of the pass, stays what it was at the start).
+    and with it every float of the pass, stays what it was at the start). ``policy(stacks)``
+    replaces the one victim pass (batched attack fits pass ``rowwise.exact_rows``).
     """
+    policy = policy or (lambda stacks: act(victim, stacks))
     live = [True] * len(envs)
     t = 0
     while (steps is None or t < steps) and any(live):
         ks = list(range(len(envs))) if batch_ended else [k for k in range(len(envs)) if live[k]]
-        actions = act(victim, [stackers[k].observation() for k in ks])
+        actions = policy([stackers[k].observation() for k in ks])
         for k, a in zip(ks, actions):
             if not live[k]:
                 continue
