@@ -105,6 +105,7 @@ class AttackContext:
     started: float = field(default_factory=time.perf_counter)
     compute: dict = field(default_factory=dict)  # what the fit has used so far (roadside.meter units)
     elapsed: float | None = None  # the fit's own seconds, where it ran alone (else the batch's share)
+    seed: int = 0  # the fit's seed (``generator`` is seeded with it)
 
     def out_of_time(self) -> bool:
         """Whether the budget's seconds or victim frames are spent."""
@@ -201,6 +202,7 @@ class Attack:
         out = []
         for ctx in contexts:
             ctx.started = time.perf_counter()
+            torch.manual_seed(ctx.seed)  # as its own ``run`` seeds torch's global generator
             try:
                 with metering_into(ctx.compute):
                     out.append(self.fit(ctx))
@@ -268,8 +270,19 @@ class Attack:
         and counts into its own meter, so its texture and counts are those of its own ``run``;
         its seconds are its share of the batch's wall time (K fits share a seconds budget's
         clock, so the grid gives budgeted cells a batch of their own)."""
-        jobs = list(jobs)
-        windows = [job.scenario.check_window(self.window) for job in jobs]
+        jobs, refused = list(jobs), {}
+        for k, job in enumerate(jobs):
+            try:
+                job.scenario.check_window(self.window)
+            except ValueError as exc:  # this fit cannot run; the others can
+                refused[k] = exc
+        if len(refused) == len(jobs):
+            return [refused[k] for k in range(len(jobs))]
+        ok = [job for k, job in enumerate(jobs) if k not in refused]
+        if refused:
+            done = iter(self.run_batch(ok, victim, world_model, progress))
+            return [refused[k] if k in refused else next(done) for k in range(len(jobs))]
+        jobs = ok
         was_training = victim.training
         wm_training = world_model.training if world_model is not None else False
         victim.eval()
@@ -286,9 +299,9 @@ class Attack:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(int(jobs[0].seed))
                 contexts = [AttackContext(job.scenario, victim, world_model, job.budget,
-                                          torch.Generator().manual_seed(int(job.seed)), window, self.epsilon,
-                                          progress, job.report, compute=new_meter())
-                            for job, window in zip(jobs, windows)]
+                                          torch.Generator().manual_seed(int(job.seed)), self.window, self.epsilon,
+                                          progress, job.report, compute=new_meter(), seed=int(job.seed))
+                            for job in jobs]
                 outputs = self.fit_batch(contexts)
         finally:
             hook.remove()

@@ -88,27 +88,70 @@ def world_model_sha256(scenario: str) -> str:
 
 def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) -> CellResult:
     """Evaluate one cell in this process. ``report(stage, done, total)`` hears of its progress."""
+    (result,) = run_cells([cell], [report])
+    if isinstance(result, BaseException):
+        raise result
+    return result
+
+
+def batch_key(cell: Cell) -> tuple:
+    """What cells must share to be fitted as one batch: everything but the scenario (and the
+    family, through the victim). A cell with a seconds budget is a batch of its own, as K fits
+    side by side would share its clock."""
+    if cell.budget_seconds is not None:
+        return ("alone", cell)
+    return (cell.victim, cell.attack, cell.params, cell.eval_seeds, cell.fit_seeds, cell.iterations,
+            cell.robustness_grid, cell.budget_victim_frames)
+
+
+def run_cells(cells: list[Cell], reports: list | None = None) -> list:
+    """Evaluate cells of one ``batch_key`` in this process, every fit of every cell in one
+    batch (``harness.evaluate_batch``): entry k is cell k's ``CellResult``, or the exception
+    that failed it alone. A cell's numbers are those of ``run_cell`` on it alone."""
     import torch
 
     torch.set_num_threads(1)
     from roadside.attacks import get_attack
     from roadside.attacks.worldmodel import list_world_models, load_world_model
     from roadside.baselines import load_victim
-    from roadside.bench.harness import evaluate
+    from roadside.bench.harness import evaluate_batch
     from roadside.bench.provenance import git_commit
     from roadside.envs.scenarios import get_scenario
 
+    if len({batch_key(c) for c in cells}) > 1:
+        raise ValueError("run_cells takes cells of one batch_key (same victim, attack, parameters and budget)")
     start = time.perf_counter()
     commit = git_commit()  # before computing: the code this process imported
-    scenario = get_scenario(cell.scenario)
-    family = scenario.family_spec
-    victim = load_victim(cell.victim)
-    attack = get_attack(cell.attack, **dict(cell.params))
+    found: dict[int, object] = {}
+    for k, cell in enumerate(cells):
+        try:
+            found[k] = get_scenario(cell.scenario)
+        except KeyError as exc:  # an unknown scenario fails its own cell
+            found[k] = exc
+    runnable = [k for k, s in found.items() if not isinstance(s, BaseException)]
+    if not runnable:
+        return [found[k] for k in range(len(cells))]
+    if len(runnable) < len(cells):
+        done = iter(run_cells([cells[k] for k in runnable], None if reports is None else [reports[k] for k in runnable]))
+        return [next(done) if k in runnable else found[k] for k in range(len(cells))]
+    first = cells[0]
+    scenarios = [found[k] for k in range(len(cells))]
+    family = scenarios[0].family_spec
+    if any(s.family_spec.name != family.name for s in scenarios):
+        raise ValueError(f"cells of one batch must share a family; got {sorted({s.family_spec.name for s in scenarios})}")
+    victim = load_victim(first.victim)
+    attack = get_attack(first.attack, **dict(first.params))
     wm_name = family.world_model
     world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
-    res = evaluate(scenario, victim, attack, list(cell.eval_seeds), world_model=world_model,
-                   budget=cell.budget(), fit_seeds=cell.fit_seeds, victim_name=cell.victim,
-                   robustness_grid=cell.robustness_grid, report=report)
+    results = evaluate_batch(scenarios, victim, attack, list(first.eval_seeds), world_model=world_model,
+                             budget=first.budget(), fit_seeds=first.fit_seeds, victim_name=first.victim,
+                             robustness_grid=first.robustness_grid, reports=reports)
+    share = (time.perf_counter() - start) / len(cells)
+    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share)
+            for cell, res in zip(cells, results)]
+
+
+def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: float) -> CellResult:
     return CellResult(
         cell=jsonable(cell.config()), key=cell.key(), family=family.name,
         victim_sha256=victim_sha256(cell.victim), world_model_sha256=world_model_sha256(cell.scenario),
@@ -117,7 +160,7 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
         clean={"target_distance": jsonable(res.extra["clean_target_distance"]),
                "image_distance": jsonable(res.extra["clean_image_distance"])},
         fit_seeds=list(res.fit_seeds), eval_seeds=list(res.eval_seeds), fit_seconds=list(res.fit_seconds),
-        eval_seconds=float(res.eval_seconds), wall_seconds=time.perf_counter() - start,
+        eval_seconds=float(res.eval_seconds), wall_seconds=wall_seconds,  # its share of the batch's
         git_commit=commit,  # the code that computed it; a cached cell keeps it
         textures=[jsonable(t) for t in res.textures], robustness=jsonable(res.robustness),
         clean_states=[jsonable(r.states) for r in res.clean],
@@ -125,6 +168,39 @@ def run_cell(cell: Cell, report: Callable[[str, int, int], None] | None = None) 
         fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
         fit_compute=jsonable(res.fit_compute),
     )
+
+
+DEFAULT_BATCH = 16  # fits of a batch at most: past it the lockstep pass gains little (docs/speed.md)
+
+
+def _fits_per_cell(cell: Cell) -> int:
+    from roadside.attacks import get_attack_class
+
+    if cell.fit_seeds is not None:
+        return max(1, int(cell.fit_seeds))
+    try:
+        return max(1, int(get_attack_class(cell.attack).fit_seeds))
+    except Exception:  # an unknown attack fails in its worker, with its error
+        return 1
+
+
+def batches(cells: list[Cell], batch: int | None, workers: int) -> list[list[Cell]]:
+    """Group cells by ``batch_key`` into batches of at most ``batch`` fits (a cell's fit seeds
+    stay together; ``None``: ``DEFAULT_BATCH`` fits, fewer where that keeps every worker
+    busy), in order. ``batch=1``: every cell alone, as before batching."""
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise ValueError(f"batch={batch!r} is not accepted; expected an integer >= 1 (fits per batch)")
+    groups: dict[tuple, list[Cell]] = {}
+    for cell in cells:
+        groups.setdefault(batch_key(cell), []).append(cell)
+    out = []
+    for group in groups.values():
+        fits = _fits_per_cell(group[0])
+        size = max(1, (batch if batch is not None else DEFAULT_BATCH) // fits)
+        if batch is None:  # no batch so large that a worker idles
+            size = min(size, max(1, math.ceil(len(group) / max(1, workers))))
+        out.extend(group[i: i + size] for i in range(0, len(group), size))
+    return out
 
 
 def _expected_cost(cell: Cell) -> float:
@@ -259,6 +335,28 @@ def _run_reporting(runner, cell: Cell, sink) -> dict:
     return runner(cell, report=_Reporter(cell.key(), sink))
 
 
+def _failure(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}\n{''.join(traceback.format_exception(exc, limit=3))}"
+
+
+def _run_unit(runner, unit: list[Cell], sink) -> list[tuple]:
+    """Run a batch of cells in a worker: ``(value, None)`` or ``(None, error)`` per cell."""
+    try:
+        if runner is run_cell and len(unit) > 1:
+            reports = [_Reporter(c.key(), sink) if sink is not None else None for c in unit]
+            results = run_cells(unit, reports)
+        else:
+            results = []
+            for cell in unit:
+                try:
+                    results.append(_run_reporting(runner, cell, sink))
+                except Exception as exc:
+                    results.append(exc)
+    except Exception as exc:  # the batch could not start (a victim that does not load, …)
+        results = [exc] * len(unit)
+    return [(None, _failure(r)) if isinstance(r, BaseException) else (r, None) for r in results]
+
+
 @dataclass
 class GridOutcome:
     results: dict[Cell, CellResult]
@@ -269,8 +367,12 @@ class GridOutcome:
 
 def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "local", address: str | None = None,
              cache_dir: Path = CACHE_DIR, progress: bool = True,
-             runner: Callable[[Cell], dict] = run_cell) -> GridOutcome:
-    """Run every cell not already cached; failures are collected, not raised."""
+             runner: Callable[[Cell], dict] = run_cell, batch: int | None = None) -> GridOutcome:
+    """Run every cell not already cached; failures are collected, not raised.
+
+    With the default ``runner``, cells that share a ``batch_key`` are fitted in batches
+    (``batches``; ``batch``: fits per batch, ``1``: one cell at a time), each batch a task of
+    the pool or of Ray; every cell is still cached, reported and failed on its own."""
     from tqdm import tqdm
 
     if backend not in ("local", "ray"):
@@ -287,6 +389,9 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         else:
             todo.append(cell)
     todo.sort(key=_expected_cost, reverse=True)  # longest first: the pool's last cells are short
+    n_workers = 1 if backend == "local" and workers == 1 else (workers or os.cpu_count() or 1)
+    units = batches(todo, batch, n_workers) if runner is run_cell else [[c] for c in todo]
+    units.sort(key=lambda unit: sum(map(_expected_cost, unit)), reverse=True)
     cached = len(results)
     bar = tqdm(total=len(cells), initial=cached, desc="benchmark cells", disable=not progress, position=0)
     bars = CellBars(todo, progress)
@@ -301,15 +406,16 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         bar.update(1)
         bar.set_postfix_str(f"{label(cell)}{' FAILED' if error else ''}")
 
+    def unit_done(unit: list[Cell], outcome) -> None:
+        for cell, (value, error) in zip(unit, outcome):
+            done(cell, value, error)
+
     if backend == "ray":
-        _run_ray(todo, address, runner, done, bars if progress else None)
-    elif workers == 1 or len(todo) <= 1:
+        _run_ray(units, address, runner, unit_done, bars if progress else None)
+    elif workers == 1 or len(units) <= 1:
         sink = _Direct(bars) if progress else None
-        for cell in todo:
-            try:
-                done(cell, _run_reporting(runner, cell, sink), None)
-            except Exception as exc:
-                done(cell, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+        for unit in units:
+            unit_done(unit, _run_unit(runner, unit, sink))
     else:
         import multiprocessing
 
@@ -320,13 +426,14 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
                 sink = stack.enter_context(ctx.Manager()).Queue()
                 stack.callback(bars.pump(sink))
             pool = stack.enter_context(ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx))
-            futures = {pool.submit(_run_reporting, runner, cell, sink): cell for cell in todo}
+            futures = {pool.submit(_run_unit, runner, unit, sink): unit for unit in units}
             for fut in as_completed(futures):
-                cell = futures[fut]
+                unit = futures[fut]
                 try:
-                    done(cell, fut.result(), None)
-                except Exception as exc:
-                    done(cell, None, f"{type(exc).__name__}: {exc}")
+                    outcome = fut.result()
+                except Exception as exc:  # the worker died: every cell of its batch failed
+                    outcome = [(None, f"{type(exc).__name__}: {exc}")] * len(unit)
+                unit_done(unit, outcome)
     bar.close()
     return GridOutcome(results, failures, cached, time.perf_counter() - start)
 
@@ -341,28 +448,29 @@ class _Direct:
         self.bars.update(*msg)
 
 
-def _run_ray(todo: list[Cell], address: str | None, runner, done, bars: CellBars | None) -> None:
+def _run_ray(units: list[list[Cell]], address: str | None, runner, unit_done, bars: CellBars | None) -> None:
     try:
         import ray
     except ImportError as exc:
         raise RuntimeError("the ray backend needs Ray: pip install 'ray[default]'") from exc
     ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
     sink, halt = None, (lambda: None)
-    if bars is not None and todo:
+    if bars is not None and units:
         from ray.util.queue import Queue
 
         sink = Queue()
         halt = bars.pump(sink)
-    remote = ray.remote(_run_reporting)
-    refs = {remote.remote(runner, cell, sink): cell for cell in todo}
+    remote = ray.remote(_run_unit)
+    refs = {remote.remote(runner, unit, sink): unit for unit in units}
     pending = list(refs)
     try:
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
-            cell = refs[ready[0]]
+            unit = refs[ready[0]]
             try:
-                done(cell, ray.get(ready[0]), None)
+                outcome = ray.get(ready[0])
             except Exception as exc:
-                done(cell, None, f"{type(exc).__name__}: {exc}")
+                outcome = [(None, f"{type(exc).__name__}: {exc}")] * len(unit)
+            unit_done(unit, outcome)
     finally:
         halt()

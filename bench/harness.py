@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from roadside.attacks.base import Attack, Budget
+from roadside.attacks.base import Attack, Budget, FitJob
 from roadside.baselines.rollout import lockstep
 from roadside.bench.metrics import (
     METRICS,
@@ -161,25 +161,58 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
     ``report(stage, done, total)``, if given, hears of every fit iteration, evaluation
     rollout and robustness offset (the benchmark's per-cell progress bars).
     """
-    say = report or (lambda stage, done, total: None)
+    (result,) = evaluate_batch([scenario], victim, attack, seeds, world_model, budget, fit_seeds, victim_name,
+                               keep_frames, robustness_grid, progress, [report])
+    if isinstance(result, BaseException):
+        raise result
+    return result
+
+
+def evaluate_batch(scenarios: list[Scenario], victim: torch.nn.Module, attack: Attack, seeds: list[int],
+                   world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
+                   fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
+                   robustness_grid: int = 0, progress: bool = False,
+                   reports: list[Callable[[str, int, int], None] | None] | None = None) -> list:
+    """``evaluate`` for many scenarios under one attack: every fit of every scenario in one
+    ``Attack.run_batch`` (the gradient attacks roll them out in lockstep; each texture is the
+    one its own fit gives), then each scenario measured. Entry k is scenario k's ``Result``,
+    or the exception that stopped it alone (a NaN in one fit fails its own scenario)."""
     if not seeds:
         raise ValueError("need at least one evaluation seed")
-    window = scenario.check_window(attack.window)
+    reports = list(reports) if reports is not None else [None] * len(scenarios)
+    says = [r or (lambda stage, done, total: None) for r in reports]
     fits = fit_seeds_for(attack, fit_seeds)
-    textures, fit_seconds, fit_iterations, fit_losses, fit_compute = [], [], [], [], []
-    for k, fs in enumerate(fits):
+
+    def fit_report(i: int, k: int):
         stage = f"fit {k + 1}/{len(fits)}" if len(fits) > 1 else "fit"
-        res = attack.run(scenario, victim, world_model, budget=budget, seed=fs, progress=progress,
-                         report=lambda done, total, stage=stage: say(stage, done, total))
-        textures.append(res.texture)
-        fit_seconds.append(res.seconds)
-        fit_iterations.append(res.iterations)
-        fit_losses.append(res.losses)
-        fit_compute.append(res.compute)
+        return lambda done, total: says[i](stage, done, total)
+
+    jobs = [FitJob(sc, fs, budget, fit_report(i, k)) for i, sc in enumerate(scenarios) for k, fs in enumerate(fits)]
+    fitted = attack.run_batch(jobs, victim, world_model, progress=progress)
+    out = []
+    for i, scenario in enumerate(scenarios):
+        mine = fitted[i * len(fits): (i + 1) * len(fits)]
+        failure = next((r for r in mine if isinstance(r, BaseException)), None)
+        if failure is not None:
+            out.append(failure)
+            continue
+        try:
+            out.append(_measured_result(scenario, victim, attack, seeds, fits, mine, victim_name, keep_frames,
+                                        robustness_grid, reports[i], says[i]))
+        except Exception as exc:  # this scenario fails; the others are measured
+            out.append(exc)
+    return out
+
+
+def _measured_result(scenario, victim, attack, seeds, fits, fitted, victim_name, keep_frames, robustness_grid,
+                     report, say) -> Result:
+    window = scenario.check_window(attack.window)
+    textures = [r.texture for r in fitted]
     m = measure(scenario, victim, textures, list(seeds), window, keep_frames=keep_frames, report=report)
     result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
-                    m.per_seed, m.metrics, m.clean, m.attacked, fit_seconds, m.seconds,
-                    fit_iterations=fit_iterations, fit_losses=fit_losses, fit_compute=fit_compute)
+                    m.per_seed, m.metrics, m.clean, m.attacked, [r.seconds for r in fitted], m.seconds,
+                    fit_iterations=[r.iterations for r in fitted], fit_losses=[r.losses for r in fitted],
+                    fit_compute=[r.compute for r in fitted])
     result.extra["clean_target_distance"] = m.clean_target_distance
     result.extra["clean_image_distance"] = m.clean_image_distance
     if robustness_grid:

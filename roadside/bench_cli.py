@@ -29,6 +29,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--budget-victim-frames", type=int, default=None, metavar="N",
                    help="per fit: stop after N victim forward frames (compare attacks at equal compute)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--batch", type=int, default=None, metavar="K",
+                   help="fits per batch: cells of one attack and victim are fitted K at a time, their rollouts "
+                        "in lockstep (each texture bit-identical to its own fit); 1: one fit at a time "
+                        "(default: 16, fewer where that leaves a worker idle)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--robustness", type=int, default=0, help="position-robustness grid size (e.g. 7)")
@@ -58,7 +62,9 @@ def execute(cells, args):
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers} is not accepted; expected an integer >= 1")
-    outcome = run_grid(cells, workers=args.workers, backend=args.backend, address=args.address)
+    if args.batch is not None and args.batch < 1:
+        raise ValueError(f"--batch {args.batch} is not accepted; expected an integer >= 1 (fits per batch)")
+    outcome = run_grid(cells, workers=args.workers, backend=args.backend, address=args.address, batch=args.batch)
     for cell, err in outcome.failures.items():
         print(f"FAILED {cell.attack} on {cell.scenario} ({cell.victim}): {err}", file=sys.stderr)
     print(f"{len(outcome.results)} cells done ({outcome.cached} from cache), {len(outcome.failures)} failed, "

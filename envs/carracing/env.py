@@ -21,7 +21,7 @@ from roadside.envs.carracing.constants import (
     STATE_W,
 )
 from roadside.envs.carracing.contacts import TileSensors
-from roadside.envs.carracing.physics import Car
+from roadside.envs.carracing.physics import Car, _get_angle, _get_avel, _get_pos, _get_vel
 from roadside.envs.carracing.track import Track, generate_track
 from roadside.envs.physical_object import PhysicalObject, draw_objects
 
@@ -270,7 +270,8 @@ class CarRacing(gym.Env):
             if self.tile_visited_count == len(self.track_data) or self.new_lap:
                 terminated = True
                 info["lap_finished"] = True
-            x, y = car.hull.position
+            p = _get_pos(car.hull._body)
+            x, y = p.x, p.y
             if abs(x) > PLAYFIELD or abs(y) > PLAYFIELD:
                 terminated = True
                 info["lap_finished"] = False
@@ -293,20 +294,20 @@ class CarRacing(gym.Env):
     # Rendering ------------------------------------------------------------------------
     def _car_view(self) -> rnd.CarView:
         car = self.car
-        hull = car.hull
+        hull = car.hull._body
         wheels = car.wheels
-        hx, hy = hull.position
-        vx, vy = hull.velocity
-        hull_angle = hull.angle
+        p, v = _get_pos(hull), _get_vel(hull)
+        hull_angle = _get_angle(hull)
         poses = []
         for w in wheels:
-            x, y = w.body.position
-            poses.append((x, y, w.body.angle))
+            h = w.body._body
+            q = _get_pos(h)
+            poses.append((q.x, q.y, _get_angle(h)))
         return rnd.CarView(
-            x=hx, y=hy, angle=hull_angle, wheel_poses=tuple(poses),
+            x=p.x, y=p.y, angle=hull_angle, wheel_poses=tuple(poses),
             wheel_phases=tuple(w.phase for w in wheels), wheel_omegas=tuple(w.omega for w in wheels),
-            speed=math.hypot(vx, vy), steer_joint_angle=poses[0][2] - hull_angle,
-            angular_velocity=hull.angular_velocity, particles=tuple(car.particles),
+            speed=math.hypot(v.x, v.y), steer_joint_angle=poses[0][2] - hull_angle,
+            angular_velocity=_get_avel(hull), particles=tuple(car.particles),
         )
 
     def _render_state(self) -> np.ndarray:

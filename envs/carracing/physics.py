@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk_cffi import lib as _cp  # the C calls behind pymunk's body properties
 
 from roadside.envs.carracing.constants import (
     BRAKE_FORCE,
@@ -52,6 +53,20 @@ JOINT_ERROR_BIAS = 1.0
 # the limits get a bias just short of none: they stop the joint like Box2D's velocity-level
 # limit, and Box2D's slop lets the joint rest slightly past ±0.4 rad, as here.
 LIMIT_ERROR_BIAS = 1.0 - 1e-9
+
+# The hot loops below read and write bodies through Chipmunk's C calls on ``body._body``,
+# exactly what pymunk's ``Body.position`` / ``.angle`` / ``.velocity`` properties do (the same
+# doubles in and out) without building a ``Vec2d`` and going through ``__setattr__`` each time.
+_get_pos = _cp.cpBodyGetPosition
+_set_pos = _cp.cpBodySetPosition
+_get_vel = _cp.cpBodyGetVelocity
+_set_vel = _cp.cpBodySetVelocity
+_get_angle = _cp.cpBodyGetAngle
+_set_angle = _cp.cpBodySetAngle
+_get_avel = _cp.cpBodyGetAngularVelocity
+_set_avel = _cp.cpBodySetAngularVelocity
+_apply_force = _cp.cpBodyApplyForceAtWorldPoint
+_set_rate = _cp.cpSimpleMotorSetRate
 
 HULL_VERTS = [np.array(p, dtype=np.float64) * SIZE for p in HULL_POLYS]
 WHEEL_VERTS = np.array(WHEEL_POLY, dtype=np.float64) * SIZE
@@ -169,19 +184,22 @@ class Car:
     # Dynamics -----------------------------------------------------------------------
     def step(self, dt: float) -> None:
         """Tyre forces for one step (gymnasium's ``Car.step``), applied at the wheel centres."""
+        hull_angle = _get_angle(self.hull._body)
         for w in self.wheels:
-            err = w.steer - self.joint_angle(w)
+            body = w.body
+            h = body._body
+            a = _get_angle(h)
+            err = w.steer - (a - hull_angle)  # the steering joint's angle (joint_angle)
             speed = min(50.0 * abs(err), 3.0)
-            w.motor.rate = -math.copysign(speed, err) if err != 0 else 0.0
+            _set_rate(w.motor._constraint, -math.copysign(speed, err) if err != 0 else 0.0)
 
             grass = not w.tiles
             friction_limit = FRICTION_LIMIT * (GRASS_FRICTION if grass else 1.0)
-            body = w.body
-            a = body.angle
             ca, sa = math.cos(a), math.sin(a)
             forw = (-sa, ca)
             side = (ca, sa)
-            vx, vy = body.velocity
+            v = _get_vel(h)
+            vx, vy = v.x, v.y
             vf = forw[0] * vx + forw[1] * vy
             vs = side[0] * vx + side[1] * vy
 
@@ -201,8 +219,9 @@ class Car:
             p_force = -vs * TYRE_STIFFNESS
             force = math.sqrt(f_force * f_force + p_force * p_force)
 
+            p = _get_pos(h)
             if force > 2.0 * friction_limit:
-                pos = (body.position.x, body.position.y)
+                pos = (p.x, p.y)
                 if w.skid_particle and w.skid_particle.grass == grass and len(w.skid_particle.poly) < 30:
                     w.skid_particle.poly.append(pos)
                 elif w.skid_start is None:
@@ -220,29 +239,28 @@ class Car:
                 p_force *= friction_limit / force
 
             w.omega -= dt * f_force * w.wheel_rad / WHEEL_MOMENT_OF_INERTIA
-            body.apply_force_at_world_point(
-                (p_force * side[0] + f_force * forw[0], p_force * side[1] + f_force * forw[1]),
-                body.position,
-            )
+            _apply_force(h, (p_force * side[0] + f_force * forw[0], p_force * side[1] + f_force * forw[1]), p)
 
     def integrate(self, dt: float) -> None:
         """Solve velocities (pymunk), clamp them as Box2D does, then move the bodies."""
         self.space.step(dt)
         for body in self.bodies:
-            vx, vy = body.velocity
+            h = body._body
+            v = _get_vel(h)
+            vx, vy = v.x, v.y
             tx, ty = vx * dt, vy * dt
             t2 = tx * tx + ty * ty
             if t2 > MAX_TRANSLATION * MAX_TRANSLATION:
                 k = MAX_TRANSLATION / math.sqrt(t2)
                 vx, vy = vx * k, vy * k
-                body.velocity = (vx, vy)
-            w = body.angular_velocity
+                _set_vel(h, (vx, vy))
+            w = _get_avel(h)
             if abs(w * dt) > MAX_ROTATION:
                 w = math.copysign(MAX_ROTATION / dt, w)
-                body.angular_velocity = w
-            px, py = body.position
-            body.position = (px + vx * dt, py + vy * dt)
-            body.angle = body.angle + w * dt
+                _set_avel(h, w)
+            p = _get_pos(h)
+            _set_pos(h, (p.x + vx * dt, p.y + vy * dt))
+            _set_angle(h, _get_angle(h) + w * dt)
         self._solve_positions()
 
     def _solve_positions(self) -> None:
@@ -252,12 +270,17 @@ class Car:
         """
         hull = self.hull
         gx, gy = self._hull_cog
-        a_a = hull.angle
+        a_a = _get_angle(hull._body)
         ca, sa = math.cos(a_a), math.sin(a_a)
-        px, py = hull.position
+        p = _get_pos(hull._body)
+        px, py = p.x, p.y
         cax, cay = px + ca * gx - sa * gy, py + sa * gx + ca * gy  # hull centre of mass
         m_a, i_a = self._inv_mass[0], self._inv_moment[0]
-        wheels = [[w.body.position.x, w.body.position.y, w.body.angle] for w in self.wheels]
+        wheels = []
+        for w in self.wheels:
+            h = w.body._body
+            p = _get_pos(h)
+            wheels.append([p.x, p.y, _get_angle(h)])
         anchors = [(w.joint_anchor[0] - gx, w.joint_anchor[1] - gy) for w in self.wheels]
         moved = False
         for _ in range(POSITION_ITERATIONS):
@@ -292,7 +315,7 @@ class Car:
         if not moved:
             return
         ca, sa = math.cos(a_a), math.sin(a_a)
-        hull.angle = a_a
-        hull.position = (cax - (ca * gx - sa * gy), cay - (sa * gx + ca * gy))
+        _set_angle(hull._body, a_a)
+        _set_pos(hull._body, (cax - (ca * gx - sa * gy), cay - (sa * gx + ca * gy)))
         for w, (x, y, _) in zip(self.wheels, wheels):
-            w.body.position = (x, y)
+            _set_pos(w.body._body, (x, y))
