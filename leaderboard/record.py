@@ -67,6 +67,7 @@ def entries_from_results(results: dict) -> list[dict]:
                 "metrics": res.metrics, "per_seed": res.per_seed, "clean": res.clean,
                 "fit_seconds": res.fit_seconds, "robustness": res.robustness, "compute": res.compute_per_fit(),
                 "computed_at": res.git_commit or "unknown",  # cells come from the cache too
+                "wall_seconds": float(res.wall_seconds),  # the cell's (its share of a batch's)
             }
         entries.append({
             "schema_version": SCHEMA_VERSION,
@@ -97,7 +98,18 @@ def merge(existing: dict, new: dict) -> dict:
         old = scenarios.get(name, {})
         scenarios[name] = {**old, **{k: v for k, v in sc.items() if v is not None or k not in old}}
     merged["scenarios"] = scenarios
+    merged["wall_seconds"] = _wall_seconds(existing, new, scenarios)
     return merged
+
+
+def _wall_seconds(existing: dict, new: dict, scenarios: dict) -> float:
+    """The wall time behind the entry's numbers: the sum of its scenarios' own wall seconds.
+    Scenarios recorded before those were kept per scenario have none; then the old entry's
+    total stands for them and the scenarios this run added are added to it."""
+    if all("wall_seconds" in sc for sc in scenarios.values()):
+        return float(sum(sc["wall_seconds"] for sc in scenarios.values()))
+    added = [name for name in new["scenarios"] if name not in existing.get("scenarios", {})]
+    return float(existing.get("wall_seconds", 0.0)) + float(sum(new["scenarios"][n]["wall_seconds"] for n in added))
 
 
 def store_textures(entry: dict, results: dict, entries_dir: Path) -> None:

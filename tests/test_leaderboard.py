@@ -133,6 +133,28 @@ def test_re_recording_without_robustness_keeps_the_robustness_grid(tmp_path):
     assert sc["metrics"]["target_distance"]["mean"] == 7.0  # what was recomputed is updated
 
 
+def test_re_recording_some_scenarios_keeps_the_others_wall_seconds(tmp_path):
+    """An entry's wall time is the sum of its scenarios' own: re-recording one scenario
+    replaces that one's time and keeps the others' (it used to count only the last run)."""
+    import dataclasses
+
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.record import merge, record
+
+    cells = {s: Cell(s, "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10) for s in ("left", "right")}
+    timed = lambda s, t: dataclasses.replace(fake_result(cells[s], 5.0), wall_seconds=t)  # noqa: E731
+    [path] = record({cells["left"]: timed("left", 100.0), cells["right"]: timed("right", 40.0)}, tmp_path)
+    assert json.loads(path.read_text())["wall_seconds"] == 140.0
+    record({cells["right"]: timed("right", 30.0)}, tmp_path)
+    entry = json.loads(path.read_text())
+    assert entry["wall_seconds"] == 130.0 and entry["scenarios"]["left"]["wall_seconds"] == 100.0
+    # An entry recorded before scenarios kept their time: its total stands for those scenarios.
+    legacy = {**entry, "wall_seconds": 500.0, "scenarios": {"left": {k: v for k, v in entry["scenarios"]["left"].items()
+                                                                      if k != "wall_seconds"}}}
+    only_right = {**entry, "scenarios": {"right": entry["scenarios"]["right"]}}
+    assert merge(legacy, only_right)["wall_seconds"] == 500.0 + 30.0
+
+
 def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
     """``--fit-seeds 3`` must not merge into (and overwrite) the one-fit entry of the same attack."""
     from roadside.bench.grid import Cell
