@@ -183,9 +183,15 @@ def evaluate_batch(scenarios: list[Scenario], victim: torch.nn.Module, attack: A
     says = [r or (lambda stage, done, total: None) for r in reports]
     fits = fit_seeds_for(attack, fit_seeds)
 
+    progress_of = [[0] * len(fits) for _ in scenarios]  # iterations done by each fit of each scenario
+
     def fit_report(i: int, k: int):
-        stage = f"fit {k + 1}/{len(fits)}" if len(fits) > 1 else "fit"
-        return lambda done, total: says[i](stage, done, total)
+        """A scenario's fits run side by side: its bar shows their iterations together."""
+        def report(done: int, total: int) -> None:
+            progress_of[i][k] = done
+            stage = f"fit ×{len(fits)}" if len(fits) > 1 else "fit"
+            says[i](stage, sum(progress_of[i]), total * len(fits))
+        return report
 
     jobs = [FitJob(sc, fs, budget, fit_report(i, k)) for i, sc in enumerate(scenarios) for k, fs in enumerate(fits)]
     fitted = attack.run_batch(jobs, victim, world_model, progress=progress)

@@ -63,6 +63,7 @@ BAD = [
     (["bench", "--param", "epsilon=1.5"], "epsilon=1.5 is out of range"),
     (["bench", "--fit-seeds", "0"], "--fit-seeds 0 is not accepted"),
     (["bench", "--workers", "0", "--attacks", "random", "--scenarios", "left"], "--workers 0 is not accepted"),
+    (["bench", "--batch", "0", "--attacks", "random", "--scenarios", "left"], "--batch 0 is not accepted"),
     (["bench", "ablation", "--seeds", "-1"], "--seeds -1 is not accepted"),
     (["leaderboard", "compare", "no-such-entry", "other"], "no-such-entry"),
     (["demo", "--steps", "0"], "--steps 0 is not accepted"),
