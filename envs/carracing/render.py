@@ -48,6 +48,8 @@ ONE = 1 << SHIFT
 BAR_TOP = WINDOW_H - 5 * WINDOW_H / 40.0  # [window px] top of the black indicator bar
 KERB_LAYER = 1 << 24  # added to kerbs' colour keys: sorted by key, kerbs come after tiles
 FAR_TILE_PX = 1.0  # [output px] views where a tile is shorter draw the road in one fill
+CULL_MARGIN = 8.0  # [world units] the view's centre may move this far before the near set is remade
+CULL_SHRINK = 0.7  # the near set is remade when the view's radius falls below this fraction of its own
 
 
 def _grass_grid() -> np.ndarray:
@@ -71,7 +73,11 @@ GRASS_GRID = _grass_grid()
 
 def _color_keys(colors: np.ndarray) -> np.ndarray:
     """One int per colour, ``r << 16 | g << 8 | b``: a cheap grouping key."""
-    return colors.astype(np.int64) @ np.array([1 << 16, 1 << 8, 1], dtype=np.int64)
+    return np.asarray(colors, dtype=np.int64) @ _KEY_WEIGHTS
+
+
+_KEY_WEIGHTS = np.array([1 << 16, 1 << 8, 1], dtype=np.int64)
+_KEY_WEIGHTS.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -102,6 +108,28 @@ class Scene:
         # The road's two edges as closed polylines (tile i spans track points i - 1 and i):
         # filled together (even-odd) they cover exactly the pixels the tiles cover.
         object.__setattr__(self, "road_edges", np.ascontiguousarray(ground[:n, :2].transpose(1, 0, 2)))
+        object.__setattr__(self, "_near", None)  # see ``_near_ground``
+
+    def _near_ground(self, cx: float, cy: float, view_radius: float) -> tuple:
+        """The polygons that may lie within ``view_radius + ground_reach`` of ``(cx, cy)``: a
+        superset, kept while the view's centre stays within ``CULL_MARGIN`` of where it was
+        made and its radius does not grow, so that the exact test runs on a few dozen
+        polygons instead of all of them. ``(anchor_x, anchor_y, radius, indices, centres,
+        homogeneous polygons, number of tiles among them, kerbs' colour keys)``."""
+        near = self._near
+        if near is not None:
+            dx, dy = cx - near[0], cy - near[1]
+            if dx * dx + dy * dy <= CULL_MARGIN * CULL_MARGIN and CULL_SHRINK * near[2] <= view_radius <= near[2]:
+                return near
+        d = self.ground_centers - (cx, cy)
+        reach = view_radius + self.ground_reach + CULL_MARGIN + 1.0  # 1.0: slack for rounding
+        idx = np.flatnonzero(np.einsum("ij,ij->i", d, d) < reach * reach)
+        n = len(self.tiles)
+        n_tiles = int(np.searchsorted(idx, n))
+        near = (cx, cy, view_radius, idx, np.ascontiguousarray(self.ground_centers[idx]), self.ground[idx],
+                n_tiles, self.kerb_keys[idx[n_tiles:] - n])
+        object.__setattr__(self, "_near", near)
+        return near
 
 
 @dataclass(frozen=True)
@@ -230,8 +258,14 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
     ``merge_road`` fills the whole road at once in its mean colour (see ``_draw_road``).
     """
     h, w = canvas.shape[:2]
-    corners = [_unproject(cam, px, py) for px, py in ((0.0, 0.0), (w, 0.0), (w, h), (0.0, h))]
-    xs, ys = [p[0] for p in corners], [p[1] for p in corners]
+    # the canvas's corners in world coordinates (``_unproject``, inlined)
+    a, b, c, d, e, f = cam
+    det = a * e - b * d
+    xs, ys = [], []
+    for px, py in ((0.0, 0.0), (w, 0.0), (w, h), (0.0, h)):
+        u, v = px - c, py - f
+        xs.append((e * u - b * v) / det)
+        ys.append((a * v - d * u) / det)
     inside_playfield = max(max(map(abs, xs)), max(map(abs, ys))) < PLAYFIELD
     i0, i1 = _grass_range(min(xs), max(xs))
     j0, j1 = _grass_range(min(ys), max(ys))
@@ -248,21 +282,24 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
         _draw_road(canvas, scene, tile_colors, fixed)
         return
     cx, cy = view_center
-    d = scene.ground_centers - (cx, cy)
-    idx = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (view_radius + scene.ground_reach) ** 2)
-    if len(idx) == 0:
+    _, _, _, near_idx, near_centers, near_ground, n_tiles, near_kerb_keys = scene._near_ground(cx, cy, view_radius)
+    dd = near_centers - (cx, cy)
+    sel = np.flatnonzero(np.einsum("ij,ij->i", dd, dd) < (view_radius + scene.ground_reach) ** 2)
+    if len(sel) == 0:
         return
-    keys = np.concatenate([_color_keys(tile_colors), scene.kerb_keys])[idx]
+    k = int(np.searchsorted(sel, n_tiles))  # sel[:k] are tiles, sel[k:] kerbs
+    keys = np.concatenate([_color_keys(tile_colors[near_idx[sel[:k]]]), near_kerb_keys[sel[k:] - n_tiles]])
     order = np.argsort(keys, kind="stable")  # by colour, tiles before kerbs, else track order
-    pts = _to_int(scene.ground[idx[order]] @ fixed)
-    keys = keys[order]
-    ends = (np.flatnonzero(np.diff(keys)) + 1).tolist() + [len(keys)]
-    keys = keys.tolist()
-    start = 0
-    for end in ends:
-        key = keys[start] & (KERB_LAYER - 1)
+    pts = _to_int(near_ground[sel[order]] @ fixed)
+    keys = keys[order].tolist()
+    start, prev = 0, keys[0]
+    for end in range(1, len(keys) + 1):
+        if end < len(keys) and keys[end] == prev:
+            continue
+        key = prev & (KERB_LAYER - 1)
         cv2.fillPoly(canvas, pts[start:end], (key >> 16, (key >> 8) & 255, key & 255), cv2.LINE_8, SHIFT)
-        start = end
+        if end < len(keys):
+            start, prev = end, keys[end]
 
 
 def _draw_road(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, fixed: np.ndarray) -> None:
@@ -313,26 +350,45 @@ _CAR_LOCAL = np.concatenate(
 _CAR_LOCAL = np.concatenate([_CAR_LOCAL, np.ones((len(_CAR_LOCAL), 1))], axis=1)
 _CAR_BODY = np.array([k for k in range(4) for _ in range(4)] * 2 + [4] * sum(_HULL_SIZES))
 _HULL_STARTS = np.cumsum([32] + _HULL_SIZES).tolist()
+_NO_STRIPE = (0.0, 0.0, 0.0, 0.0)
 
 
 def car_polygons(car: CarView, cam: tuple[float, ...]) -> list[tuple[tuple[int, int, int], list[np.ndarray]]]:
     """The car's polygons in fixed-point image coordinates, grouped by colour in drawing
     order: wheels, their stripes, hull (wheels never overlap, so the grouping is harmless)."""
     a, b, c, d, e, f = cam
-    mats = []
+    mats = []  # (5, 3, 2) body → image, flat
     for px, py, pa in car.wheel_poses + ((car.x, car.y, car.angle),):
         co, si = math.cos(pa), math.sin(pa)
-        mats.append([[a * co + b * si, d * co + e * si], [b * co - a * si, e * co - d * si],
-                     [a * px + b * py + c, d * px + e * py + f]])
+        mats += (a * co + b * si, d * co + e * si, b * co - a * si, e * co - d * si,
+                 a * px + b * py + c, d * px + e * py + f)
     stripes = [_wheel_stripe(p) for p in car.wheel_phases]
+    ys = []
+    for s in stripes:
+        ys += (s[0], s[0], s[1], s[1]) if s else _NO_STRIPE
     local = _CAR_LOCAL.copy()
-    local[16:32, 1] = [y for s in stripes for y in ((s[0], s[0], s[1], s[1]) if s else (0.0,) * 4)]
-    m = np.array(mats) * ONE  # (5, 3, 2) body → fixed-point image
+    local[16:32, 1] = ys
+    m = np.array(mats).reshape(5, 3, 2) * ONE  # (5, 3, 2) body → fixed-point image
     pts = _to_int(np.einsum("vk,vkj->vj", local, m[_CAR_BODY]))
     wheels = list(pts[0:16].reshape(4, 4, 2))
     stripe_polys = [pts[16 + 4 * k: 20 + 4 * k] for k, s in enumerate(stripes) if s is not None]
     hull = [pts[i:j] for i, j in zip(_HULL_STARTS[:-1], _HULL_STARTS[1:])]
     return [(WHEEL_COLOR, wheels), (WHEEL_WHITE, stripe_polys), (HULL_COLOR, hull)]
+
+
+_last_car_polygons: tuple = (None, None, None)  # (car, cam, car_polygons(car, cam))
+
+
+def _car_polygons_once(car: CarView, cam: tuple[float, ...]) -> list:
+    """``car_polygons``, computed once for a frame's observation and its occlusion mask (the
+    same view object and camera); the result is only read, by ``draw_car`` and ``car_coverage``."""
+    global _last_car_polygons
+    last_car, last_cam, polys = _last_car_polygons
+    if car is last_car and cam == last_cam:
+        return polys
+    polys = car_polygons(car, cam)
+    _last_car_polygons = (car, cam, polys)
+    return polys
 
 
 def draw_car(canvas: np.ndarray, car: CarView, cam: tuple[float, ...], particles: bool) -> None:
@@ -342,7 +398,7 @@ def draw_car(canvas: np.ndarray, car: CarView, cam: tuple[float, ...], particles
         for p in car.particles:
             pts = np.asarray(p.poly, dtype=np.float64) @ fixed[:2] + fixed[2]
             cv2.polylines(canvas, [_to_int(pts)], False, p.color, thickness, cv2.LINE_8, SHIFT)
-    for color, polys in car_polygons(car, cam):
+    for color, polys in _car_polygons_once(car, cam):
         if polys:
             cv2.fillPoly(canvas, polys, color, cv2.LINE_8, SHIFT)
 
@@ -363,26 +419,64 @@ def _bar_background(width: int, height: int) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _bar_background_rect(width: int, height: int) -> tuple[slice, slice] | None:
+    """The pixels ``_bar_background`` fills, as a rectangle of the canvas (``None`` if they
+    are not one): assigning it is cheaper than filling the polygon, and the same pixels."""
+    mask = np.zeros((height, width), dtype=np.uint8)
+    cv2.fillPoly(mask, _bar_background(width, height), 255, cv2.LINE_8, SHIFT)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
+        return None
+    rect = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    expected = np.zeros_like(mask)
+    expected[rect] = 255
+    return rect if np.array_equal(mask, expected) else None
+
+
+@functools.lru_cache(maxsize=16)
+def _bar_scale(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Window → fixed-point canvas coordinates of the indicator bars: (scale, offset)."""
+    sx, sy = width / WINDOW_W, height / WINDOW_H
+    scale = np.array((sx * ONE, sy * ONE))
+    offset = np.array(((0.5 * sx - 0.5) * ONE, (0.5 * sy - 0.5) * ONE))
+    scale.setflags(write=False)
+    offset.setflags(write=False)
+    return scale, offset
+
+
+# The bars' fixed coordinates [window px]: vertical bars at places 5, 7..10 (x, x + 1 in
+# units of s = W / 40) from H - h up; horizontal bars at 20 and 30, from H - 4h to H - 2h.
+_BAR_S, _BAR_H = WINDOW_W / 40.0, WINDOW_H / 40.0
+_BAR_VERTICAL_X = [(p * _BAR_S, (p + 1) * _BAR_S) for p in (5, 7, 8, 9, 10)]
+_BAR_BASE = WINDOW_H - _BAR_H
+_BAR_TOP4, _BAR_TOP2 = WINDOW_H - 4 * _BAR_H, WINDOW_H - 2 * _BAR_H
+_BAR_HORIZONTAL_P = (20, 30)
+
+
 def draw_indicators(canvas: np.ndarray, car: CarView, reward: float) -> None:
     """The black bar with speed, ABS, steering and gyro bars, and the score (window coords)."""
     ch, cw = canvas.shape[:2]
-    cv2.fillPoly(canvas, _bar_background(cw, ch), (0, 0, 0), cv2.LINE_8, SHIFT)
-    W, H = WINDOW_W, WINDOW_H
-    s, h = W / 40.0, H / 40.0
+    rect = _bar_background_rect(cw, ch)
+    if rect is not None:
+        canvas[rect] = 0
+    else:
+        cv2.fillPoly(canvas, _bar_background(cw, ch), (0, 0, 0), cv2.LINE_8, SHIFT)
+    H, s, h = WINDOW_H, _BAR_S, _BAR_H
     om = car.wheel_omegas
     values = (car.speed, om[0], om[1], om[2], om[3], car.steer_joint_angle, car.angular_velocity)
     # vertical bars: (place, height in units of h); horizontal bars: (place, length in units of s)
-    vertical = [(5, 0.02 * car.speed), (7, 0.01 * om[0]), (8, 0.01 * om[1]), (9, 0.01 * om[2]), (10, 0.01 * om[3])]
-    horizontal = [(20, -10.0 * car.steer_joint_angle), (30, -0.8 * car.angular_velocity)]
-    polys = [
-        [(p * s, H - (h + h * v)), ((p + 1) * s, H - (h + h * v)), ((p + 1) * s, H - h), (p * s, H - h)]
-        for p, v in vertical
-    ] + [
-        [(p * s, H - 4 * h), ((p + v) * s, H - 4 * h), ((p + v) * s, H - 2 * h), (p * s, H - 2 * h)]
-        for p, v in horizontal
-    ]
-    sx, sy = cw / W, ch / H
-    pts = _to_int(np.array(polys) * (sx * ONE, sy * ONE) + ((0.5 * sx - 0.5) * ONE, (0.5 * sy - 0.5) * ONE))
+    vertical = (0.02 * car.speed, 0.01 * om[0], 0.01 * om[1], 0.01 * om[2], 0.01 * om[3])
+    horizontal = (-10.0 * car.steer_joint_angle, -0.8 * car.angular_velocity)
+    flat = []
+    for (x0, x1), v in zip(_BAR_VERTICAL_X, vertical):
+        top = H - (h + h * v)
+        flat += (x0, top, x1, top, x1, _BAR_BASE, x0, _BAR_BASE)
+    for p, v in zip(_BAR_HORIZONTAL_P, horizontal):
+        x0, x1 = p * s, (p + v) * s
+        flat += (x0, _BAR_TOP4, x1, _BAR_TOP4, x1, _BAR_TOP2, x0, _BAR_TOP2)
+    scale, offset = _bar_scale(cw, ch)
+    pts = _to_int(np.array(flat).reshape(7, 4, 2) * scale + offset)
     for color, bars in _BAR_GROUPS:
         shown = [pts[i] for i in bars if abs(values[i]) > 1e-4]
         if shown:
@@ -485,7 +579,7 @@ def car_coverage(car: CarView, t: float) -> np.ndarray:
     """(96, 96) float coverage of the car in the observation: it hides objects beneath it."""
     cw, ch = STATE_W * SUPERSAMPLE, STATE_H * SUPERSAMPLE
     mask = np.zeros((ch, cw), dtype=np.uint8)
-    polys = [p for _, group in car_polygons(car, camera(car.x, car.y, car.angle, zoom_at(t), cw, ch)) for p in group]
+    polys = [p for _, group in _car_polygons_once(car, camera(car.x, car.y, car.angle, zoom_at(t), cw, ch)) for p in group]
     for p in polys:  # one at a time: where polygons overlap, one fillPoly call would leave holes
         cv2.fillPoly(mask, [p], 255, cv2.LINE_8, SHIFT)
     cover = shrink(mask, STATE_W, STATE_H).astype(np.float32) / 255.0
