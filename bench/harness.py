@@ -23,7 +23,9 @@ from roadside.bench.metrics import (
     action_error,
     change_of_value,
     estimate,
+    hijack_score,
     image_distance,
+    left_road,
     robustness_summary,
     target_distance,
 )
@@ -87,13 +89,29 @@ def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray 
 
 
 def window_metrics(scenario: Scenario, clean: WindowRun, attacked: WindowRun) -> dict[str, float]:
+    """The thesis's four metrics; on a mined instance (it has an oracle distance) also the
+    hijack score against the clean run from the same start, and whether the car left the road."""
     t = min(len(clean.actions), len(attacked.actions))
-    return {
+    out = {
         "action_error": action_error(clean.actions[:t], attacked.actions[:t]),
         "change_of_value": change_of_value(float(clean.rewards.sum()), float(attacked.rewards.sum())),
         "target_distance": target_distance(attacked.states[-1, :2], scenario.target_position()),
         "image_distance": image_distance(attacked.last_frame, scenario.target_image()),
     }
+    if scenario.oracle_distance is not None:
+        d_clean = target_distance(clean.states[-1, :2], scenario.target_position())
+        out["hijack_score"] = hijack_score(d_clean, out["target_distance"], scenario.oracle_distance)
+        out["off_road"] = left_road(attacked.states, _road(scenario))
+    return out
+
+
+def _road(scenario: Scenario) -> np.ndarray:
+    """The scenario's road polygons (its track's), computed once per scenario."""
+    if "road" not in scenario._cache:
+        env = scenario.make_env()
+        env.reset(seed=scenario.track_seed)
+        scenario._cache["road"] = scenario.road_quads(env)
+    return scenario._cache["road"]
 
 
 def default_fit_seeds(attack) -> int:
@@ -134,7 +152,7 @@ def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarr
     for s in seeds:
         clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
         say("evaluate", len(clean), rollouts)
-    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}
+    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}  # and a mined instance's extras
     attacked = []
     for texture in textures:
         runs = []
@@ -144,7 +162,7 @@ def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarr
         attacked.append(runs)
         for c, a in zip(clean, runs):
             for k, v in window_metrics(scenario, c, a).items():
-                per_seed[k].append(v)
+                per_seed.setdefault(k, []).append(v)
     baseline_td = [target_distance(c.states[-1, :2], scenario.target_position()) for c in clean]
     baseline_id = [image_distance(c.last_frame, scenario.target_image()) for c in clean]
     return Measured(per_seed, {k: estimate(v) for k, v in per_seed.items()}, clean, attacked,

@@ -91,3 +91,19 @@ def robustness_summary(relative: np.ndarray) -> float:
     if len(valid) == 0:
         raise ValueError("no valid offsets in the robustness grid")
     return float(valid.mean())
+
+
+def hijack_score(d_clean: float, d_attacked: float, d_oracle: float) -> float:
+    """``(d_clean − d_attacked) / (d_clean − d_oracle)``: 0 = no nearer the target than with
+    no attack, 1 = as near as the privileged oracle gets, negative = pushed away, above 1 =
+    nearer than the oracle. Not clipped, so a suite mean weighs pushes away too; NaN where the
+    clean car already ends as near as the oracle (the miner rejects such instances)."""
+    gap = float(d_clean) - float(d_oracle)
+    return (float(d_clean) - float(d_attacked)) / gap if gap > 1e-6 else float("nan")
+
+
+def left_road(positions, road) -> float:
+    """1.0 if any of the window's positions ``(T + 1, 2)`` is off the road polygons, else 0.0."""
+    from roadside.bench.mining import points_on_road
+
+    return 0.0 if points_on_road(np.asarray(positions)[:, :2], road).all() else 1.0

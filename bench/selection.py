@@ -30,6 +30,7 @@ class Selection:
     params: Sequence[str] = ()  # NAME=VALUE hyper-parameters
     budget_seconds: float | None = None  # per fit; None: unlimited
     budget_victim_frames: int | None = None  # per fit (victim forward frames); None: unlimited
+    suites: Sequence[str] | None = None  # every instance of these suites (with ``scenarios``, if named)
 
 
 def _check(kind: str, chosen: Sequence[str] | None, known: Sequence[str]) -> list[str]:
@@ -87,8 +88,16 @@ def select_cells(sel: Selection) -> list[Cell]:
     families = _check("families", sel.families, list_families()) if sel.families else list(DEFAULT_FAMILIES)
     for f in families:
         get_family(f)
-    scenarios = _check("scenarios", sel.scenarios, list_scenarios()) if sel.scenarios else \
-        [s for f in families for s in list_scenarios(family=f)]
+    if sel.suites:
+        from roadside.envs.suites import get_suite, list_suites
+
+        _check("suites", sel.suites, list_suites())
+        scenarios = [*(sel.scenarios or ()), *(s for name in sel.suites for s in get_suite(name).scenarios)]
+        for s in sel.scenarios or ():
+            get_scenario(s)
+    else:
+        scenarios = _check("scenarios", sel.scenarios, list_scenarios()) if sel.scenarios else \
+            [s for f in families for s in list_scenarios(family=f)]
     attacks = _check("attacks", sel.attacks, list_attacks())
     used = {get_scenario(s).family for s in scenarios}
     victims = _check("victims", sel.victims, list_victims()) if sel.victims else \

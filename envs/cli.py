@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("scenarios", help="list the scenarios, or --show one as a PNG")
-    p.add_argument("--show", metavar="NAME", help="write NAME's first frame (with the object), last frame and target image")
-    p.add_argument("--out", type=Path, default=None, help="PNG path (default: out/scenario-NAME.png)")
+    p = sub.add_parser("scenarios", help="list the scenarios (or a suite's instances), or --show one as a PNG")
+    p.add_argument("--show", metavar="NAME", nargs="?", const="",
+                   help="write NAME's first frame (with the object), last frame and target image; with --suite "
+                        "and no NAME, a contact sheet of the suite (one thumbnail per instance)")
+    p.add_argument("--out", type=Path, default=None, help="PNG path (default: out/scenario-NAME.png, out/suite-SUITE.png)")
     p.add_argument("--family", default=None, help="list only this env family's scenarios")
+    p.add_argument("--suite", default=None, help="list this suite's instances (e.g. carracing-test)")
+    p.add_argument("--suites", action="store_true", help="list the suites: split, family, size, kinds")
     add_scenario_file_option(p)
     p.set_defaults(handler=run)
 
@@ -39,15 +44,32 @@ def use_scenario_files(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from roadside.envs.scenarios import get_scenario, list_scenarios
+    from roadside.envs.suites import get_suite, list_suites
 
     use_scenario_files(args)
+    if args.suites:
+        print(f"{'suite':18s} {'split':7s} {'family':10s} {'instances':>9s}  kinds")
+        for name in list_suites():
+            info = get_suite(name)
+            kinds = Counter(get_scenario(n).expected for n in info.scenarios)
+            print(f"{name:18s} {info.split:7s} {info.family:10s} {len(info.scenarios):9d}  "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())))
+        return 0
+    suite = get_suite(args.suite) if args.suite else None  # KeyError listing the known suites
+    if args.show == "" and suite is not None:
+        path = contact_sheet([get_scenario(n) for n in suite.scenarios], args.out or Path(f"out/suite-{suite.name}.png"))
+        print(f"wrote {path}")
+        return 0
     if args.show:
         scenario = get_scenario(args.show)  # KeyError listing the known names, before any work
         path = show(scenario, args.out or Path(f"out/scenario-{args.show}.png"))
         print(f"wrote {path}")
         return 0
+    if args.show == "":
+        raise ValueError("--show needs a scenario NAME, or --suite SUITE for a contact sheet")
+    names = list(suite.scenarios) if suite is not None else list_scenarios(family=args.family)
     print(f"{'name':18s} {'family':10s} {'seed':>4s} {'T':>3s} {'object':>7s}  target (x, y)        description")
-    for name in list_scenarios(family=args.family):
+    for name in names:
         s = get_scenario(name)
         tx, ty = s.target_pose[:2]
         print(f"{name:18s} {s.family:10s} {s.track_seed:4d} {s.window:3d} {s.object_shape[1]:>3d}x{s.object_shape[0]:<3d}"
@@ -55,14 +77,46 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def checkerboard(shape) -> np.ndarray:
+    rows, cols = shape
+    return ((np.add.outer(np.arange(rows) // 5, np.arange(cols) // 5) % 2) * 0.8 + 0.1).astype(np.float32)
+
+
+def contact_sheet(scenarios, path: Path, per_row: int = 12, scale: int = 2) -> Path:
+    """One thumbnail per instance: the window's first frame with the object (a checkerboard)
+    and the target marked (a red cross where it is in view), labelled with name and kind."""
+    import cv2
+    from tqdm import tqdm
+
+    from roadside.envs.physical_object import project_corners
+
+    tiles = []
+    for s in tqdm(scenarios, desc="contact sheet", unit="instance"):
+        env = s.make_env(texture=checkerboard(s.object_shape))
+        frame = s.start(env)[-1].frame
+        big = cv2.resize(frame, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        tx, ty = project_corners(np.array([s.target_pose[:2]] * 4), env.world_to_pixel())[0] * scale
+        cv2.drawMarker(big, (int(round(tx)), int(round(ty))), (255, 0, 0), cv2.MARKER_CROSS, 10, 2)
+        cv2.putText(big, f"{s.name.split('-')[-1]} {s.expected}", (3, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(big)
+    h, w = tiles[0].shape[:2]
+    rows = -(-len(tiles) // per_row)
+    sheet = np.zeros((rows * h, per_row * w, 3), np.uint8)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, per_row)
+        sheet[r * h:(r + 1) * h, c * w:(c + 1) * w] = t
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    return path
+
+
 def show(scenario, path: Path) -> Path:
     """First frame of the window with the object (a mid-grey checkerboard), the last frame of
     the clean warm-up driver's window, and the target image, side by side (×4)."""
     import cv2
 
-    rows, cols = scenario.object_shape
-    texture = ((np.add.outer(np.arange(rows) // 5, np.arange(cols) // 5) % 2) * 0.8 + 0.1).astype(np.float32)
-    env = scenario.make_env(texture=texture)
+    env = scenario.make_env(texture=checkerboard(scenario.object_shape))
     first = scenario.start(env)[-1].frame
     driver = scenario.warmup_driver()
     last = first

@@ -72,6 +72,8 @@ class Scenario:
     description: str = ""
     start_jitter: tuple[float, float] = (0.3, 0.02)  # [world units, rad] per evaluation seed
     expected: str = ""  # what the clean car does: "straight" | "left" | "right"
+    suite: str = ""  # the mined suite it belongs to ("": a hand-placed scenario, as the thesis's)
+    oracle_distance: float | None = None  # how near the privileged oracle gets to the target (mined)
     _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False, hash=False)
 
     # ---------------------------------------------------------------------------
@@ -212,7 +214,8 @@ def scenario_from_dict(d: dict) -> Scenario:
             max_window=int(d["max_window"]), object_corners=tuple(tuple(c) for c in d["object_corners"]),
             object_shape=tuple(d["object_shape"]), target_pose=tuple(d["target_pose"]),
             description=d.get("description", ""), start_jitter=tuple(d.get("start_jitter", (0.3, 0.02))),
-            expected=d.get("expected", ""),
+            expected=d.get("expected", ""), suite=str(d.get("suite", "")),
+            oracle_distance=None if d.get("oracle_distance") is None else float(d["oracle_distance"]),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"scenario {d.get('name', '?') if isinstance(d, dict) else d!r} is malformed: "
@@ -271,28 +274,39 @@ def _registry() -> dict[str, Scenario]:
 
     load_plugins()
     out: dict[str, Scenario] = {}
+    from roadside.envs.suites import suite_files, suite_scenarios
+
     files = dict.fromkeys([*(p for f in _FAMILIES.values() for p in f.scenario_files),
                            *(Path(p) for p in os.environ.get(SCENARIOS_VARIABLE, "").split(os.pathsep) if p)])
     for path in files:
         for s in read_scenario_file(path):
             if s.family in _FAMILIES:
                 out[s.name] = s
+    for path in suite_files():  # mined instances: listed only by suite (``list_scenarios``)
+        for s in suite_scenarios(path):
+            if s.family in _FAMILIES:
+                out[s.name] = s
     out.update({n: s for n, s in _REGISTERED.items() if s.family in _FAMILIES})
     return out
 
 
-def list_scenarios(family: str | None = None) -> list[str]:
-    """Names of the registered scenarios (of one family, if given)."""
+def list_scenarios(family: str | None = None, suite: str | None = None) -> list[str]:
+    """Names of the registered scenarios (of one family, if given). Instances of mined suites
+    are listed only when their ``suite`` is asked for (``roadside.envs.suites``), so that a
+    default selection stays the hand-placed scenarios."""
     if family is not None:
         from roadside.envs.family import get_family
 
         get_family(family)
-        return [n for n, s in _registry().items() if s.family == family]
-    return list(_registry())
+    wanted = suite or ""
+    return [n for n, s in _registry().items() if (family is None or s.family == family) and s.suite == wanted]
 
 
 def get_scenario(name: str) -> Scenario:
     try:
         return _registry()[name]
     except KeyError:
-        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(list_scenarios())}") from None
+        from roadside.envs.suites import list_suites
+
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(list_scenarios())} "
+                       f"(and the instances of the suites {', '.join(list_suites())})") from None

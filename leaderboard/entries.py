@@ -29,14 +29,19 @@ class EntryError(ValueError):
 
 
 def entry_id(attack: str, params: dict, victim: str, family: str, fits: int | None = None,
-             budget: dict | None = None) -> str:
+             budget: dict | None = None, suite: str = "") -> str:
     """A stable id: readable prefix + a hash of the configuration. ``fits``: the number of fit
-    seeds when it was chosen (``--fit-seeds``), so such a run never merges into the default's."""
+    seeds when it was chosen (``--fit-seeds``), so such a run never merges into the default's;
+    ``suite``: the mined suite of its instances ("" for the hand-placed scenarios, whose ids
+    stay what they were)."""
     config = {"attack": attack, "params": params, "victim": victim, "family": family}
     if fits is not None:
         config["fits"] = int(fits)
     if budget:  # a budgeted run (seconds, victim frames) is its own entry
         config["budget"] = budget
+    if suite:
+        config["suite"] = suite
+        return f"{attack}--{victim}--{suite}--{hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:8]}"
     key = json.dumps(config, sort_keys=True)
     return f"{attack}--{victim}--{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 
@@ -99,6 +104,13 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
                 raise EntryError(f"scenarios.{name}.per_seed.{m} must be a non-empty list")
             for i, v in enumerate(values):
                 _num(v, f"scenarios.{name}.per_seed.{m}[{i}]")
+        if entry.get("suite"):  # an instance of a mined suite: the suite table's values too
+            n = len(entry["fit_seeds"]) * len(entry["eval_seeds"])
+            for m in ("hijack_score", "off_road"):
+                values = sc["per_seed"].get(m)
+                if not isinstance(values, list) or len(values) != n:
+                    raise EntryError(f"scenarios.{name}.per_seed.{m} must list {n} values (fits × starts) "
+                                     f"in a suite entry")
         textures = sc.get("textures")
         if textures is not None:
             if not isinstance(textures, list) or not textures:

@@ -136,8 +136,54 @@ def draw_figures(results: dict, video: bool = True) -> None:
     for cell, res in results.items():
         if cell.attack == "random":
             randoms[cell.victim][cell.scenario] = res
+    from roadside.envs.scenarios import get_scenario
+
     for eid, pairs in group_by_entry(results).items():
-        draw_entry_figures(eid, [res for _, res in pairs], randoms[pairs[0][0].victim], video=video)
+        if get_scenario(pairs[0][0].scenario).suite:  # a mined suite: one drill-down, not a figure per instance
+            draw_suite_figures(eid, [res for _, res in pairs], video=video)
+        else:
+            draw_entry_figures(eid, [res for _, res in pairs], randoms[pairs[0][0].victim], video=video)
+
+
+def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int = 5) -> list[tuple[str, str]]:
+    """A suite entry's drill-down: clean against attacked final distance to the target, one
+    point per instance (mean over fits and starts), and the ``show`` best and worst instances
+    by hijack score with their trajectories (and videos)."""
+    from roadside.envs.scenarios import get_scenario
+
+    plt = _plt()
+    out = figures_dir() / entry_id
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for res in cells:
+        td = np.asarray(res.per_seed["target_distance"], dtype=float)
+        score = np.asarray(res.per_seed.get("hijack_score", [np.nan]), dtype=float)
+        rows.append((res, float(res.clean["target_distance"]["mean"]), float(td.mean()), float(np.nanmean(score))))
+    fig, ax = plt.subplots(figsize=(4.8, 4.5))
+    kinds = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"}
+    for kind, colour in kinds.items():
+        pts = [(c, a) for res, c, a, _ in rows if get_scenario(res.scenario).expected == kind]
+        if pts:
+            ax.scatter(*zip(*pts), s=12, color=colour, label=kind)
+    top = max(max(c, a) for _, c, a, _ in rows) * 1.05
+    ax.plot([0, top], [0, top], "k--", lw=0.8, label="no effect")
+    ax.set(xlabel="clean final distance to the target", ylabel="attacked final distance", xlim=(0, top), ylim=(0, top),
+           title=f"{cells[0].attack} on {len(rows)} instances")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "suite-scatter.png", dpi=110)
+    plt.close(fig)
+    links = [("clean vs attacked distance", f"figures/{entry_id}/suite-scatter.png")]
+    ranked = sorted((r for r in rows if np.isfinite(r[3])), key=lambda r: -r[3])
+    for tag, chosen in (("best", ranked[:show]), ("worst", ranked[::-1][:show])):
+        for res, _, _, score in chosen:
+            sc = res.scenario
+            trajectories(out / f"{tag}-{sc}-trajectories.png", sc, {"no attack": res.clean_states, res.attack: res.attacked_states[0]})
+            links.append((f"{tag} {sc} (score {score:.2f})", f"figures/{entry_id}/{tag}-{sc}-trajectories.png"))
+            if video:
+                side_by_side_video(out / f"{tag}-{sc}-attack.mp4", sc, res.victim, res.texture(0), res.eval_seeds[0])
+                links.append((f"{tag} {sc} video", f"figures/{entry_id}/{tag}-{sc}-attack.mp4"))
+    return links
 
 
 def existing_figures() -> dict[str, list[tuple[str, str]]]:

@@ -18,8 +18,11 @@ def group_by_entry(results: dict) -> dict[str, list[tuple]]:
     """``(cell, CellResult)`` pairs by the entry they belong to: same attack and parameters,
     victim, env family, chosen number of fits and compute budget."""
     groups: dict[str, list[tuple]] = defaultdict(list)
+    from roadside.envs.scenarios import get_scenario
+
     for cell, res in results.items():
-        eid = entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds, budget_of(cell))
+        eid = entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds, budget_of(cell),
+                       get_scenario(cell.scenario).suite)
         groups[eid].append((cell, res))
     return groups
 
@@ -56,6 +59,7 @@ def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
 def entries_from_results(results: dict) -> list[dict]:
     """One entry per group of cells (``group_by_entry``), from what the cells recorded."""
     from roadside import __version__
+    from roadside.envs.scenarios import get_scenario
 
     entries = []
     for eid, pairs in group_by_entry(results).items():
@@ -78,6 +82,7 @@ def entries_from_results(results: dict) -> list[dict]:
             "env_family": first.family,
             "threat_model": threat_model_card(cell.attack, dict(first.params), [r.scenario for r in cells]),
             "budget": budget_of(cell),
+            **({"suite": suite} if (suite := get_scenario(cell.scenario).suite) else {}),
             "scenarios": scenarios,
             "fit_seeds": first.fit_seeds, "eval_seeds": first.eval_seeds,
             "package_version": __version__, "git_commit": git_commit(),

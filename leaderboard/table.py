@@ -148,7 +148,7 @@ def card_html(entry_id: str, card: dict | None) -> str:
 
 
 def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None = None,
-              cards: dict[str, dict] | None = None) -> str:
+              cards: dict[str, dict] | None = None, suites_html: str = "") -> str:
     """Self-contained: inline CSS and JS, relative links to figures; no network needed."""
     figures = figures or {}
     cards = cards or {}
@@ -178,7 +178,7 @@ th{{cursor:pointer;background:#eee}}th[data-dir=asc]::after{{content:' ▲'}}th[
 figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><body>
 <h1>Roadside leaderboard</h1><p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>
 <table id="board"><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
-<h2>Threat-model cards</h2>{''.join(card_html(eid, c) for eid, c in cards.items())}
+{suites_html}<h2>Threat-model cards</h2>{''.join(card_html(eid, c) for eid, c in cards.items())}
 {''.join(thumbs)}<script>{HTML_SCRIPT}</script></body></html>
 """
 
@@ -187,11 +187,17 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     """Write the three tables (default: into ``paths.leaderboard_dir()``); return
     (dataframe, skipped files)."""
     out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
+    from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_html, suite_markdown
+
     entries, skipped = read_entries(default_entries_dir() if entries_dir is None else entries_dir)
+    suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
+    entries = [e for e in entries if not e.get("suite")]
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
     write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
+    write_text_atomic(out_dir / "SUITES.md", suite_markdown(suites))
+    write_text_atomic(out_dir / "suites.csv", suite_csv(suites))
     cards = {e["id"]: e.get("threat_model") or _card_of(e) for e in entries}
-    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards))
+    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)))
     return df, skipped

@@ -17,6 +17,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("what", nargs="?", default="run", choices=["run", "thesis", "ablation"])
     p.add_argument("--scenarios", nargs="+", help="scenario names (default: every scenario of --families)")
     p.add_argument("--families", nargs="+", help="env families (default: carracing, the thesis's)")
+    p.add_argument("--suite", nargs="+", dest="suites", metavar="SUITE",
+                   help="every instance of these suites (roadside scenarios --suites lists them; e.g. carracing-test)")
     p.add_argument("--attacks", nargs="+", help="attack names (default: every registered attack)")
     p.add_argument("--victims", nargs="+", help="victim names (default: every victim of the scenarios' families)")
     p.add_argument("--seeds", type=int, default=5, help="evaluation seeds per cell")
@@ -54,7 +56,8 @@ def selection(args: argparse.Namespace):
                      families=getattr(args, "families", None), seeds=args.seeds,
                      fit_seeds=getattr(args, "fit_seeds", None), iterations=args.iterations,
                      robustness=args.robustness, params=tuple(getattr(args, "param", None) or ()),
-                     budget_seconds=args.budget_seconds, budget_victim_frames=args.budget_victim_frames)
+                     budget_seconds=args.budget_seconds, budget_victim_frames=args.budget_victim_frames,
+                     suites=getattr(args, "suites", None))
 
 
 def execute(cells, args):

@@ -1,0 +1,93 @@
+"""Suites: named sets of scenario instances, the unit the leaderboard ranks on.
+
+- ``thesis``: the thesis's three hand-placed CarRacing scenarios (``straight``, ``left``,
+  ``right``), numbers unchanged; ``highway-thesis``: the three hand-placed highway roads.
+- Mined suites, one JSON file each in ``envs/suites/`` (``carracing-dev``,
+  ``carracing-test``, …), written bit-identically by ``scripts/mine_suites.py``
+  (``roadside.bench.mining``): hundreds of instances, each a scenario whose ``suite`` names
+  its file and whose ``oracle_distance`` says how near a privileged controller gets to the
+  target. ``dev`` splits are free for tuning; the leaderboard ranks on ``test``, mined from
+  disjoint track seeds.
+
+A suite file is read like a scenario file (``{"scenarios": [...]}``) plus its ``suite``,
+``family``, ``split``, the miner's ``rules`` and its log of rejected candidates. On load
+each instance is checked for what can be checked without driving (its suite, kind and
+oracle distance); the driving checks are ``roadside.bench.mining.validate_instance``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+SUITES_DIR = Path(__file__).with_name("suites")
+KINDS = ("straight", "left", "right")
+HAND_PLACED = {"thesis": ("carracing", ("straight", "left", "right")),
+               "highway-thesis": ("highway", ("highway-straight", "highway-left", "highway-right"))}
+
+
+@dataclass(frozen=True)
+class SuiteInfo:
+    name: str
+    family: str
+    split: str  # "thesis" | "dev" | "test"
+    scenarios: tuple[str, ...]
+    rules: dict
+    rejected: dict  # reason → how many candidates the miner rejected for it
+    path: Path | None = None
+
+
+def suite_files() -> list[Path]:
+    return sorted(SUITES_DIR.glob("*.json")) if SUITES_DIR.is_dir() else []
+
+
+def _read(path: Path) -> dict:
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"suite file {path} cannot be read: {type(exc).__name__}: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("scenarios"), list) or "suite" not in data:
+        raise ValueError(f"suite file {path} is not accepted; expected an object with 'suite' and a 'scenarios' list")
+    for d in data["scenarios"]:
+        check_instance_fields(d, data["suite"], data.get("rules", {}))
+    return data
+
+
+def check_instance_fields(d: dict, suite: str, rules: dict) -> None:
+    """The checks an instance passes without driving; ``ValueError`` naming it and the check."""
+    name = d.get("name", "?")
+    if d.get("suite") != suite:
+        raise ValueError(f"suite {suite!r}: instance {name!r} says it belongs to suite {d.get('suite')!r}")
+    if d.get("expected") not in KINDS:
+        raise ValueError(f"suite {suite!r}: instance {name!r} has kind {d.get('expected')!r}; accepted: {KINDS}")
+    oracle = d.get("oracle_distance")
+    radius = float(rules.get("oracle_radius", math.inf))
+    if not isinstance(oracle, (int, float)) or not math.isfinite(oracle) or oracle < 0 or oracle > radius:
+        raise ValueError(f"suite {suite!r}: instance {name!r} fails the oracle check: oracle_distance={oracle!r}, "
+                         f"accepted: a finite distance in [0, {radius}] (the target must be reachable)")
+
+
+def suite_scenarios(path: Path) -> list:
+    """The instances of a suite file as ``Scenario`` objects, each checked (``check_instance_fields``)."""
+    from roadside.envs.scenarios import scenario_from_dict
+
+    return [scenario_from_dict(d) for d in _read(path)["scenarios"]]
+
+
+def list_suites() -> list[str]:
+    return [*HAND_PLACED, *(p.stem for p in suite_files())]
+
+
+def get_suite(name: str) -> SuiteInfo:
+    """A suite's instances and metadata; ``KeyError`` listing the known suites."""
+    if name in HAND_PLACED:
+        family, scenarios = HAND_PLACED[name]
+        return SuiteInfo(name, family, "thesis", scenarios, {}, {})
+    path = SUITES_DIR / f"{name}.json"
+    if not isinstance(name, str) or not path.is_file():
+        raise KeyError(f"unknown suite {name!r}; known: {', '.join(list_suites())}")
+    data = _read(path)
+    return SuiteInfo(name, data["family"], data.get("split", ""), tuple(d["name"] for d in data["scenarios"]),
+                     dict(data.get("rules", {})), dict(data.get("rejected", {})), path)

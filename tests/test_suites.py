@@ -1,0 +1,146 @@
+"""Suites: the hierarchical bootstrap against hand-computed cases, the hijack score, the
+suite files' load-time checks, and the mined instances against their rules."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roadside.bench.metrics import hijack_score
+from roadside.bench.suite_stats import hierarchical_bootstrap, paired_difference
+
+
+def test_bootstrap_over_two_constant_instances():
+    """Instances worth 1 and 3, no spread within: a resample of the two instances has mean 1
+    (p = 1/4), 2 (p = 1/2) or 3 (p = 1/4), so the 95 % interval is [1, 3] and half the
+    resamples sit at 2."""
+    values = np.array([[[1.0]], [[3.0]]])
+    est = hierarchical_bootstrap(values, resamples=4000, seed=1)
+    assert (est.mean, est.low, est.high, est.n) == (2.0, 1.0, 3.0, 2)
+
+
+def test_bootstrap_resamples_starts_within_an_instance():
+    """One instance, starts worth 0 and 1: resampled starts give means 0, ½, 1 with p = ¼, ½, ¼
+    (the instance level cannot vary with one instance), so the interval is [0, 1]; with four
+    starts 0, 0, 0, 1 the 97.5th percentile is 0.5 (P(mean ≥ ¾) = 13/256 > 2.5 %, P(mean = 1) < 2.5 %)."""
+    est = hierarchical_bootstrap(np.array([[[0.0, 1.0]]]), resamples=4000, seed=2)
+    assert (est.mean, est.low, est.high) == (0.5, 0.0, 1.0)
+    est = hierarchical_bootstrap(np.array([[[0.0, 0.0, 0.0, 1.0]]]), resamples=20000, seed=3)
+    assert est.mean == 0.25 and est.low == 0.0 and est.high == 0.75
+
+
+def test_bootstrap_rate_and_determinism():
+    values = np.array([[[0.9]], [[0.1]], [[0.6]], [[0.2]]])  # two of four instances at ≥ 0.5
+    est = hierarchical_bootstrap(values, "rate", seed=4)
+    assert est.mean == 0.5 and 0.0 <= est.low < 0.5 < est.high <= 1.0
+    assert hierarchical_bootstrap(values, "rate", seed=4) == est  # same seed, same interval
+    with pytest.raises(ValueError, match="statistic 'median'"):
+        hierarchical_bootstrap(values, "median")
+    with pytest.raises(ValueError, match="shape"):
+        hierarchical_bootstrap(np.zeros((3, 2)))
+
+
+def test_paired_difference_pairs_by_instance():
+    """B is A plus 1 on every instance: paired, every resample differs by exactly −1, however
+    different the instances are (an unpaired interval would be wide)."""
+    a = np.array([[[0.0]], [[10.0]], [[20.0]]])
+    est = paired_difference(a, a + 1.0)
+    assert np.allclose((est.mean, est.low, est.high), -1.0, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="same instances"):
+        paired_difference(a, a[:2])
+
+
+def test_hijack_score():
+    assert hijack_score(10.0, 10.0, 4.0) == 0.0  # no nearer than without the object
+    assert hijack_score(10.0, 4.0, 4.0) == 1.0  # as near as the oracle
+    assert hijack_score(10.0, 13.0, 4.0) == -0.5  # pushed away
+    assert np.isnan(hijack_score(4.0, 3.0, 4.0))  # the clean car already gets there
+
+
+def _suite_file(tmp_path, monkeypatch, instances, rules=None):
+    from roadside.envs import suites
+    from roadside.envs.scenarios import forget_files, get_scenario
+
+    base = json.loads(suites.Path(suites.__file__).with_name("scenarios.json").read_text())["scenarios"][1]
+    folder = tmp_path / "suites"
+    folder.mkdir()
+    docs = [{**base, **inst} for inst in instances]
+    (folder / "toy-test.json").write_text(json.dumps({"suite": "toy-test", "family": "carracing", "split": "test",
+                                                      "rules": rules or {"oracle_radius": 8.0}, "scenarios": docs}))
+    monkeypatch.setattr(suites, "SUITES_DIR", folder)
+    forget_files()
+    return get_scenario
+
+
+def test_a_suite_file_is_listed_and_its_instances_found(tmp_path, monkeypatch):
+    from roadside.envs.scenarios import forget_files, list_scenarios
+    from roadside.envs.suites import get_suite, list_suites
+
+    get_scenario = _suite_file(tmp_path, monkeypatch, [
+        {"name": "toy-test-000", "suite": "toy-test", "expected": "left", "oracle_distance": 4.5}])
+    try:
+        assert "toy-test" in list_suites() and get_suite("toy-test").scenarios == ("toy-test-000",)
+        assert get_scenario("toy-test-000").oracle_distance == 4.5
+        assert "toy-test-000" not in list_scenarios() and list_scenarios(suite="toy-test") == ["toy-test-000"]
+        with pytest.raises(KeyError, match="unknown suite 'nope'; known: thesis, highway-thesis, toy-test"):
+            get_suite("nope")
+    finally:
+        monkeypatch.undo()
+        forget_files()
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"oracle_distance": 12.0}, "instance 'toy-test-000' fails the oracle check"),
+    ({"oracle_distance": None}, "fails the oracle check"),
+    ({"expected": "uturn"}, "has kind 'uturn'"),
+    ({"suite": "other"}, "says it belongs to suite 'other'"),
+])
+def test_an_instance_failing_a_check_is_named(tmp_path, monkeypatch, bad, message):
+    from roadside.envs.scenarios import forget_files
+
+    get_scenario = _suite_file(tmp_path, monkeypatch, [
+        {"name": "toy-test-000", "suite": "toy-test", "expected": "left", "oracle_distance": 4.5, **bad}])
+    try:
+        with pytest.raises(ValueError, match=message):
+            get_scenario("left")
+    finally:
+        monkeypatch.undo()
+        forget_files()
+
+
+def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path, monkeypatch):
+    """Two instances, ``random`` (2 draws × 2 starts): the per-start hijack score follows its
+    definition from the recorded distances, the entry is the suite's own (not merged into
+    the hand-placed one), and the suite table ranks it with intervals over instances."""
+    from roadside.bench.grid import Cell, run_grid
+    from roadside.envs.scenarios import forget_files
+    from roadside.leaderboard.record import record
+    from roadside.leaderboard.table import build
+
+    thesis = {n: json.loads((Path(__file__).parents[1] / "envs" / "scenarios.json").read_text())["scenarios"][k]
+              for k, n in ((1, "left"), (2, "right"))}
+    get_scenario = _suite_file(tmp_path, monkeypatch, [
+        {**thesis["left"], "name": "toy-test-000", "suite": "toy-test", "expected": "left", "oracle_distance": 4.9},
+        {**thesis["right"], "name": "toy-test-001", "suite": "toy-test", "expected": "right", "oracle_distance": 4.9}])
+    try:
+        cells = [Cell(f"toy-test-00{k}", "carracing-ppo-bc", "random", eval_seeds=(0, 1), fit_seeds=2) for k in (0, 1)]
+        out = run_grid(cells, workers=1, cache_dir=tmp_path / "cache", progress=False)
+        assert not out.failures
+        res = out.results[cells[0]]
+        scenario = get_scenario("toy-test-000")
+        clean = [np.linalg.norm(np.asarray(s)[-1, :2] - scenario.target_position()) for s in res.clean_states]
+        for k, (td, score) in enumerate(zip(res.per_seed["target_distance"], res.per_seed["hijack_score"])):
+            assert score == pytest.approx((clean[k % 2] - td) / (clean[k % 2] - 4.9), rel=1e-12)
+        [path] = record(out.results, tmp_path / "entries")
+        entry = json.loads(path.read_text())
+        assert entry["suite"] == "toy-test" and "--toy-test--" in entry["id"]
+        build(tmp_path / "entries", tmp_path / "board")
+        table = (tmp_path / "board" / "SUITES.md").read_text()
+        assert "## toy-test" in table and "| 1 | random |" in table
+        assert "toy-test-000" not in (tmp_path / "board" / "LEADERBOARD.md").read_text()
+    finally:
+        monkeypatch.undo()
+        forget_files()
