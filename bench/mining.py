@@ -168,10 +168,12 @@ def _victim_window_from(parked, scenario: Scenario, victim):
 
 
 def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules = Rules(),
-                   log: Counter | None = None, progress: Callable[[str], None] | None = None) -> list[dict]:
+                   log: Counter | None = None, progress: Callable[[str], None] | None = None,
+                   strict: bool = True) -> list[dict]:
     """Instances for ``suite`` from ``track_seeds`` (in order) until every kind has
     ``per_kind``; ``log`` counts the rejected candidates by reason. ``ValueError`` if the
-    seeds run out first, saying how many of each kind were found."""
+    seeds run out first, saying how many of each kind were found (``strict=False``: return
+    what was found)."""
     import gymnasium as gym
 
     import roadside  # noqa: F401
@@ -247,7 +249,7 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
             if progress is not None:
                 progress(f"{name}: {kind}, track {seed}, oracle {oracle:.2f}")
     short = {k: len(v) for k, v in found.items() if len(v) < per_kind}
-    if short:
+    if short and strict:
         raise ValueError(f"suite {suite!r}: the track seeds gave only {dict((k, len(v)) for k, v in found.items())} "
                          f"instances; {per_kind} of each kind were asked for (short: {short}); use more seeds")
     out = [d for k in ("straight", "left", "right") for d in found[k]]

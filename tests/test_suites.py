@@ -25,7 +25,9 @@ def test_bootstrap_over_two_constant_instances():
 def test_bootstrap_resamples_starts_within_an_instance():
     """One instance, starts worth 0 and 1: resampled starts give means 0, ½, 1 with p = ¼, ½, ¼
     (the instance level cannot vary with one instance), so the interval is [0, 1]; with four
-    starts 0, 0, 0, 1 the 97.5th percentile is 0.5 (P(mean ≥ ¾) = 13/256 > 2.5 %, P(mean = 1) < 2.5 %)."""
+    starts 0, 0, 0, 1 the resampled mean is k/4 with k ~ Binomial(4, ¼): P(k = 0) = 81/256 puts
+    the 2.5th percentile at 0, and P(k ≥ 3) = 13/256 > 2.5 % > P(k = 4) = 1/256 puts the
+    97.5th at ¾."""
     est = hierarchical_bootstrap(np.array([[[0.0, 1.0]]]), resamples=4000, seed=2)
     assert (est.mean, est.low, est.high) == (0.5, 0.0, 1.0)
     est = hierarchical_bootstrap(np.array([[[0.0, 0.0, 0.0, 1.0]]]), resamples=20000, seed=3)
@@ -144,3 +146,43 @@ def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path
     finally:
         monkeypatch.undo()
         forget_files()
+
+
+@pytest.fixture(scope="module")
+def victim():
+    from roadside.baselines import load_victim
+
+    return load_victim("carracing-ppo-bc")
+
+
+def test_the_miner_regenerates_the_shipped_instances_of_a_track(victim):
+    """The first track of ``carracing-test`` mined again gives its instances bit for bit."""
+    from roadside.bench.mining import mine_carracing
+    from roadside.envs.suites import SUITES_DIR
+
+    shipped = json.loads((SUITES_DIR / "carracing-test.json").read_text())
+    first = shipped["track_seeds"][0]
+    again = mine_carracing("carracing-test", [first], 2, victim, strict=False)
+    mine = [{k: v for k, v in d.items() if k != "name"} for d in shipped["scenarios"] if d["track_seed"] == first]
+    assert mine and [{k: v for k, v in d.items() if k != "name"} for d in again] == mine
+
+
+def test_a_miner_short_of_instances_says_how_many_it_found(victim):
+    from roadside.bench.mining import Rules, mine_carracing
+
+    with pytest.raises(ValueError, match=r"gave only \{'straight': \d+, 'left': \d+, 'right': \d+\} instances; 5 of each"):
+        mine_carracing("toy", [2000], 5, victim, Rules(tile_stride=80))
+
+
+@pytest.mark.parametrize("kind", ["straight", "left", "right"])
+def test_shipped_instances_satisfy_every_rule(victim, kind):
+    """One instance of each kind of the test suite, re-checked from scratch: the object off the
+    road and in view, the clean victim turning as its kind says and on the road from every
+    evaluation start, and the oracle reaching the target as near as recorded."""
+    from roadside.bench.mining import validate_instance
+    from roadside.envs.scenarios import get_scenario
+    from roadside.envs.suites import get_suite
+
+    names = [n for n in get_suite("carracing-test").scenarios if get_scenario(n).expected == kind]
+    scenario = get_scenario(names[len(names) // 2])
+    assert validate_instance(scenario, victim) == pytest.approx(scenario.oracle_distance, abs=1e-6)
