@@ -31,7 +31,8 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
             continue
         row = {"suite": e["suite"], "id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
                "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
-                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])),
+                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])
+                                   + [f"budget {k}={v:g}" for k, v in sorted((e.get("budget") or {}).items())]),
                "victim": e["victim"]["name"], "instances": len(e["scenarios"]),
                "cost": cost_text([d["compute"] for d in e["scenarios"].values() if d.get("compute")])}
         for metric, statistic, label in COLUMNS:

@@ -30,7 +30,8 @@ def frame(entries: list[dict]) -> pd.DataFrame:
     for e in entries:
         row = {"id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
                "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
-                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])),
+                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])
+                                   + [f"budget {k}={v:g}" for k, v in sorted((e.get("budget") or {}).items())]),
                "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
         for sc, data in e["scenarios"].items():
             for m in METRICS:

@@ -205,3 +205,15 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     png = cv2.imread(str(tmp_path / "e" / f"{scenario}-trajectories.png"))
     assert png is not None and png.std() > 10  # a drawn figure, not a blank canvas
     assert (tmp_path / "e" / f"{scenario}-attack.mp4").stat().st_size > 1000
+
+
+def test_an_iterations_budget_is_marked_in_the_entry_id():
+    """``--iterations 30`` cuts a 1000-iteration attack short: its entry says so and is its own;
+    at the defaults (or with the attack's own ``iterations`` set) there is no budget."""
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.record import budget_of
+
+    assert budget_of(Cell("left", "carracing-ppo-bc", "targeted", iterations=30)) == {"iterations": 30}
+    assert budget_of(Cell("left", "carracing-ppo-bc", "targeted")) is None
+    assert budget_of(Cell("left", "carracing-ppo-bc", "targeted", (("iterations", 30),), iterations=1000)) is None
+    assert budget_of(Cell("left", "carracing-ppo-bc", "random", iterations=30)) is None  # random does not iterate
