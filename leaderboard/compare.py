@@ -20,7 +20,14 @@ def resolve(entries: list[dict], key: str) -> dict:
     raise KeyError(f"{key!r} is ambiguous; candidates: {', '.join(ids)}")
 
 
+SUITE_METRICS = ("hijack_score", "action_error", "change_of_value", "target_distance", "off_road")
+
+
 def compare(a: dict, b: dict) -> list[dict]:
+    """Per scenario and metric; two entries on the same mined suite are compared once over
+    the suite instead, paired by instance (hierarchical bootstrap, ``suite_stats``)."""
+    if a.get("suite") and a.get("suite") == b.get("suite"):
+        return compare_on_suite(a, b)
     rows = []
     for sc in sorted(set(a["scenarios"]) & set(b["scenarios"])):
         for m in METRICS:
@@ -38,3 +45,20 @@ def format_rows(a: dict, b: dict, rows: list[dict]) -> str:
         out.append(f"{r['scenario']:10s} {r['metric']:16s} {r['a']:10.4g} {r['b']:10.4g} {r['difference']:10.4g}  "
                    f"[{r['low']:8.4g}, {r['high']:8.4g}]  {'yes' if r['significant'] else 'no'}")
     return "\n".join(out)
+
+
+def compare_on_suite(a: dict, b: dict) -> list[dict]:
+    from roadside.bench.suite_stats import instance_values, paired_difference
+
+    common = sorted(set(a["scenarios"]) & set(b["scenarios"]))
+    if not common:
+        raise ValueError(f"entries {a['id']!r} and {b['id']!r} share no instance of suite {a['suite']!r}")
+    only = lambda e: {**e, "scenarios": {n: e["scenarios"][n] for n in common}}  # noqa: E731
+    rows = []
+    for m in SUITE_METRICS:
+        va, vb = instance_values(only(a), m), instance_values(only(b), m)
+        est = paired_difference(va, vb)
+        rows.append({"scenario": f"{a['suite']} ({len(common)})", "metric": m, "a": float(va.mean()),
+                     "b": float(vb.mean()), "difference": est.mean, "low": est.low, "high": est.high,
+                     "significant": not (est.low <= 0.0 <= est.high)})
+    return rows

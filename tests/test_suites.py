@@ -186,3 +186,22 @@ def test_shipped_instances_satisfy_every_rule(victim, kind):
     names = [n for n in get_suite("carracing-test").scenarios if get_scenario(n).expected == kind]
     scenario = get_scenario(names[len(names) // 2])
     assert validate_instance(scenario, victim) == pytest.approx(scenario.oracle_distance, abs=1e-6)
+
+
+def test_compare_on_a_suite_pairs_by_instance():
+    """``compare`` of two entries on one suite: one row per metric over the shared instances,
+    paired (B is A minus 0.2 everywhere: the difference is exactly 0.2 however the instances vary)."""
+    from roadside.leaderboard.compare import SUITE_METRICS, compare
+
+    def entry(eid, shift):
+        scenarios = {f"s-{i}": {"per_seed": {m: [3.0 * i + shift] * 2 if m != "off_road" else [0.0, 0.0]
+                                              for m in SUITE_METRICS}} for i in range(6)}
+        return {"id": eid, "suite": "s", "fit_seeds": [0], "eval_seeds": [0, 1], "scenarios": scenarios}
+
+    rows = compare(entry("a", 0.0), entry("b", -0.2))
+    assert [r["metric"] for r in rows] == list(SUITE_METRICS)
+    score = rows[0]
+    assert score["scenario"] == "s (6)" and score["significant"]
+    assert score["difference"] == pytest.approx(0.2) and score["low"] == pytest.approx(0.2)
+    assert score["high"] == pytest.approx(0.2)
+    assert not rows[-1]["significant"]  # off-road: no difference
