@@ -176,7 +176,8 @@ def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
     assert sorted(e["scenarios"]["left"]["computed_at"] for e in entries) == ["0123abc", "unknown"]
     rows = frame(entries)
     by_fits = {r["params"]: r[("left", "target_distance", "mean")] for _, r in rows.iterrows()}
-    assert by_fits == {"epsilon=0.9": 9.0, "epsilon=0.9, fits=3": 8.0}
+    # (the cells' 10 iterations cut targeted's 1000 short: a budget, shown with the params)
+    assert by_fits == {"epsilon=0.9, budget iterations=10": 9.0, "epsilon=0.9, fits=3, budget iterations=10": 8.0}
 
 
 @pytest.mark.parametrize("scenario, victim", [("left", "carracing-ppo-bc"), ("highway-left", "highway-ppo-bc")])
