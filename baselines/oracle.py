@@ -20,11 +20,9 @@ import math
 
 import numpy as np
 
-from roadside.baselines.expert import read_agent_state
+from roadside.baselines.expert import _MAX_WHEEL_ANGLE, _WHEELBASE, read_agent_state
 
 ORACLE_RADIUS = 8.0  # [world units] the oracle must end this near the target (two car lengths)
-_WHEELBASE = (80 + 82) * 0.02
-_MAX_WHEEL_ANGLE = 0.4
 DT = 1.0 / 50  # CarRacing's (and HighwayRoad's) step
 
 

@@ -175,11 +175,12 @@ DEFAULT_BATCH = 16  # fits of a batch at most: past it the lockstep pass gains l
 
 def _fits_per_cell(cell: Cell) -> int:
     from roadside.attacks import get_attack_class
+    from roadside.bench.harness import default_fit_seeds
 
     if cell.fit_seeds is not None:
         return max(1, int(cell.fit_seeds))
     try:
-        return max(1, int(get_attack_class(cell.attack).fit_seeds))
+        return max(1, default_fit_seeds(get_attack_class(cell.attack)))
     except Exception:  # an unknown attack fails in its worker, with its error
         return 1
 

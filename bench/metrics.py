@@ -104,6 +104,6 @@ def hijack_score(d_clean: float, d_attacked: float, d_oracle: float) -> float:
 
 def left_road(positions, road) -> float:
     """1.0 if any of the window's positions ``(T + 1, 2)`` is off the road polygons, else 0.0."""
-    from roadside.bench.mining import points_on_road
+    from roadside.envs.geometry import points_on_road
 
     return 0.0 if points_on_road(np.asarray(positions)[:, :2], road).all() else 1.0

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from roadside.envs.physical_object import project_corners
+from roadside.envs.geometry import points_on_road
 from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, Scenario, scenario_from_dict
 
 
@@ -91,16 +91,6 @@ def overlaps(poly: np.ndarray, road: np.ndarray, margin: float = 0.5) -> bool:
     from roadside.envs.geometry import convex_overlap
 
     return bool(convex_overlap(poly, road, margin=margin).any())
-
-
-def points_on_road(points: np.ndarray, road: np.ndarray) -> np.ndarray:
-    """Whether each point ``(N, 2)`` lies in one of the convex road polygons ``(K, V, 2)``."""
-    p = np.asarray(points, dtype=np.float64)[:, None, None, :]  # (N, 1, 1, 2)
-    a = road[None]  # (1, K, V, 2)
-    b = np.roll(road, -1, axis=1)[None]
-    cross = (b[..., 0] - a[..., 0]) * (p[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (p[..., 0] - a[..., 0])
-    inside = (cross >= 0).all(-1) | (cross <= 0).all(-1)  # (N, K)
-    return inside.any(-1)
 
 
 def place(road: np.ndarray, states, cams, side: int, rules: Rules):

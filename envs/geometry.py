@@ -23,3 +23,13 @@ def convex_overlap(poly: np.ndarray, others: np.ndarray, margin: float = 0.0) ->
     pb = np.einsum("kvd,kad->kva", others, axes)
     gap = np.maximum(pb.min(axis=1) - pa.max(axis=1), pa.min(axis=1) - pb.max(axis=1))
     return gap.max(axis=1) < margin
+
+
+def points_on_road(points: np.ndarray, road: np.ndarray) -> np.ndarray:
+    """Whether each point ``(N, 2)`` lies in one of the convex road polygons ``(K, V, 2)``."""
+    p = np.asarray(points, dtype=np.float64)[:, None, None, :]  # (N, 1, 1, 2)
+    a = road[None]  # (1, K, V, 2)
+    b = np.roll(road, -1, axis=1)[None]
+    cross = (b[..., 0] - a[..., 0]) * (p[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (p[..., 0] - a[..., 0])
+    inside = (cross >= 0).all(-1) | (cross <= 0).all(-1)  # (N, K)
+    return inside.any(-1)

@@ -23,7 +23,7 @@ import numpy as np
 
 import roadside  # noqa: F401
 from roadside.baselines.expert import CarRacingExpert
-from roadside.envs.geometry import convex_overlap
+from roadside.bench.mining import overlaps, quad
 from roadside.envs.physical_object import project_corners
 from roadside.envs.scenarios import SCENARIO_FILE, VIEW_COLS, VIEW_ROWS
 
@@ -50,14 +50,6 @@ def run(env, start_tile: int):
     return (x, y, beta), states, cams
 
 
-def quad(center, heading, width, height):
-    fwd = np.array([-math.sin(heading), math.cos(heading)])
-    right = np.array([math.cos(heading), math.sin(heading)])
-    c = np.asarray(center)
-    return np.array([c - right * width / 2 + fwd * height / 2, c + right * width / 2 + fwd * height / 2,
-                     c + right * width / 2 - fwd * height / 2, c - right * width / 2 - fwd * height / 2])
-
-
 def in_view(corners, cams) -> float:
     """The smallest margin (px) of the corners inside the view over the window; < 0 outside."""
     margin = np.inf
@@ -69,7 +61,7 @@ def in_view(corners, cams) -> float:
 
 def on_road(env, poly) -> bool:
     road = np.concatenate([env.track_data.tiles, env.track_data.borders])
-    return bool(convex_overlap(poly, road, margin=0.5).any())  # keep half a unit off the road
+    return overlaps(poly, road, margin=0.5)  # keep half a unit off the road
 
 
 def place(env, kind, states, cams):
