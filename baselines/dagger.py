@@ -118,6 +118,11 @@ class Course:
     """``(env, seed) -> options`` of ``env.reset(seed=seed, options=...)``"""
     finished: Callable[[dict], bool] | None = None
     """``info`` of an episode's last step -> whether it reached its end; None: not reported"""
+    dress: Callable[[gym.Env, np.random.Generator], None] | None = None
+    """``(env, rng)``, right after every reset: changes the world (e.g. the defended victims'
+    roadside objects, :mod:`roadside.baselines.defence`); None: the env as it is"""
+    after_round: Callable[[Any, int], None] | None = None
+    """``(policy, round)``, after each round's training (e.g. refit attacks against it)"""
 
 
 # --------------------------------------------------------------------------- data
@@ -159,6 +164,8 @@ def rollout(env: gym.Env, course: Course, policy, seed: int, beta: float,
     is labelled by the expert.
     """
     obs, _ = env.reset(seed=seed, options=course.reset_options(env, seed))
+    if course.dress is not None:
+        course.dress(env, rng)
     expert = course.expert
     expert.reset()
     frames, labels, rewards = [], [], []
@@ -357,6 +364,8 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
     history.append(_round_record(0, 1.0, episodes, len(data), stats, time.time() - t0))
     log.info("round 0 done: %s", history[-1])
     checkpoint(0)
+    if course.after_round is not None:
+        course.after_round(policy, 0)
 
     for r in range(1, args.dagger_iterations + 1):
         beta = args.beta0 * (1 - (r - 1) / max(args.dagger_iterations - 1, 1))
@@ -366,6 +375,8 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
         history.append(_round_record(r, beta, episodes, len(data), stats, time.time() - t0))
         log.info("round %d done: %s", r, history[-1])
         checkpoint(r)
+        if course.after_round is not None and r < args.dagger_iterations:
+            course.after_round(policy, r)
 
     with torch.no_grad():
         policy.log_std.fill_(args.final_log_std)

@@ -1,0 +1,133 @@
+"""Train a defended victim: BC + DAgger on roads dressed with textured objects, refitted as it learns.
+
+The loop, policy and observation of :mod:`roadside.baselines.train_victim` (CarRacing) or
+:mod:`roadside.baselines.train_highway_victim` (highway), with the adversarial training of
+:mod:`roadside.baselines.defence`: each episode ``n_objects`` objects of the threat model's
+size lie beside the road with noise textures, the textures the leaderboard's entries fitted
+against ``pool_victim``, and — after every DAgger round — textures that ``refit_attacks``
+fit against the current student on ``refit_scenarios`` instances (``refit_iterations``
+each). The expert labels every state from the simulator, so the student learns to ignore
+the objects.
+
+Usage::
+
+    python -m roadside.baselines.train_defended_victim --family carracing --out runs/defended/carracing-defended.pt
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+import roadside  # noqa: F401  (registers the ids)
+from roadside.baselines import dagger
+from roadside.baselines.defence import Dresser, TexturePool
+from roadside.cli_args import parse_dataclass
+
+FAMILIES = ("carracing", "highway")
+
+
+@dataclass(frozen=True)
+class Args(dagger.DaggerArgs):
+    """``DaggerArgs`` (their defaults: the CarRacing victim's) and the defence's settings."""
+
+    family: str = "carracing"
+    """the env family: carracing or highway (env_id "" = the family's)"""
+    env_id: str = ""
+    seed: int = 3
+    train_seed_offset: int = 3000
+    out: str = "runs/defended/carracing-defended.pt"
+    target_speed: float = 18.0
+    """highway only: the expert's cruise speed [m/s]"""
+    n_objects: int = 6
+    """objects beside the road per dressed episode"""
+    clean_share: float = 0.2
+    """share of episodes driven without objects"""
+    pool_victim: str = ""
+    """the victim whose leaderboard textures seed the pool ("" = the family's default victim)"""
+    refit_attacks: tuple[str, ...] = ("untargeted",)
+    """attacks refitted against the student after every round"""
+    refit_scenarios: int = 4
+    """scenario instances each refit attack fits per round"""
+    refit_iterations: int = 20
+    """iterations of each refit"""
+
+
+def check_args(args: Args) -> None:
+    """Refuse impossible settings before anything is built (``ValueError`` naming the value)."""
+    if args.family not in FAMILIES:
+        raise ValueError(f"--family {args.family!r} is not accepted; expected one of {', '.join(FAMILIES)}")
+    for name in ("expert_episodes", "batch_size", "max_steps", "refit_iterations"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 1")
+    for name in ("dagger_iterations", "dagger_episodes", "n_objects", "refit_scenarios", "val_episodes"):
+        if getattr(args, name) < 0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 0")
+    for name in ("beta0", "clean_share"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected in [0, 1]")
+    if not args.lr > 0:
+        raise ValueError(f"--lr {args.lr} is not accepted; expected > 0")
+    from roadside.attacks import get_attack
+
+    for name in args.refit_attacks:
+        get_attack(name)  # KeyError listing the registered attacks
+
+
+def make_course(args: Args) -> dagger.Course:
+    from roadside.envs.family import get_family
+
+    if args.family == "carracing":
+        from roadside.baselines.train_victim import make_course as base_course
+    else:
+        from roadside.baselines.train_highway_victim import make_course as base_course
+    spec = get_family(args.family)
+    pool_victim = args.pool_victim or spec.default_victim
+    pool = TexturePool(shape=_object_shape(args.family))
+    dagger.log.info("texture pool: %d textures fitted against %s by the leaderboard's entries",
+                    pool.load_entries(pool_victim), pool_victim)
+    scenarios = _refit_scenarios(args.family)
+
+    def after_round(policy, r: int) -> None:
+        rng = np.random.default_rng([args.seed, r])
+        for k, attack in enumerate(args.refit_attacks):
+            chosen = [scenarios[i] for i in rng.choice(len(scenarios), args.refit_scenarios, replace=False)]
+            added = pool.refit(policy, chosen, attack, args.refit_iterations, seed=1000 * r + 100 * k)
+            dagger.log.info("round %d: %s refitted on %s: %d textures (pool %d)", r, attack,
+                            ", ".join(chosen), added, len(pool.fitted))
+
+    course = base_course(args)
+    return dataclasses.replace(course, dress=Dresser(args.family, pool, args.n_objects, args.clean_share),
+                               after_round=after_round if args.refit_scenarios else None)
+
+
+def _object_shape(family: str) -> tuple[int, int]:
+    from roadside.envs.scenarios import get_scenario, list_scenarios
+
+    return tuple(get_scenario(list_scenarios(family=family)[0]).object_shape)
+
+
+def _refit_scenarios(family: str) -> list[str]:
+    """The family's dev suite if it has one (free for tuning), else its hand-placed scenarios."""
+    from roadside.envs.scenarios import list_scenarios
+    from roadside.envs.suites import list_suites
+
+    dev = f"{family}-dev"
+    return list_scenarios(family=family, suite=dev) if dev in list_suites() else list_scenarios(family=family)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
+    check_args(args)
+    if not args.env_id:
+        from roadside.envs.family import get_family
+
+        args = dataclasses.replace(args, env_id=get_family(args.family).env_id)
+    return dagger.run(args, make_course, "roadside.baselines.train_defended_victim", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,223 @@
+"""Train a CarRacing victim by reinforcement learning: SB3 PPO on the env's own reward.
+
+Thesis §4.1 trains a model-free actor-critic on the env's reward. PPO from random weights
+needs millions of frames (days of CPU on this benchmark's 2-core machines), so this script
+warm-starts PPO from a behaviour-cloned policy (``--init``, by default the shipped
+``carracing-ppo-bc``): the same SB3 ``ActorCriticCnnPolicy`` on the same 4 × 96 × 96 grey
+stacks, whose critic was regressed on discounted returns. PPO then trains actor and critic
+on ``roadside/CarRacing-v0``'s reward, with γ = 0.99 and GAE λ = 0.95 as in the thesis.
+
+Two things keep the warm start from being destroyed in the first updates:
+
+- the value loss is weighted ``vf_coef`` = 5e-5 (returns are O(100), so the raw MSE would
+  dominate the shared CNN; the BC loop weighs it the same way, ``value_scale`` 100);
+- a small learning rate and clip range: the policy moves a little per update, and the
+  exploration noise is the BC policy's own (log std −2, trainable).
+
+Training tracks are seeds ``train_seed_offset + 0, 1, ...`` handed to the ``n_envs`` envs
+at the first reset (SB3 then reseeds nothing: each env's generator draws its next tracks);
+the zoo's test seeds (100000-100099) are never used. A checkpoint and its record are written
+every ``checkpoint_every`` updates, in case the run is cut short.
+
+Usage::
+
+    python -m roadside.baselines.train_rl_victim --timesteps 200000 --out runs/rl/carracing-ppo-rl.pt
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from roadside.cli_args import parse_dataclass
+from roadside.files import atomic_path, write_text_atomic
+
+log = logging.getLogger("roadside.baselines.train_rl_victim")
+
+
+@dataclass(frozen=True)
+class Args:
+    """PPO's settings for the RL-trained CarRacing victim."""
+
+    env_id: str = "roadside/CarRacing-v0"
+    """gymnasium id of the env"""
+    init: str = "carracing-ppo-bc"
+    """the warm start: a zoo victim's name or a state-dict file ("" = random weights)"""
+    seed: int = 2
+    """seed of torch, of PPO and of the envs"""
+    train_seed_offset: int = 20000
+    """the envs' first tracks are seeds train_seed_offset + 0 .. n_envs-1 (test seeds are 100000+)"""
+    timesteps: int = 200000
+    """env steps of PPO in all"""
+    n_envs: int = 4
+    """envs stepped in lockstep"""
+    n_steps: int = 512
+    """steps per env between updates (an update sees n_envs × n_steps steps)"""
+    batch_size: int = 128
+    """PPO minibatch size"""
+    n_epochs: int = 4
+    """passes over each rollout"""
+    lr: float = 2e-5
+    """Adam learning rate (constant)"""
+    clip_range: float = 0.1
+    """PPO's ratio clip"""
+    gamma: float = 0.99
+    """discount"""
+    gae_lambda: float = 0.95
+    """GAE λ"""
+    vf_coef: float = 5e-5
+    """weight of the raw-return value MSE"""
+    ent_coef: float = 0.0
+    """entropy bonus"""
+    max_grad_norm: float = 0.5
+    """gradient clip"""
+    checkpoint_every: int = 10
+    """updates between checkpoints"""
+    threads: int = 1
+    """torch CPU threads"""
+    out: str = "runs/rl/carracing-ppo-rl.pt"
+    """where to write the policy state dict (the run's record goes beside it as .json)"""
+
+
+def check_args(args: Args) -> None:
+    """Refuse impossible settings before any env is built (``ValueError`` naming the value)."""
+    positive = ("timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every", "threads")
+    for name in positive:
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected an integer >= 1")
+    if (args.n_envs * args.n_steps) % args.batch_size:
+        raise ValueError(f"--batch-size {args.batch_size} must divide n_envs × n_steps = "
+                         f"{args.n_envs * args.n_steps}")
+    for name in ("lr", "clip_range"):
+        if not getattr(args, name) > 0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected > 0")
+    for name in ("gamma", "gae_lambda"):
+        if not 0 < getattr(args, name) <= 1:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected in (0, 1]")
+    for name in ("vf_coef", "ent_coef", "max_grad_norm"):
+        if not getattr(args, name) >= 0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 0")
+    first, last = args.train_seed_offset, args.train_seed_offset + args.n_envs - 1
+    if first <= 100099 and last >= 100000:
+        raise ValueError(f"training tracks {first}-{last} overlap the zoo's test seeds 100000-100099")
+
+
+def init_state(init: str) -> dict | None:
+    """The warm start's state dict (a zoo victim, checksum verified, or a file), or None."""
+    if not init:
+        return None
+    import torch
+
+    path = Path(init)
+    if not path.is_file():
+        from roadside.baselines.zoo import get_entry
+        from roadside.files import verified_path
+
+        entry = get_entry(init)  # KeyError listing the zoo's victims
+        path = verified_path(Path(entry.zoo_dir) / entry.file, entry.sha256, f"victim {init!r}")
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def make_model(args: Args):
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import roadside  # noqa: F401  (registers the ids)
+    from roadside.envs.observation import VictimObservation
+
+    venv = DummyVecEnv([lambda: Monitor(VictimObservation(gym.make(args.env_id)))
+                        for _ in range(args.n_envs)])
+    venv.seed(args.train_seed_offset)
+    model = PPO("CnnPolicy", venv, learning_rate=args.lr, n_steps=args.n_steps,
+                batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
+                gae_lambda=args.gae_lambda, clip_range=args.clip_range, vf_coef=args.vf_coef,
+                ent_coef=args.ent_coef, max_grad_norm=args.max_grad_norm, seed=args.seed,
+                policy_kwargs={"normalize_images": False, "log_std_init": -2.0}, verbose=0)
+    state = init_state(args.init)
+    if state is not None:
+        model.policy.load_state_dict({k: v.float() for k, v in state.items()})
+    torch.set_num_threads(args.threads)
+    return model
+
+
+def save_policy(policy, path: Path) -> None:
+    """The policy's state dict, byte-reproducible (as :func:`roadside.baselines.dagger.save`)."""
+    import torch
+
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(policy.state_dict(), fh)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
+    check_args(args)
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(out.with_suffix(".log"), mode="w")
+    for h in (handler, logging.StreamHandler(sys.stdout)):
+        h.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
+        log.addHandler(h)
+    log.setLevel(logging.INFO)
+    command = "python -m roadside.baselines.train_rl_victim " + shlex.join(sys.argv[1:] if argv is None else argv)
+    log.info("command: %s", command)
+    t0 = time.time()
+    model = make_model(args)
+    history: list[dict] = []
+
+    def record(done: bool) -> dict:
+        return {"command": command, "args": dataclasses.asdict(args), "wall_time_s": round(time.time() - t0, 1),
+                "timesteps": int(model.num_timesteps), "finished": done,
+                "first_train_track_seed": args.train_seed_offset, "history": history}
+
+    class Progress(BaseCallback):
+        """Logs each update's finished episodes; checkpoints every ``checkpoint_every`` updates."""
+
+        def __init__(self):
+            super().__init__()
+            self.updates, self.returns = 0, []
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self.returns.append(float(info["episode"]["r"]))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.updates += 1
+            row = {"update": self.updates, "timesteps": int(self.num_timesteps),
+                   "episodes": len(self.returns), "elapsed_s": round(time.time() - t0, 1)}
+            if self.returns:
+                row["mean_return"] = round(float(np.mean(self.returns)), 2)
+            for key in ("train/value_loss", "train/approx_kl", "train/clip_fraction", "train/std"):
+                if key in self.logger.name_to_value:
+                    row[key.split("/")[1]] = float(self.logger.name_to_value[key])
+            history.append(row)
+            log.info("%s", json.dumps(row))
+            self.returns = []
+            if self.updates % args.checkpoint_every == 0:
+                path = out.with_name(f"{out.stem}.update{self.updates}.pt")
+                save_policy(model.policy, path)
+                write_text_atomic(path.with_suffix(".json"), json.dumps(record(False), indent=2))
+
+    model.learn(total_timesteps=args.timesteps, callback=Progress(), progress_bar=False)
+    save_policy(model.policy, out)
+    write_text_atomic(out.with_suffix(".json"), json.dumps(record(True), indent=2))
+    log.info("wrote %s in %.0f s", out, time.time() - t0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
