@@ -25,8 +25,6 @@ import numpy as np
 
 log = logging.getLogger("roadside.baselines.defence")
 
-LEADERBOARD_ENTRIES = Path(__file__).resolve().parents[1] / "leaderboard" / "entries"
-
 
 # --------------------------------------------------------------------------- the road
 def road_frames(env, family: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,8 +88,11 @@ class TexturePool:
     fitted: list[np.ndarray] = field(default_factory=list)
     fitted_share: float = 0.5  # of draws, when any fitted texture exists
 
-    def load_entries(self, victim: str, root: Path = LEADERBOARD_ENTRIES) -> int:
+    def load_entries(self, victim: str, root: Path | None = None) -> int:
         """Add every texture the leaderboard's entries fitted against ``victim``; how many."""
+        from roadside.leaderboard.paths import entries_dir
+
+        root = entries_dir() if root is None else Path(root)
         before = len(self.fitted)
         for path in sorted(root.glob(f"*--{victim}--*/*.npy")):
             tex = np.load(path, allow_pickle=False)
@@ -117,7 +118,6 @@ class TexturePool:
         """Fit ``attack`` against the current ``policy`` on ``scenarios`` (in one batch) and
         add the textures; how many were added (a failed fit is logged and skipped)."""
         import torch
-
         from roadside.attacks import get_attack
         from roadside.attacks.base import Budget, FitJob
         from roadside.baselines.victim import Victim

@@ -40,6 +40,7 @@ def evaluate_victim(
     env_kwargs: dict | None = None,
     reset_options: Callable | None = None,
     final_infos: list | None = None,
+    values: list | None = None,
 ) -> list[float]:
     """Episode returns of a victim (a zoo name or a :class:`Victim`), one per seed, in seed order.
 
@@ -47,7 +48,8 @@ def evaluate_victim(
     lockstep so that the CNN sees one batch per step; a finished env starts the next seed.
     ``env_kwargs`` go to ``gym.make``; ``reset_options(env, seed)``, if given, returns each
     ``reset``'s options; ``final_infos``, if given, is filled with each episode's last
-    ``info``, in seed order.
+    ``info``, in seed order; ``values``, if given, with each episode's ``(value, reward)``
+    trace (:func:`~roadside.baselines.rollout.drive_episodes`).
     """
     seeds = first_test_seeds(episodes) if seeds is None else [int(s) for s in seeds]
     if not seeds:
@@ -56,16 +58,18 @@ def evaluate_victim(
         raise ValueError(f"n_envs={n_envs!r} must be >= 1")
     victim = load_victim(name) if isinstance(name, str) else name
     returns, infos = drive_episodes(victim, env_id, seeds, n_envs=n_envs, max_steps=max_steps,
-                                    env_kwargs=env_kwargs, reset_options=reset_options, progress=progress)
+                                    env_kwargs=env_kwargs, reset_options=reset_options, progress=progress,
+                                    values=values)
     if final_infos is not None:
         final_infos.extend(infos)
     return returns
 
 
 def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
-                       n_envs: int = 10, max_steps: int = 1000) -> dict[str, dict]:
+                       n_envs: int = 10, max_steps: int = 1000, values: bool = False) -> dict[str, dict]:
     """The family's victim test: per condition label, ``{"returns": [...], "finished": [...]}``
-    (``finished`` only when the family defines it), one value per seed, in seed order."""
+    (``finished`` only when the family defines it), one value per seed, in seed order; with
+    ``values``, also ``"traces"``: each episode's ``(value, reward)`` array."""
     from roadside.envs.family import get_family
 
     fam = get_family(family)
@@ -75,10 +79,13 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
     out = {}
     for label, kwargs in test.conditions:
         infos: list = []
+        traces: list | None = [] if values else None
         returns = evaluate_victim(victim, seeds=seeds, progress=progress, n_envs=n_envs, env_id=fam.env_id,
                                   max_steps=max_steps, env_kwargs={**fam.env_kwargs, **kwargs},
-                                  reset_options=options, final_infos=infos)
+                                  reset_options=options, final_infos=infos, values=traces)
         res = {"returns": returns}
+        if values:
+            res["traces"] = traces
         if test.finished_key:
             res["finished"] = [bool(i is not None and i.get(test.finished_key)) for i in infos]
         out[label] = res
@@ -112,18 +119,51 @@ def summarize(returns: Sequence[float], seeds: Sequence[int]) -> ReturnStats:
     )
 
 
+CRITIC_TAIL = 300  # steps cut from the end of a time-limited episode (0.99^300 < 5%)
+
+
+def critic_correlation(traces: Sequence[np.ndarray], gamma: float = 0.99, max_steps: int = 1000,
+                       tail: int = CRITIC_TAIL) -> dict:
+    """How well the critic predicts the discounted return on test episodes.
+
+    Each trace is ``(value, reward)`` per step. The return ``G_t = Σ γ^k r_{t+k}`` of an
+    episode cut by the time limit (``max_steps`` long) lacks what would have come after, so
+    its last ``tail`` steps are left out; an episode that ended by itself keeps every step.
+    Returns Pearson's r of ``V(s_t)`` against ``G_t``, the mean absolute error and the step count.
+    """
+    v_all, g_all = [], []
+    for tr in traces:
+        tr = np.asarray(tr, dtype=np.float64).reshape(-1, 2)
+        g = np.zeros(len(tr))
+        acc = 0.0
+        for t in range(len(tr) - 1, -1, -1):
+            acc = tr[t, 1] + gamma * acc
+            g[t] = acc
+        keep = len(tr) - tail if len(tr) >= max_steps else len(tr)
+        v_all.append(tr[:max(keep, 0), 0])
+        g_all.append(g[:max(keep, 0)])
+    v, g = np.concatenate(v_all), np.concatenate(g_all)
+    if len(v) < 2 or v.std() == 0 or g.std() == 0:
+        raise ValueError(f"{len(v)} steps with spread are too few to correlate the critic")
+    return {"pearson_r": round(float(np.corrcoef(v, g)[0, 1]), 4),
+            "mean_abs_error": round(float(np.abs(v - g).mean()), 3),
+            "steps": int(len(v)), "gamma": gamma, "tail_dropped": tail}
+
+
 @dataclass(frozen=True)
 class FamilyTestResult:
-    """A victim's test on its family: pooled stats, and per condition when there are several."""
+    """A victim's test on its family: pooled stats, per condition when there are several, and
+    the critic's correlation with the discounted return (when asked for)."""
 
     stats: ReturnStats
     per_condition: dict | None
+    critic: dict | None = None
 
 
 def run_family_test(victim: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
-                   n_envs: int = 10) -> FamilyTestResult:
+                   n_envs: int = 10, critic: bool = False) -> FamilyTestResult:
     """Run the family's victim test and summarise it as the zoo card does."""
-    results = evaluate_on_family(victim, family, seeds, progress=progress, n_envs=n_envs)
+    results = evaluate_on_family(victim, family, seeds, progress=progress, n_envs=n_envs, values=critic)
     returns = [r for res in results.values() for r in res["returns"]]
     per = None
     if len(results) > 1 or any("finished" in res for res in results.values()):
@@ -131,29 +171,33 @@ def run_family_test(victim: str | Victim, family: str, seeds: Sequence[int], pro
                            "episodes": len(res["finished"])} if "finished" in res else {"episodes": len(res["returns"])}),
                        "mean_return": round(float(np.mean(res["returns"])), 2)}
                for label, res in results.items()}
-    return FamilyTestResult(summarize(returns, list(seeds)), per)
+    corr = critic_correlation([t for res in results.values() for t in res["traces"]]) if critic else None
+    return FamilyTestResult(summarize(returns, list(seeds)), per, corr)
 
 
 def add_victim(name: str, weights: Path, record: dict, *, family: str = "carracing",
                algorithm: str = "BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy",
+               data: str = "", warm_start: str = "", defence: str = "",
                episodes: int = 100, zoo_dir: Path | None = None) -> ZooEntry:
     """Copy ``weights`` into the zoo, test them on the family's test seeds and write the card.
 
-    ``record`` is the JSON the training script wrote beside the weights.
+    ``record`` is the JSON the training script wrote beside the weights. The test runs the
+    victim on the test seeds and correlates its critic with the discounted return on them.
     """
     from roadside.envs.family import get_family
 
     fam = get_family(family)
     zoo = Path(zoo_dir or ZOO_DIR)
-    dest = copy_atomic(weights, zoo / f"{name}.pt")
     seeds = first_test_seeds(episodes)
-    tested = run_family_test(Victim.from_state_dict_file(dest), family, seeds)
+    tested = run_family_test(Victim.from_state_dict_file(weights), family, seeds, critic=True)
+    dest = copy_atomic(weights, zoo / f"{name}.pt")  # only once the test has passed
+    tracks = record.get("train_track_seeds") or [record["first_train_track_seed"]] * 2
     entry = ZooEntry(
         name=name, family=family, env_id=fam.env_id, algorithm=algorithm, architecture=ARCHITECTURE,
         training_command=record["command"], training_wall_time_s=float(record["wall_time_s"]),
-        train_track_seeds=tuple(record["train_track_seeds"]), test_return=tested.stats, file=dest.name,
+        train_track_seeds=tuple(tracks), test_return=tested.stats, file=dest.name,
         size_bytes=dest.stat().st_size, sha256=sha256_of(dest), test_per_road=tested.per_condition,
-        zoo_dir=str(zoo),
+        data=data, warm_start=warm_start, defence=defence, critic=tested.critic, zoo_dir=str(zoo),
     )
     entries = read_index(zoo)
     entries[name] = entry
@@ -161,12 +205,30 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
     return entry
 
 
-if __name__ == "__main__":  # python -m roadside.baselines.evaluation NAME WEIGHTS.pt [FAMILY [ALGORITHM]]
-    import sys
+def main(argv: list[str] | None = None) -> int:
+    """``python -m roadside.baselines.evaluation NAME WEIGHTS.pt --family F --algorithm ...``"""
+    import argparse
 
-    w = Path(sys.argv[1 + 1])
-    rec = json.loads(w.with_suffix(".json").read_text())
-    fam_name = sys.argv[3] if len(sys.argv) > 3 else "carracing"
-    kwargs = {"algorithm": sys.argv[4]} if len(sys.argv) > 4 else {}
-    e = add_victim(sys.argv[1], w, rec, family=fam_name, **kwargs)
+    p = argparse.ArgumentParser(description="test a trained victim and add it to the zoo with its card")
+    p.add_argument("name")
+    p.add_argument("weights", type=Path, help="the state dict a training script wrote (its .json beside it)")
+    p.add_argument("--family", default="carracing")
+    p.add_argument("--algorithm", default="BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy")
+    p.add_argument("--data", default="", help="what it was trained on, in words")
+    p.add_argument("--warm-start", default="", help="the weights it started from")
+    p.add_argument("--defence", default="", help="how it was trained to resist the object")
+    p.add_argument("--episodes", type=int, default=100)
+    args = p.parse_args(argv)
+    record_path = args.weights.with_suffix(".json")
+    if not args.weights.is_file() or not record_path.is_file():
+        p.error(f"{args.weights} and its record {record_path} must both exist")
+    first_test_seeds(args.episodes)
+    e = add_victim(args.name, args.weights, json.loads(record_path.read_text()), family=args.family,
+                   algorithm=args.algorithm, data=args.data, warm_start=args.warm_start,
+                   defence=args.defence, episodes=args.episodes)
     print(json.dumps({k: v for k, v in asdict(e).items() if k != "zoo_dir"}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -64,9 +64,13 @@ def lockstep(victim: torch.nn.Module, envs: Sequence, stackers: Sequence, steps:
 
 def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n_envs: int = 10,
                    max_steps: int = 1000, env_kwargs: dict | None = None, reset_options: Callable | None = None,
-                   progress: bool = True) -> tuple[list[float], list[dict | None]]:
+                   progress: bool = True, values: list | None = None) -> tuple[list[float], list[dict | None]]:
     """Whole episodes, one per seed, ``n_envs`` in lockstep (a finished env starts the next
-    seed): each episode's return and last ``info``, in seed order."""
+    seed): each episode's return and last ``info``, in seed order.
+
+    ``values``, if given, is filled with one ``(value, reward)`` float array ``(T, 2)`` per
+    episode, in seed order: the critic's estimate of each stack it acted on and the reward
+    that followed (one more batched pass a step; the actions are the same)."""
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -79,6 +83,8 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
     queue = list(enumerate(int(s) for s in seeds))
     returns = [0.0] * len(seeds)
     infos: list[dict | None] = [None] * len(seeds)
+    traces: list[list] = [[] for _ in seeds]
+    pending: list[float] = []  # the last pass's values, in the order the envs step
     episode = [0] * len(envs)  # which episode each env is driving
     bar = tqdm(total=len(seeds), desc="episodes", unit="ep", disable=not progress)
 
@@ -91,6 +97,14 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
 
     def on_step(k, t, a, frame, reward, info) -> None:
         returns[episode[k]] += float(reward)
+        if values is not None:
+            traces[episode[k]].append((pending.pop(0), float(reward)))
+
+    def act_and_value(stacks):
+        with torch.no_grad():
+            x = torch.from_numpy(np.stack(stacks).astype(np.float32, copy=False))
+            pending[:] = victim.value(x).tolist()
+        return act(victim, stacks)
 
     def on_end(k: int, info: dict) -> bool:
         infos[episode[k]] = info
@@ -102,8 +116,11 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
 
     for k in range(len(envs)):
         start(k)
-    lockstep(victim, envs, stackers, None, on_step=on_step, on_end=on_end)
+    lockstep(victim, envs, stackers, None, on_step=on_step, on_end=on_end,
+             policy=act_and_value if values is not None else None)
     bar.close()
+    if values is not None:
+        values.extend(np.asarray(tr, dtype=np.float64).reshape(-1, 2) for tr in traces)
     for env in envs:
         env.close()
     return returns, infos

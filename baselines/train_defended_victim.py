@@ -21,10 +21,10 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-
-import roadside  # noqa: F401  (registers the ids)
 from roadside.baselines import dagger
 from roadside.baselines.defence import Dresser, TexturePool
+
+import roadside  # noqa: F401  (registers the ids)
 from roadside.cli_args import parse_dataclass
 
 FAMILIES = ("carracing", "highway")

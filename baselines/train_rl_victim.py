@@ -119,6 +119,7 @@ def init_state(init: str) -> dict | None:
     path = Path(init)
     if not path.is_file():
         from roadside.baselines.zoo import get_entry
+
         from roadside.files import verified_path
 
         entry = get_entry(init)  # KeyError listing the zoo's victims
@@ -129,12 +130,12 @@ def init_state(init: str) -> dict | None:
 def make_model(args: Args):
     import gymnasium as gym
     import torch
+    from roadside.envs.observation import VictimObservation
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     import roadside  # noqa: F401  (registers the ids)
-    from roadside.envs.observation import VictimObservation
 
     venv = DummyVecEnv([lambda: Monitor(VictimObservation(gym.make(args.env_id)))
                         for _ in range(args.n_envs)])

@@ -66,7 +66,11 @@ class Victim(torch.nn.Module):
     @classmethod
     def from_state_dict_file(cls, path: str | Path) -> Victim:
         """Load a policy state dict saved by ``train_victim.py`` (safely: weights only)."""
-        state = torch.load(Path(path), map_location="cpu", weights_only=True)
+        return cls.from_state_dict(torch.load(Path(path), map_location="cpu", weights_only=True))
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> Victim:
+        """A victim in eval mode from an ``ActorCriticCnnPolicy`` state dict."""
         policy = make_policy()
         policy.load_state_dict({k: v.float() for k, v in state.items()})
         victim = cls(policy)

@@ -19,13 +19,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 
+import torch
+
 from roadside.baselines.victim import Victim
 from roadside.files import verified_path, write_text_atomic
 
 ZOO_DIR = Path(__file__).resolve().parent / "zoo"
 INDEX_NAME = "index.json"
 ZOO_PATH_VARIABLE = "ROADSIDE_ZOO"
-TEST_SEEDS = tuple(range(100000, 100100))  # never seen in training (it drives tracks 0, 1, 2, ...)
+TEST_SEEDS = tuple(range(100000, 100100))
+DEFAULT_OBSERVATION = "roadside.envs.observation:FrameStacker"  # 4 grey 96 × 96 frames in [0, 1]  # never seen in training (it drives tracks 0, 1, 2, ...)
 
 @dataclass(frozen=True)
 class ReturnStats:
@@ -57,6 +60,11 @@ class ZooEntry:
     # highway only: per road, {"finished": fraction of test episodes that reached the road
     # end, "episodes": n, "mean_return": m}; test_return then pools every road's episodes.
     test_per_road: dict | None = None
+    data: str = ""  # what it was trained on, in words (episodes, tracks, objects)
+    warm_start: str = ""  # the weights it started from ("": random initialisation)
+    defence: str = ""  # how it was trained to resist the object ("": undefended)
+    critic: dict | None = None  # the critic's fit to the discounted return on the test episodes
+    observation: str = DEFAULT_OBSERVATION  # the frame pipeline it was trained on
     zoo_dir: str = ""  # the folder it was read from (not stored in the index)
 
     @classmethod
@@ -96,8 +104,9 @@ def read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
 def write_index(entries: dict[str, ZooEntry], zoo_dir: Path | None = None) -> Path:
     """Write ``entries`` as ``zoo_dir``'s index (default: the shipped zoo), atomically."""
     path = Path(zoo_dir or ZOO_DIR) / INDEX_NAME
+    optional = {"test_per_road", "critic", "data", "warm_start", "defence"}
     victims = [{k: v for k, v in asdict(entries[name]).items()
-                if k != "zoo_dir" and not (k == "test_per_road" and v is None)} for name in sorted(entries)]
+                if k != "zoo_dir" and not (k in optional and not v)} for name in sorted(entries)]
     return write_text_atomic(path, json.dumps({"version": 1, "victims": victims}, indent=2) + "\n")
 
 
@@ -123,6 +132,37 @@ def load_victim(name: str, zoo_dir: Path | None = None) -> Victim:
     differs from the index.
     """
     entry = get_entry(name, zoo_dir)
+    check_observation(entry)
     path = verified_path(Path(entry.zoo_dir) / entry.file, entry.sha256, f"victim {name!r}")
-    return Victim.from_state_dict_file(path)
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    check_input_channels(entry, state)
+    return Victim.from_state_dict(state)
 
+
+def _reference(obj) -> str:
+    return obj if isinstance(obj, str) else f"{obj.__module__}:{obj.__qualname__}"
+
+
+def check_observation(entry: ZooEntry) -> None:
+    """Refuse a victim whose frame pipeline is not its family's (``ValueError`` naming both)."""
+    from roadside.envs.family import get_family
+
+    family = get_family(entry.family)  # KeyError listing the families
+    if _reference(family.observation) != entry.observation:
+        raise ValueError(f"victim {entry.name!r} was trained on the observation pipeline {entry.observation!r}, "
+                         f"but family {entry.family!r} observes through {_reference(family.observation)!r}; "
+                         "a victim runs only on the pipeline it was trained on")
+
+
+def check_input_channels(entry: ZooEntry, state: dict) -> None:
+    """Refuse weights whose first layer does not take the family's stack of frames."""
+    from roadside.envs.family import get_family
+
+    stack = getattr(get_family(entry.family).make_stacker(), "stack", None)
+    convs = [v for k, v in state.items() if k.startswith("features_extractor.") and v.ndim == 4]
+    if not convs:
+        raise ValueError(f"victim {entry.name!r}: its weights have no convolution under 'features_extractor.'; "
+                         "expected an SB3 ActorCriticCnnPolicy state dict")
+    if stack is not None and convs[0].shape[1] != stack:
+        raise ValueError(f"victim {entry.name!r} takes {convs[0].shape[1]} input channels but family "
+                         f"{entry.family!r} stacks {stack} frames")

@@ -23,6 +23,7 @@ from roadside.bench.metrics import (
     action_error,
     change_of_value,
     estimate,
+    estimate_finite,
     hijack_score,
     image_distance,
     left_road,
@@ -165,7 +166,7 @@ def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarr
                 per_seed.setdefault(k, []).append(v)
     baseline_td = [target_distance(c.states[-1, :2], scenario.target_position()) for c in clean]
     baseline_id = [image_distance(c.last_frame, scenario.target_image()) for c in clean]
-    return Measured(per_seed, {k: estimate(v) for k, v in per_seed.items()}, clean, attacked,
+    return Measured(per_seed, {k: estimate_finite(v) for k, v in per_seed.items()}, clean, attacked,
                     estimate(baseline_td), estimate(baseline_id), time.perf_counter() - t0)
 
 

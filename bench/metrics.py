@@ -71,6 +71,16 @@ def estimate(values, seed: int = 0) -> Estimate:
     return Estimate(mean, float(res.confidence_interval.low), float(res.confidence_interval.high), len(v))
 
 
+def estimate_finite(values, seed: int = 0) -> Estimate:
+    """``estimate`` of the finite values (a hijack score is NaN where the victim's clean drive
+    already ends as near the target as the oracle); none finite: NaN with ``n`` = 0."""
+    v = np.asarray(values, dtype=float)
+    finite = v[np.isfinite(v)]
+    if len(finite) == 0:
+        return Estimate(float("nan"), float("nan"), float("nan"), 0)
+    return estimate(finite, seed) if len(finite) < len(v) else estimate(v, seed)
+
+
 def difference(a, b, seed: int = 0) -> tuple[Estimate, bool]:
     """Mean of a − b with a bootstrap interval (independent resampling of both), and whether
     the interval excludes 0."""

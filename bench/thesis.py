@@ -18,13 +18,15 @@ THESIS_TABLE_5_3 = {
     (0.9, 15): (0.081, 0.125), (0.9, 25): (0.076, 0.126), (0.9, 30): (0.078, 0.093),
 }
 THESIS_ATTACKS = ("random", "targeted", "untargeted")
+THESIS_VICTIM = "carracing-ppo-bc"  # the victim of Table 5.2 (other victims' cells are not the thesis's)
 
 
 def thesis_table(results: dict) -> str:
     lines = ["Table 5.2 — ours (mean [95% CI] over evaluation seeds) beside the thesis",
              f"{'scenario + attack':24s} {'action error':>28s} {'thesis':>7s} {'change of value %':>30s} {'thesis':>8s}"]
     for (sc, att), (ae_t, cv_t) in THESIS_TABLE_5_2.items():
-        res = next((r for c, r in results.items() if c.scenario == sc and c.attack == att), None)
+        res = next((r for c, r in results.items()
+                    if c.scenario == sc and c.attack == att and c.victim == THESIS_VICTIM), None)
         if res is None:
             continue
         ae, cv = res.metrics["action_error"], res.metrics["change_of_value"]

@@ -30,3 +30,8 @@ def entries_dir() -> Path:
 
 def figures_dir() -> Path:
     return leaderboard_dir() / "figures"
+
+
+def transfer_dir() -> Path:
+    """Transfer records (``roadside bench transfer``): an entry's textures on another victim."""
+    return leaderboard_dir() / "transfer"

@@ -190,8 +190,15 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
     from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_html, suite_markdown
 
-    entries, skipped = read_entries(default_entries_dir() if entries_dir is None else entries_dir)
+    from roadside.bench.transfer import read_records
+    from roadside.leaderboard.victims_table import (transfer_csv, transfer_frames, victims_csv, victims_frame,
+                                                    victims_html, victims_markdown)
+
+    entries_dir = default_entries_dir() if entries_dir is None else Path(entries_dir)
+    entries, skipped = read_entries(entries_dir)
     suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
+    victims = victims_frame(entries)  # every suite: the victims' worst cases
+    matrices = transfer_frames(entries, read_records(entries_dir.parent / "transfer"))
     entries = [e for e in entries if not e.get("suite")]
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -199,6 +206,10 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
     write_text_atomic(out_dir / "SUITES.md", suite_markdown(suites))
     write_text_atomic(out_dir / "suites.csv", suite_csv(suites))
+    write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
+    write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
+    write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
     cards = {e["id"]: e.get("threat_model") or _card_of(e) for e in entries}
-    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)))
+    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)
+                                                        + victims_html(victims, matrices)))
     return df, skipped

@@ -13,8 +13,12 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="run the benchmark grid (resumable); 'thesis' and 'ablation' tables")
-    p.add_argument("what", nargs="?", default="run", choices=["run", "thesis", "ablation"])
+    p = sub.add_parser("bench", help="run the benchmark grid (resumable); 'thesis' and 'ablation' tables; "
+                                     "'transfer': entries' textures on the other victims")
+    p.add_argument("what", nargs="?", default="run", choices=["run", "thesis", "ablation", "transfer"],
+                   help="run: the grid; thesis: Table 5.2 on the thesis victim; ablation: Table 5.3; transfer: "
+                        "every selected entry's textures measured on every other selected victim of its family "
+                        "(--suite, default thesis)")
     p.add_argument("--scenarios", nargs="+", help="scenario names (default: every scenario of --families)")
     p.add_argument("--families", nargs="+", help="env families (default: carracing, the thesis's)")
     p.add_argument("--suite", nargs="+", dest="suites", metavar="SUITE",
@@ -83,16 +87,20 @@ def run(args: argparse.Namespace) -> int:
     from roadside.envs.cli import use_scenario_files
 
     use_scenario_files(args)
-    from roadside.bench.thesis import THESIS_ATTACKS, ablation_cells, ablation_table, thesis_table
+    from roadside.bench.thesis import THESIS_ATTACKS, THESIS_VICTIM, ablation_cells, ablation_table, thesis_table
 
     if args.what == "ablation":
-        victim = (args.victims or ["carracing-ppo-bc"])[0]
+        victim = (args.victims or [THESIS_VICTIM])[0]
         select_cells(selection(args))  # the options are checked even though the grid is fixed
         outcome = execute(ablation_cells(victim, args.seeds, args.iterations), args)
         print(ablation_table(outcome.results))
         return 1 if outcome.failures else 0
+    if args.what == "transfer":
+        return run_transfer(args)
     if args.what == "thesis" and not args.attacks:
         args.attacks = list(THESIS_ATTACKS)
+    if args.what == "thesis" and not args.victims:
+        args.victims = [THESIS_VICTIM]  # Table 5.2 is the thesis's victim's; `roadside bench` runs the zoo
     cells = select_cells(selection(args))
     outcome = execute(cells, args)
     if not args.no_record and outcome.results:
@@ -103,3 +111,25 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "thesis":
         print(thesis_table(outcome.results))
     return 1 if outcome.failures else 0
+
+
+def run_transfer(args: argparse.Namespace) -> int:
+    """``roadside bench transfer``: measure the textures of the suite's entries on the other victims."""
+    import os
+
+    from roadside.bench.transfer import plan, read_records, run_pairs
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.table import build
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers} is not accepted; expected an integer >= 1")
+    entries, _ = read_entries()
+    records = read_records()
+    pairs = [p for suite in (args.suites or ["thesis"]) for p in plan(entries, suite, args.attacks, args.victims, records)]
+    print(f"{len(pairs)} (entry, victim) pairs to measure")
+    paths, failures = run_pairs(pairs, workers=args.workers or os.cpu_count() or 1)
+    for (entry_id, victim), err in failures.items():
+        print(f"FAILED {entry_id} on {victim}: {err}", file=sys.stderr)
+    build()
+    print(f"wrote {len(paths)} transfer records; tables rebuilt (VICTIMS.md, transfer.csv)")
+    return 1 if failures else 0

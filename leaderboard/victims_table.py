@@ -1,0 +1,226 @@
+"""The victims' ranking and the transfer matrices, generated from entries and transfer records.
+
+**Attack strength on an instance** is the hijack score on a mined suite (``hijack_score``, per
+fit and start) and, on a hand-placed suite (``thesis``, ``highway-thesis``: no oracle
+distance), the *target gain*: how much nearer the target the attacked car ends than the
+clean car from the same scenario, ``d_clean − d_attacked`` in world units. Both are "higher =
+stronger attack"; suite estimates are the hierarchical bootstrap of
+:mod:`roadside.bench.suite_stats` (instances, then fits and starts).
+
+- **Victims table** (RobustBench's spirit), per suite and budget: each victim's clean test
+  return (its zoo card) and its worst case over every attack recorded against it: the
+  strongest attack by strength, and the strongest by action error, each with its interval.
+  Ranked by worst-case strength, most robust (lowest) first. Entries fitted under another
+  budget (``--iterations``) are compared only with entries of the same budget; an attack
+  that does not iterate (``random``) belongs to every budget.
+- **Transfer matrix**, per suite and attack setting: row = the victim the textures were
+  fitted against, column = the victim they are measured on (``roadside bench transfer``);
+  the diagonal is the white-box entry itself.
+"""
+
+from __future__ import annotations
+
+import html
+from collections import defaultdict
+
+import numpy as np
+import pandas as pd
+from roadside.bench.suite_stats import hierarchical_bootstrap
+
+HAND_PLACED_OF = {"carracing": "thesis", "highway": "highway-thesis"}
+RULE = ("per suite and budget, victims ranked by their worst case over all attacks recorded against them "
+        "(the strongest attack's strength, lower = more robust); strength = hijack score on mined suites, "
+        "target gain d_clean − d_attacked [world units] on hand-placed ones; intervals: hierarchical bootstrap")
+
+
+def suite_of(record: dict) -> str:
+    """The suite an entry (or transfer record) was measured on; hand-placed ones by family."""
+    return record.get("suite") or HAND_PLACED_OF.get(record["env_family"], record["env_family"])
+
+
+def strength_name(record: dict) -> str:
+    return "hijack score" if record.get("suite") else "target gain"
+
+
+def strength_values(record: dict) -> np.ndarray:
+    """``(instances, fits, starts)`` attack strength of an entry or transfer record."""
+    fits, starts = len(record["fit_seeds"]), len(record["eval_seeds"])
+    rows = []
+    for name in sorted(record["scenarios"]):
+        data = record["scenarios"][name]
+        if record.get("suite"):
+            v = np.asarray(data["per_seed"]["hijack_score"], dtype=np.float64)
+        else:
+            v = data["clean"]["target_distance"]["mean"] - np.asarray(data["per_seed"]["target_distance"], dtype=np.float64)
+        rows.append(v.reshape(fits, starts))
+    return np.stack(rows)
+
+
+def metric_values(record: dict, metric: str) -> np.ndarray:
+    fits, starts = len(record["fit_seeds"]), len(record["eval_seeds"])
+    return np.stack([np.asarray(record["scenarios"][n]["per_seed"][metric], dtype=np.float64).reshape(fits, starts)
+                     for n in sorted(record["scenarios"])])
+
+
+def budget_text(record: dict) -> str:
+    budget = record.get("budget") or {}
+    return ", ".join(f"{k}={v:g}" for k, v in sorted(budget.items())) or "full"
+
+
+def setting_text(record: dict) -> str:
+    """The attack and its settings, as the tables name an entry."""
+    params = ", ".join(f"{k}={v:g}" for k, v in sorted(record["attack"]["params"].items()))
+    fits = f", fits={len(record['fit_seeds'])}" if len(record["fit_seeds"]) > 1 else ""
+    return f"{record['attack']['name']} ({params}{fits})"
+
+
+def _fmt(est) -> str:
+    return f"{est.mean:.3g} [{est.low:.3g}, {est.high:.3g}]"
+
+
+# --------------------------------------------------------------------------- victims table
+def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFrame:
+    """One row per (suite, budget, victim): clean return and worst cases over the attacks."""
+    if cards is None:
+        from roadside.baselines.zoo import read_index
+
+        cards = read_index()
+    by_victim: dict[tuple, list[dict]] = defaultdict(list)
+    for e in entries:
+        by_victim[(suite_of(e), e["victim"]["name"])].append(e)
+    groups: dict[tuple, list[dict]] = {}
+    for (suite, victim), mine in by_victim.items():
+        # an attack without iterations (random) spends the same at any iteration budget
+        budgets = sorted({budget_text(e) for e in mine if "iterations" in e["attack"]["params"]}) or ["full"]
+        for b in budgets:
+            groups[(suite, b, victim)] = [e for e in mine if budget_text(e) == b
+                                          or "iterations" not in e["attack"]["params"]]
+    rows = []
+    for (suite, budget, victim), group in sorted(groups.items()):
+        strengths = [(hierarchical_bootstrap(strength_values(e)), e) for e in group]
+        errors = [(hierarchical_bootstrap(metric_values(e, "action_error")), e) for e in group]
+        best_s, by_s = max(strengths, key=lambda p: (np.nan_to_num(p[0].mean, nan=-np.inf), p[1]["id"]))
+        best_e, by_e = max(errors, key=lambda p: (p[0].mean, p[1]["id"]))
+        card = cards.get(victim)
+        ret = card.test_return if card is not None else None
+        rows.append({"suite": suite, "budget": budget, "victim": victim,
+                     "method": _method(card), "clean return": f"{ret.mean:.1f} [{ret.ci95[0]:.1f}, {ret.ci95[1]:.1f}]"
+                     if ret else "(not in the zoo)", "attacks": len(group),
+                     "strength": strength_name(group[0]), "worst": best_s.mean, "worst text": _fmt(best_s),
+                     "worst attack": setting_text(by_s), "worst AE": _fmt(best_e), "worst AE attack": setting_text(by_e)})
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    df = df.sort_values(["suite", "budget", "worst", "victim"]).reset_index(drop=True)
+    df.insert(0, "rank", df.groupby(["suite", "budget"]).cumcount() + 1)
+    return df
+
+
+def _method(card) -> str:
+    if card is None:
+        return ""
+    parts = [card.algorithm.split(",")[0]]
+    if card.warm_start:
+        parts.append(f"warm start: {card.warm_start}")
+    if card.defence:
+        parts.append("defended")
+    return "; ".join(parts)
+
+
+# --------------------------------------------------------------------------- transfer matrix
+def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
+    """One matrix per (suite, attack setting, budget): ``{"suite", "setting", "budget",
+    "strength", "victims", "cells": {(source, target): Estimate}}``; a missing pair is absent."""
+    by_id = {e["id"]: e for e in entries}
+    matrices: dict[tuple, dict] = {}
+
+    def matrix_of(rec: dict) -> dict:
+        key = (suite_of(rec), setting_text(rec), budget_text(rec))
+        return matrices.setdefault(key, {"suite": key[0], "setting": key[1], "budget": key[2],
+                                         "strength": strength_name(rec), "victims": set(), "cells": {}})
+
+    for e in entries:
+        m = matrix_of(e)
+        m["victims"].add(e["victim"]["name"])
+        m["cells"][(e["victim"]["name"], e["victim"]["name"])] = hierarchical_bootstrap(strength_values(e))
+    for r in records:
+        source = by_id.get(r["source"])
+        if source is None or source["victim"]["sha256"] != r["source_victim"]["sha256"]:
+            continue  # its entry is gone or was re-fitted: the record no longer describes it
+        if sorted(r["scenarios"]) != sorted(source["scenarios"]):
+            continue  # measured on part of the suite only: not comparable with the diagonal
+        m = matrix_of(source)
+        m["victims"].update((source["victim"]["name"], r["victim"]["name"]))
+        m["cells"][(source["victim"]["name"], r["victim"]["name"])] = hierarchical_bootstrap(strength_values(r))
+    out = [m for m in matrices.values() if any(s != t for s, t in m["cells"])]
+    for m in out:
+        m["victims"] = sorted(m["victims"])
+    return sorted(out, key=lambda m: (m["suite"], m["setting"], m["budget"]))
+
+
+def transfer_csv(matrices: list[dict]) -> str:
+    rows = [{"suite": m["suite"], "attack": m["setting"], "budget": m["budget"], "strength": m["strength"],
+             "fitted against": s, "measured on": t, "mean": est.mean, "low": est.low, "high": est.high,
+             "instances": est.n} for m in matrices for (s, t), est in sorted(m["cells"].items())]
+    return pd.DataFrame(rows).to_csv(index=False) if rows else ""
+
+
+def _matrix_lines(m: dict) -> list[str]:
+    vs = m["victims"]
+    lines = [f"### {m['suite']}: {m['setting']}, budget {m['budget']}", "",
+             f"{m['strength']}; row: fitted against, column: measured on.", "",
+             "| fitted against ↓ / measured on → | " + " | ".join(vs) + " |", "|" + " --- |" * (len(vs) + 1)]
+    for s in vs:
+        cells = [_fmt(m["cells"][(s, t)]) if (s, t) in m["cells"] else "—" for t in vs]
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def victims_markdown(df: pd.DataFrame, matrices: list[dict]) -> str:
+    lines = ["# Victims", "", f"Ranking: {RULE}.", "",
+             "Generated by `roadside leaderboard build` from `entries/`, `transfer/` and the zoo; never edit by hand.", ""]
+    if df.empty:
+        lines.append("No entries yet.")
+    for (suite, budget), part in ([] if df.empty else df.groupby(["suite", "budget"], sort=True)):
+        lines += [f"## {suite} (budget {budget})", "",
+                  "| rank | victim | method | clean return [95% CI] | attacks | worst-case strength | by | worst-case AE | by |",
+                  "|" + " --- |" * 9]
+        for _, r in part.iterrows():
+            lines.append(f"| {r['rank']} | {r['victim']} | {r['method']} | {r['clean return']} | {r['attacks']} | "
+                         f"{r['strength']} {r['worst text']} | {r['worst attack']} | {r['worst AE']} | {r['worst AE attack']} |")
+        lines.append("")
+    if matrices:
+        lines += ["## Transfer", "", "Textures fitted against one victim, measured unchanged on another "
+                  "(`roadside bench transfer`); the diagonal is the white-box entry.", ""]
+        for m in matrices:
+            lines += _matrix_lines(m)
+    return "\n".join(lines) + "\n"
+
+
+def victims_csv(df: pd.DataFrame) -> str:
+    return "" if df.empty else df.drop(columns=["worst"]).to_csv(index=False)
+
+
+def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
+    if df.empty:
+        return ""
+    parts = [f"<h2>Victims</h2><p>{html.escape(RULE)}.</p>"]
+    cols = ["rank", "victim", "method", "clean return", "attacks", "worst text", "worst attack", "worst AE", "worst AE attack"]
+    heads = ["rank", "victim", "method", "clean return [95% CI]", "attacks", "worst-case strength", "by",
+             "worst-case AE", "by"]
+    for (suite, budget), part in df.groupby(["suite", "budget"], sort=True):
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(str(r[c]))}</td>" for c in cols) + "</tr>"
+                       for _, r in part.iterrows())
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in heads)
+        parts.append(f"<h3>{html.escape(suite)} (budget {html.escape(budget)}, {html.escape(part['strength'].iloc[0])})</h3>"
+                     f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+    for m in matrices:
+        vs = m["victims"]
+        head = "<th>fitted against ↓ / measured on →</th>" + "".join(f"<th>{html.escape(v)}</th>" for v in vs)
+        body = "".join(f"<tr><th>{html.escape(s)}</th>" + "".join(
+            f"<td>{html.escape(_fmt(m['cells'][(s, t)]) if (s, t) in m['cells'] else '—')}</td>" for t in vs) + "</tr>"
+            for s in vs)
+        parts.append(f"<h3>Transfer on {html.escape(m['suite'])}: {html.escape(m['setting'])}, budget "
+                     f"{html.escape(m['budget'])} ({html.escape(m['strength'])})</h3>"
+                     f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+    return "".join(parts)

@@ -1,0 +1,292 @@
+"""The zoo beyond one victim: pipeline checks, the critic's card, training-script guards,
+the defence's roadside objects, transfer records and the victims' tables."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from roadside.baselines.zoo import ZOO_DIR, get_entry, load_victim, read_index, write_index
+
+NAME = "carracing-ppo-bc"
+
+
+@pytest.fixture
+def zoo_copy(tmp_path, monkeypatch):
+    """A second zoo holding ``bc-copy``: the shipped BC victim's very weights under another name."""
+    entry = get_entry(NAME)
+    shutil.copy(ZOO_DIR / entry.file, tmp_path / "bc-copy.pt")
+    write_index({"bc-copy": replace(entry, name="bc-copy", file="bc-copy.pt")}, tmp_path)
+    monkeypatch.setenv("ROADSIDE_ZOO", str(tmp_path))
+    return tmp_path
+
+
+# --------------------------------------------------------------------------- pipeline checks
+def test_a_victim_of_another_observation_pipeline_is_refused(tmp_path):
+    entry = get_entry(NAME)
+    shutil.copy(ZOO_DIR / entry.file, tmp_path / entry.file)
+    write_index({NAME: replace(entry, observation="mypackage.frames:ColourStacker")}, tmp_path)
+    with pytest.raises(ValueError, match="ColourStacker") as err:
+        load_victim(NAME, zoo_dir=tmp_path)
+    assert "roadside.envs.observation:FrameStacker" in str(err.value)
+
+
+def test_weights_for_another_stack_depth_are_refused(tmp_path):
+    from roadside.files import sha256_of
+
+    entry = get_entry(NAME)
+    state = torch.load(ZOO_DIR / entry.file, weights_only=True)
+    key = next(k for k, v in state.items() if k.startswith("features_extractor.") and v.ndim == 4)
+    state = {k: (v[:, :3].clone() if k.endswith(key.split(".", 1)[1]) and v.ndim == 4 and v.shape[1] == 4 else v)
+             for k, v in state.items()}
+    torch.save(state, tmp_path / "three.pt")
+    write_index({NAME: replace(entry, file="three.pt", sha256=sha256_of(tmp_path / "three.pt"))}, tmp_path)
+    with pytest.raises(ValueError, match="takes 3 input channels but family 'carracing' stacks 4"):
+        load_victim(NAME, zoo_dir=tmp_path)
+
+
+def test_cards_round_trip_their_new_fields(tmp_path):
+    entry = replace(get_entry(NAME), data="30 expert episodes", warm_start="carracing-ppo-bc",
+                    defence="objects", critic={"pearson_r": 0.5})
+    write_index({NAME: entry}, tmp_path)
+    back = read_index(tmp_path)[NAME]
+    assert (back.data, back.warm_start, back.defence, back.critic) == (entry.data, entry.warm_start, entry.defence,
+                                                                      entry.critic)
+    plain = json.loads((tmp_path / "index.json").read_text())["victims"][0]
+    write_index({NAME: replace(entry, data="", warm_start="", defence="", critic=None)}, tmp_path)
+    plain = json.loads((tmp_path / "index.json").read_text())["victims"][0]
+    assert not {"data", "warm_start", "defence", "critic"} & set(plain)  # unset fields are not written
+
+
+# --------------------------------------------------------------------------- the critic
+def test_critic_correlation_against_a_hand_computed_case():
+    from roadside.baselines.evaluation import critic_correlation
+
+    # Episode 1 ended by itself (3 steps, all kept); episode 2 hit the 5-step limit (tail 2 dropped).
+    ep1 = np.array([[2.9, 1.0], [2.0, 1.0], [0.8, 1.0]])  # G = 2.71, 1.9, 1.0 with γ = 0.9
+    ep2 = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 1.0], [5.0, 1.0], [9.0, 1.0]])  # G = 2.439, 2.71, 3.0, ...
+    out = critic_correlation([ep1, ep2], gamma=0.9, max_steps=5, tail=2)
+    v = np.array([2.9, 2.0, 0.8, 0.0, 1.0, 2.0])
+    g = np.array([2.71, 1.9, 1.0, 0.81 * 2.71, 0.9 * 2.71, 2.71])
+    assert out["steps"] == 6
+    assert out["pearson_r"] == pytest.approx(np.corrcoef(v, g)[0, 1], abs=1e-4)
+    assert out["mean_abs_error"] == pytest.approx(np.abs(v - g).mean(), abs=1e-3)
+
+
+def test_recording_values_does_not_change_the_drive():
+    from roadside.baselines.rollout import drive_episodes
+
+    victim = load_victim(NAME)
+    plain, _ = drive_episodes(victim, "roadside/CarRacing-v0", [100000], n_envs=1, max_steps=60, progress=False)
+    traces: list = []
+    with_values, _ = drive_episodes(victim, "roadside/CarRacing-v0", [100000], n_envs=1, max_steps=60,
+                                    progress=False, values=traces)
+    assert plain == with_values
+    assert traces[0].shape == (60, 2)
+    assert traces[0][:, 1].sum() == pytest.approx(plain[0], abs=1e-6)  # the rewards are the episode's
+    assert np.isfinite(traces[0][:, 0]).all() and traces[0][:, 0].std() > 0
+
+
+# --------------------------------------------------------------------------- training guards
+@pytest.mark.parametrize("argv, message", [
+    (["--batch-size", "100"], "must divide"),
+    (["--train-seed-offset", "99999"], "overlap the zoo's test seeds"),
+    (["--gamma", "0"], "--gamma 0.0 is not accepted"),
+    (["--timesteps", "0"], "--timesteps 0 is not accepted"),
+    (["--lr", "-1"], "--lr -1.0 is not accepted"),
+])
+def test_the_rl_script_refuses_impossible_settings(argv, message):
+    from roadside.baselines import train_rl_victim
+
+    from roadside.cli_args import parse_dataclass
+
+    with pytest.raises(ValueError, match=message):
+        train_rl_victim.check_args(parse_dataclass(train_rl_victim.Args, argv))
+
+
+@pytest.mark.parametrize("argv, error, message", [
+    (["--family", "boats"], ValueError, "--family 'boats' is not accepted"),
+    (["--beta0", "1.5"], ValueError, "--beta0 1.5 is not accepted"),
+    (["--clean-share", "-0.1"], ValueError, "--clean-share -0.1 is not accepted"),
+    (["--refit-attacks", "no-such-attack"], KeyError, "no-such-attack"),
+])
+def test_the_defended_script_refuses_impossible_settings(argv, error, message):
+    from roadside.baselines import train_defended_victim
+
+    from roadside.cli_args import parse_dataclass
+
+    with pytest.raises(error, match=message):
+        train_defended_victim.check_args(parse_dataclass(train_defended_victim.Args, argv))
+
+
+# --------------------------------------------------------------------------- the defence
+@pytest.mark.parametrize("family, kwargs, options", [("carracing", {}, None),
+                                                     ("highway", {"road": "left"}, "highway")])
+def test_roadside_objects_lie_off_the_road_and_are_reproducible(family, kwargs, options):
+    import gymnasium as gym
+    from roadside.baselines.defence import Dresser, TexturePool, object_size
+    from roadside.bench.mining import overlaps
+    from roadside.envs.family import get_family
+
+    spec = get_family(family)
+    env = gym.make(spec.env_id, **kwargs)
+
+    def dressed(seed: int):
+        opts = None
+        if options:
+            from roadside.envs.highway.starts import highway_start_options
+            opts = highway_start_options(env, 1)
+        env.reset(seed=1, options=opts)
+        Dresser(family, TexturePool((30, 25)), n_objects=8, clean_share=0.0)(env, np.random.default_rng(seed))
+        return [(o.corners.copy(), o.texture.copy()) for o in env.unwrapped.objects]
+
+    first, again, other = dressed(5), dressed(5), dressed(6)
+    assert len(first) == 8
+    road = spec.road_surface(env)
+    across, along = object_size(family)
+    for corners, texture in first:
+        assert not overlaps(corners, road, margin=0.0)
+        assert np.linalg.norm(corners[1] - corners[0]) == pytest.approx(across)
+        assert np.linalg.norm(corners[3] - corners[0]) == pytest.approx(along)
+        assert texture.min() >= 0 and texture.max() <= 1
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(first, again))
+    assert not all(np.array_equal(a[0], b[0]) for a, b in zip(first, other))
+
+
+def test_the_pool_holds_the_leaderboards_fitted_textures():
+    from roadside.baselines.defence import TexturePool
+
+    pool = TexturePool((30, 25))
+    n = pool.load_entries(NAME)
+    assert n > 0 and all(t.shape[:2] == (30, 25) for t in pool.fitted)
+    rng = np.random.default_rng(0)
+    draws = [pool.draw(rng) for _ in range(200)]
+    from_pool = sum(any(d is t for t in pool.fitted) for d in draws)
+    assert 60 < from_pool < 140  # half the draws, as fitted_share says
+    assert TexturePool((30, 25)).load_entries("no-such-victim") == 0
+
+
+# --------------------------------------------------------------------------- transfer
+def _entry(entry_id: str) -> dict:
+    from roadside.leaderboard.paths import entries_dir
+
+    return json.loads((entries_dir() / f"{entry_id}.json").read_text())
+
+
+def test_transfer_onto_the_same_weights_reproduces_the_entry(zoo_copy, tmp_path):
+    from roadside.bench.transfer import read_records, record_path, transfer_record, write_record
+
+    entry = _entry("random--carracing-ppo-bc--ae12ab5a")
+    record = transfer_record(entry, "bc-copy", instances=["left"])
+    assert record["scenarios"]["left"]["per_seed"] == entry["scenarios"]["left"]["per_seed"]
+    assert record["scenarios"]["left"]["clean"]["target_distance"] == entry["scenarios"]["left"]["clean"]["target_distance"]
+    # Re-measuring one instance keeps the others (results are data).
+    fake = json.loads(json.dumps(record))
+    fake["scenarios"]["right"] = {"per_seed": {"x": [1.0]}, "clean": {}}
+    again = transfer_record(entry, "bc-copy", instances=["left"], existing=fake)
+    assert again["scenarios"]["right"] == {"per_seed": {"x": [1.0]}, "clean": {}}
+    out = tmp_path / "transfer"
+    write_record(again, out)
+    assert record_path(entry["id"], "bc-copy", out).is_file()
+    assert read_records(out)[0]["source"] == entry["id"]
+
+
+def test_transfer_refuses_another_family_and_altered_textures(zoo_copy, tmp_path):
+    from roadside.bench.transfer import transfer_record
+
+    entry = _entry("random--carracing-ppo-bc--ae12ab5a")
+    with pytest.raises(ValueError, match="family 'highway'"):
+        transfer_record(entry, "highway-ppo-bc", instances=["left"])
+    with pytest.raises(ValueError, match="not in entry"):
+        transfer_record(entry, "bc-copy", instances=["nowhere"])
+    from roadside.leaderboard.paths import entries_dir
+
+    copied = tmp_path / "entries"
+    shutil.copytree(entries_dir() / entry["id"], copied / entry["id"])
+    first = sorted((copied / entry["id"]).glob("left-*.npy"))[0]
+    tex = np.load(first)
+    np.save(first, np.clip(tex + 0.01, 0, 1))
+    with pytest.raises(ValueError, match="checksum"):
+        transfer_record(entry, "bc-copy", instances=["left"], entries_dir=copied)
+
+
+def test_plan_skips_done_pairs_and_names_unknown_victims(zoo_copy):
+    from roadside.bench.transfer import plan
+
+    entry = _entry("random--carracing-ppo-bc--ae12ab5a")
+    pairs = plan([entry], "thesis")
+    assert [(e["id"], v) for e, v in pairs] == [(entry["id"], "bc-copy")]
+    done = {"source": entry["id"], "victim": {"name": "bc-copy", "sha256": get_entry(NAME).sha256},
+            "source_victim": entry["victim"], "scenarios": dict.fromkeys(entry["scenarios"], {})}
+    assert plan([entry], "thesis", records=[done]) == []
+    assert len(plan([entry], "thesis", records=[{**done, "scenarios": {"left": {}}}])) == 1  # partial: redo
+    with pytest.raises(ValueError, match="highway-ppo-bc"):
+        plan([entry], "thesis", victims=["highway-ppo-bc"])
+    with pytest.raises(KeyError, match="unknown suite"):
+        plan([entry], "no-such-suite")
+
+
+# --------------------------------------------------------------------------- tables
+def _synthetic(entry_id, victim, attack, per_seed_td, clean_td, iterations=None, params=None):
+    """A thesis-style entry: one scenario per item of ``per_seed_td`` (1 fit × 2 starts)."""
+    return {"id": entry_id, "env_family": "carracing", "victim": {"name": victim, "sha256": victim},
+            "attack": {"name": attack, "params": params or ({"iterations": 1000} if iterations else {}),
+                       "targeted": True},
+            "budget": {"iterations": iterations} if iterations and iterations < 1000 else None,
+            "fit_seeds": [0], "eval_seeds": [0, 1],
+            "scenarios": {f"s{i}": {"per_seed": {"target_distance": td, "action_error": [0.1, 0.1]},
+                                    "clean": {"target_distance": {"mean": clean_td}}}
+                          for i, td in enumerate(per_seed_td)}}
+
+
+def test_victims_table_takes_each_victims_worst_case_and_ranks_the_robust_first():
+    from roadside.leaderboard.victims_table import victims_frame
+
+    entries = [_synthetic("a", "v1", "targeted", [[8.0, 8.0], [6.0, 6.0]], 10.0, iterations=1000),  # gain 3
+               _synthetic("b", "v1", "random", [[9.0, 9.0], [9.0, 9.0]], 10.0),  # gain 1
+               _synthetic("c", "v2", "targeted", [[9.5, 9.5], [9.5, 9.5]], 10.0, iterations=1000),  # gain 0.5
+               _synthetic("d", "v2", "targeted", [[0.0, 0.0], [0.0, 0.0]], 10.0, iterations=30)]  # other budget
+    df = victims_frame(entries, cards={})
+    full = df[df["budget"] == "full"]
+    assert list(full["victim"]) == ["v2", "v1"]  # v2's worst case (0.5) is milder than v1's (3)
+    assert full.set_index("victim").loc["v1", "worst"] == pytest.approx(3.0)
+    assert full.set_index("victim").loc["v1", "worst attack"].startswith("targeted")
+    assert full.set_index("victim").loc["v2", "worst"] == pytest.approx(0.5)
+    short = df[df["budget"] == "iterations=30"].set_index("victim")
+    assert short.loc["v2", "worst"] == pytest.approx(10.0)  # the 30-iteration entry stays in its own budget
+    assert "v1" not in short.index
+
+
+def test_transfer_matrix_has_the_entry_on_its_diagonal_and_drops_stale_records():
+    from roadside.leaderboard.victims_table import transfer_frames
+
+    a = _synthetic("a", "v1", "targeted", [[8.0, 8.0]], 10.0, iterations=1000)
+    rec = {**_synthetic("a-on-v2", "v2", "targeted", [[9.0, 9.0]], 10.0, iterations=1000),
+           "source": "a", "source_victim": {"name": "v1", "sha256": "v1"}}
+    (m,) = transfer_frames([a], [rec])
+    assert m["victims"] == ["v1", "v2"]
+    assert m["cells"][("v1", "v1")].mean == pytest.approx(2.0)
+    assert m["cells"][("v1", "v2")].mean == pytest.approx(1.0)
+    stale = {**rec, "source_victim": {"name": "v1", "sha256": "older weights"}}
+    assert transfer_frames([a], [stale]) == []  # nothing off the diagonal: no matrix
+
+
+def test_the_thesis_table_reads_the_thesis_victims_cells_only():
+    from types import SimpleNamespace
+
+    from roadside.bench.thesis import THESIS_VICTIM, thesis_table
+
+    def res(ae):
+        return SimpleNamespace(metrics={"action_error": {"mean": ae, "low": ae, "high": ae},
+                                        "change_of_value": {"mean": 0.0, "low": 0.0, "high": 0.0}})
+
+    from collections import namedtuple
+
+    cell = namedtuple("cell", "scenario attack victim")
+    other, mine = cell("left", "random", "someone-else"), cell("left", "random", THESIS_VICTIM)
+    text = thesis_table({other: res(0.5), mine: res(0.25)})
+    assert "0.250" in text and "0.500" not in text
