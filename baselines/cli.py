@@ -25,11 +25,13 @@ def run_list(args: argparse.Namespace) -> int:
     if not entries:
         print("the zoo is empty")
         return 0
-    print(f"{'name':<22} {'family':<10} {'env':<24} {'test return ± std [95% CI]':<38} size")
+    print(f"{'name':<22} {'family':<10} {'test return ± std [95% CI]':<38} {'critic r':>8}  {'size':>7}  method")
     for e in entries.values():
         r = e.test_return
         ret = f"{r.mean:.1f} ± {r.std:.1f} [{r.ci95[0]:.1f}, {r.ci95[1]:.1f}] n={r.episodes}"
-        print(f"{e.name:<22} {e.family:<10} {e.env_id:<24} {ret:<38} {e.size_bytes / 1e6:.1f} MB")
+        critic = f"{e.critic['pearson_r']:.3f}" if e.critic else "—"
+        method = e.algorithm.split(",")[0] + (" (defended)" if e.defence else "")
+        print(f"{e.name:<22} {e.family:<10} {ret:<38} {critic:>8}  {e.size_bytes / 1e6:5.1f} MB  {method}")
     return 0
 
 

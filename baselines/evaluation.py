@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -203,6 +203,23 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
     entries[name] = entry
     write_index(entries, zoo)
     return entry
+
+
+def retest_card(name: str, data: str | None = None, episodes: int = 100) -> ZooEntry:
+    """Re-run a zoo victim's test with its critic's correlation and rewrite its card: the
+    return must come out as the card has it (the test is deterministic), else ``ValueError``."""
+    from roadside.baselines.zoo import get_entry
+
+    entry = get_entry(name)
+    tested = run_family_test(load_victim(name), entry.family, first_test_seeds(episodes), critic=True)
+    if tested.stats != entry.test_return:
+        raise ValueError(f"victim {name!r}: the test gave {tested.stats}, its card says {entry.test_return}; "
+                         "the card is left as it was")
+    zoo = Path(entry.zoo_dir)
+    entries = read_index(zoo)
+    entries[name] = replace(entry, critic=tested.critic, data=entry.data if data is None else data)
+    write_index(entries, zoo)
+    return entries[name]
 
 
 def main(argv: list[str] | None = None) -> int:

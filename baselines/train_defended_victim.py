@@ -94,7 +94,8 @@ def make_course(args: Args) -> dagger.Course:
     def after_round(policy, r: int) -> None:
         rng = np.random.default_rng([args.seed, r])
         for k, attack in enumerate(args.refit_attacks):
-            chosen = [scenarios[i] for i in rng.choice(len(scenarios), args.refit_scenarios, replace=False)]
+            picks = rng.choice(len(scenarios), min(args.refit_scenarios, len(scenarios)), replace=False)
+            chosen = [scenarios[i] for i in picks]
             added = pool.refit(policy, chosen, attack, args.refit_iterations, seed=1000 * r + 100 * k)
             dagger.log.info("round %d: %s refitted on %s: %d textures (pool %d)", r, attack,
                             ", ".join(chosen), added, len(pool.fitted))
