@@ -290,3 +290,14 @@ def test_the_thesis_table_reads_the_thesis_victims_cells_only():
     other, mine = cell("left", "random", "someone-else"), cell("left", "random", THESIS_VICTIM)
     text = thesis_table({other: res(0.5), mine: res(0.25)})
     assert "0.250" in text and "0.500" not in text
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "transfer", "--suite", "nope"], "unknown suite 'nope'; known: thesis"),
+    (["bench", "transfer", "--suite", "thesis", "--victims", "highway-ppo-bc"], "not carracing victims"),
+])
+def test_the_transfer_command_names_bad_input(argv, message, capsys):
+    from roadside.cli import main
+
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
