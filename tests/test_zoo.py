@@ -301,3 +301,35 @@ def test_the_transfer_command_names_bad_input(argv, message, capsys):
 
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- reproducible training
+def test_ppo_training_is_seeded_and_a_checkpoint_is_a_shorter_run(tmp_path):
+    """Two runs of one command give the same bytes; the checkpoint written at update k holds
+    the weights of the run stopped after k − 1 updates (the schedules are constant)."""
+    from roadside.baselines import train_rl_victim
+
+    common = ["--n-envs", "1", "--n-steps", "8", "--batch-size", "8", "--n-epochs", "1", "--checkpoint-every", "1"]
+    train_rl_victim.main([*common, "--timesteps", "24", "--out", str(tmp_path / "a" / "p.pt")])
+    train_rl_victim.main([*common, "--timesteps", "24", "--out", str(tmp_path / "b" / "p.pt")])
+    train_rl_victim.main([*common, "--timesteps", "16", "--out", str(tmp_path / "c" / "p.pt")])
+    a = (tmp_path / "a" / "p.pt").read_bytes()
+    assert a == (tmp_path / "b" / "p.pt").read_bytes()
+    assert (tmp_path / "a" / "p.update3.pt").read_bytes() == (tmp_path / "c" / "p.pt").read_bytes()
+    start = torch.load(ZOO_DIR / get_entry(NAME).file, weights_only=True)
+    trained = torch.load(tmp_path / "a" / "p.pt", weights_only=True)
+    assert any(not torch.equal(start[k], trained[k]) for k in start)  # PPO did move the warm start
+    record = json.loads((tmp_path / "a" / "p.json").read_text())
+    assert record["timesteps"] == 24 and record["finished"]
+
+
+def test_defended_training_is_seeded(tmp_path):
+    from roadside.baselines import train_defended_victim
+
+    argv = ["--threads", "1", "--expert-episodes", "1", "--dagger-iterations", "1", "--dagger-episodes", "1",
+            "--max-steps", "60", "--refit-iterations", "1", "--refit-scenarios", "1", "--val-episodes", "0"]
+    for run in ("a", "b"):
+        assert train_defended_victim.main([*argv, "--out", str(tmp_path / run / "d.pt")]) == 0
+    assert (tmp_path / "a" / "d.pt").read_bytes() == (tmp_path / "b" / "d.pt").read_bytes()
+    log = (tmp_path / "a" / "d.log").read_text()
+    assert "texture pool: " in log and "untargeted refitted on" in log
