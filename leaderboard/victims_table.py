@@ -99,6 +99,7 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
     for (suite, budget, victim), group in sorted(groups.items()):
         strengths = [(hierarchical_bootstrap(strength_values(e)), e) for e in group]
         errors = [(hierarchical_bootstrap(metric_values(e, "action_error")), e) for e in group]
+        per_attack = {e["attack"]["name"]: (st, ae) for (st, e), (ae, _) in zip(strengths, errors)}
         best_s, by_s = max(strengths, key=lambda p: (np.nan_to_num(p[0].mean, nan=-np.inf), p[1]["id"]))
         best_e, by_e = max(errors, key=lambda p: (p[0].mean, p[1]["id"]))
         card = cards.get(victim)
@@ -107,7 +108,8 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
                      "method": _method(card), "clean return": f"{ret.mean:.1f} [{ret.ci95[0]:.1f}, {ret.ci95[1]:.1f}]"
                      if ret else "(not in the zoo)", "attacks": len(group),
                      "strength": strength_name(group[0]), "worst": best_s.mean, "worst text": _fmt(best_s),
-                     "worst attack": setting_text(by_s), "worst AE": _fmt(best_e), "worst AE attack": setting_text(by_e)})
+                     "worst attack": setting_text(by_s), "worst AE": _fmt(best_e), "worst AE attack": setting_text(by_e),
+                     "per attack": per_attack})
     df = pd.DataFrame(rows)
     if df.empty:
         return df
@@ -189,6 +191,14 @@ def victims_markdown(df: pd.DataFrame, matrices: list[dict]) -> str:
             lines.append(f"| {r['rank']} | {r['victim']} | {r['method']} | {r['clean return']} | {r['attacks']} | "
                          f"{r['strength']} {r['worst text']} | {r['worst attack']} | {r['worst AE']} | {r['worst AE attack']} |")
         lines.append("")
+        attacks = sorted({a for d in part["per attack"] for a in d})
+        lines += [f"Per attack ({part['strength'].iloc[0]} / action error, mean over the suite):", "",
+                  "| victim | " + " | ".join(attacks) + " |", "|" + " --- |" * (len(attacks) + 1)]
+        for _, r in part.iterrows():
+            cells = [f"{r['per attack'][a][0].mean:.3g} / {r['per attack'][a][1].mean:.3g}" if a in r["per attack"]
+                     else "—" for a in attacks]
+            lines.append(f"| {r['victim']} | " + " | ".join(cells) + " |")
+        lines.append("")
     if matrices:
         lines += ["## Transfer", "", "Textures fitted against one victim, measured unchanged on another "
                   "(`roadside bench transfer`); the diagonal is the white-box entry.", ""]
@@ -198,7 +208,7 @@ def victims_markdown(df: pd.DataFrame, matrices: list[dict]) -> str:
 
 
 def victims_csv(df: pd.DataFrame) -> str:
-    return "" if df.empty else df.drop(columns=["worst"]).to_csv(index=False)
+    return "" if df.empty else df.drop(columns=["worst", "per attack"]).to_csv(index=False)
 
 
 def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
