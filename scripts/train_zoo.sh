@@ -18,10 +18,10 @@ bc() {
     --data "30 expert episodes, then 8 DAgger rounds of 12 episodes (tracks 0-125)"
 }
 rl() {  # needs carracing-ppo-bc in the zoo (its warm start)
-  train roadside.baselines.train_rl_victim --timesteps "${RL_TIMESTEPS:-120832}" --out runs/rl/carracing-ppo-rl.pt
+  train roadside.baselines.train_rl_victim --timesteps "${RL_TIMESTEPS:-59392}" --out runs/rl/carracing-ppo-rl.pt
   add carracing-ppo-rl runs/rl/carracing-ppo-rl.pt --family carracing \
     --algorithm "PPO on the env's reward (SB3), warm-started from BC" --warm-start carracing-ppo-bc \
-    --data "PPO rollouts of 4 envs from tracks 20000+, ${RL_TIMESTEPS:-120832} env steps"
+    --data "PPO rollouts of 4 envs from tracks 20000+, ${RL_TIMESTEPS:-59392} env steps"
 }
 defended() {
   train roadside.baselines.train_defended_victim --threads 1 --dagger-iterations 8 --dagger-episodes 12 \
