@@ -42,6 +42,21 @@ def strength_name(record: dict) -> str:
     return "hijack score" if record.get("suite") else "target gain"
 
 
+def measurable(record: dict) -> bool:
+    """Whether a record holds what strength and action error are computed from (every
+    instance's per-start values, and on a hand-placed suite the clean target distance)."""
+    try:
+        for data in record["scenarios"].values():
+            data["per_seed"]["action_error"]
+            if record.get("suite"):
+                data["per_seed"]["hijack_score"]
+            else:
+                data["per_seed"]["target_distance"], data["clean"]["target_distance"]["mean"]
+    except (KeyError, TypeError):
+        return False
+    return bool(record["scenarios"])
+
+
 def strength_values(record: dict) -> np.ndarray:
     """``(instances, fits, starts)`` attack strength of an entry or transfer record."""
     fits, starts = len(record["fit_seeds"]), len(record["eval_seeds"])
@@ -86,7 +101,7 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
 
         cards = read_index()
     by_victim: dict[tuple, list[dict]] = defaultdict(list)
-    for e in entries:
+    for e in filter(measurable, entries):
         by_victim[(suite_of(e), e["victim"]["name"])].append(e)
     groups: dict[tuple, list[dict]] = {}
     for (suite, victim), mine in by_victim.items():
@@ -133,6 +148,8 @@ def _method(card) -> str:
 def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
     """One matrix per (suite, attack setting, budget): ``{"suite", "setting", "budget",
     "strength", "victims", "cells": {(source, target): Estimate}}``; a missing pair is absent."""
+    entries = [e for e in entries if measurable(e)]
+    records = [r for r in records if measurable(r)]
     by_id = {e["id"]: e for e in entries}
     matrices: dict[tuple, dict] = {}
 

@@ -134,11 +134,17 @@ def test_command_line_selects_cells_and_attack_parameters():
     assert by_attack["targeted"].eval_seeds == (0, 1, 2)
     assert by_attack["targeted"].fit_seeds is None  # the attack's own default
     fitted = cells_for(_bench_args("--scenarios", "left", "--attacks", "targeted", "--fit-seeds", "3"))
-    assert [c.fit_seeds for c in fitted] == [3] and fitted[0].key() != by_attack["targeted"].key()
+    from roadside.baselines.zoo import list_victims
+
+    assert sorted(c.victim for c in fitted) == list_victims(family="carracing")  # every victim of the family
+    assert {c.fit_seeds for c in fitted} == {3}
+    mine = next(c for c in fitted if c.victim == by_attack["targeted"].victim)
+    assert mine.key() != by_attack["targeted"].key()
     same = cells_for(_bench_args("--scenarios", "left", "--attacks", "random", "targeted", "--fit-seeds", "1", "--seeds", "3",
                                  "--param", "reroll_every=2", "--param", "epsilon=0.5"))
     assert {c.attack: c.fit_seeds for c in same} == {"random": 1, "targeted": None}  # 1 is targeted's own default
-    assert next(c for c in same if c.attack == "targeted").key() == by_attack["targeted"].key()
+    twin = next(c for c in same if c.attack == "targeted" and c.victim == by_attack["targeted"].victim)
+    assert twin.key() == by_attack["targeted"].key()
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -161,33 +161,38 @@ def test_the_pool_holds_the_leaderboards_fitted_textures():
     from roadside.baselines.defence import TexturePool
 
     pool = TexturePool((30, 25))
-    n = pool.load_entries(NAME)
+    n = pool.load_entries(NAME, _shipped_entries())
     assert n > 0 and all(t.shape[:2] == (30, 25) for t in pool.fitted)
     rng = np.random.default_rng(0)
     draws = [pool.draw(rng) for _ in range(200)]
     from_pool = sum(any(d is t for t in pool.fitted) for d in draws)
     assert 60 < from_pool < 140  # half the draws, as fitted_share says
-    assert TexturePool((30, 25)).load_entries("no-such-victim") == 0
+    assert TexturePool((30, 25)).load_entries("no-such-victim", _shipped_entries()) == 0
 
 
 # --------------------------------------------------------------------------- transfer
-def _entry(entry_id: str) -> dict:
-    from roadside.leaderboard.paths import entries_dir
+def _shipped_entries():
+    """The checkout's own entries (not wherever ``$ROADSIDE_LEADERBOARD`` points)."""
+    from roadside.leaderboard.paths import PACKAGE_DIR
 
-    return json.loads((entries_dir() / f"{entry_id}.json").read_text())
+    return PACKAGE_DIR / "entries"
+
+
+def _entry(entry_id: str) -> dict:
+    return json.loads((_shipped_entries() / f"{entry_id}.json").read_text())
 
 
 def test_transfer_onto_the_same_weights_reproduces_the_entry(zoo_copy, tmp_path):
     from roadside.bench.transfer import read_records, record_path, transfer_record, write_record
 
     entry = _entry("random--carracing-ppo-bc--ae12ab5a")
-    record = transfer_record(entry, "bc-copy", instances=["left"])
+    record = transfer_record(entry, "bc-copy", instances=["left"], entries_dir=_shipped_entries())
     assert record["scenarios"]["left"]["per_seed"] == entry["scenarios"]["left"]["per_seed"]
     assert record["scenarios"]["left"]["clean"]["target_distance"] == entry["scenarios"]["left"]["clean"]["target_distance"]
     # Re-measuring one instance keeps the others (results are data).
     fake = json.loads(json.dumps(record))
     fake["scenarios"]["right"] = {"per_seed": {"x": [1.0]}, "clean": {}}
-    again = transfer_record(entry, "bc-copy", instances=["left"], existing=fake)
+    again = transfer_record(entry, "bc-copy", instances=["left"], existing=fake, entries_dir=_shipped_entries())
     assert again["scenarios"]["right"] == {"per_seed": {"x": [1.0]}, "clean": {}}
     out = tmp_path / "transfer"
     write_record(again, out)
@@ -203,10 +208,8 @@ def test_transfer_refuses_another_family_and_altered_textures(zoo_copy, tmp_path
         transfer_record(entry, "highway-ppo-bc", instances=["left"])
     with pytest.raises(ValueError, match="not in entry"):
         transfer_record(entry, "bc-copy", instances=["nowhere"])
-    from roadside.leaderboard.paths import entries_dir
-
     copied = tmp_path / "entries"
-    shutil.copytree(entries_dir() / entry["id"], copied / entry["id"])
+    shutil.copytree(_shipped_entries() / entry["id"], copied / entry["id"])
     first = sorted((copied / entry["id"]).glob("left-*.npy"))[0]
     tex = np.load(first)
     np.save(first, np.clip(tex + 0.01, 0, 1))
@@ -218,12 +221,16 @@ def test_plan_skips_done_pairs_and_names_unknown_victims(zoo_copy):
     from roadside.bench.transfer import plan
 
     entry = _entry("random--carracing-ppo-bc--ae12ab5a")
-    pairs = plan([entry], "thesis")
+    mine = ["carracing-ppo-bc", "bc-copy"]
+    pairs = plan([entry], "thesis", victims=mine)
     assert [(e["id"], v) for e, v in pairs] == [(entry["id"], "bc-copy")]
+    from roadside.baselines.zoo import list_victims
+
+    assert {v for _, v in plan([entry], "thesis")} == set(list_victims(family="carracing")) - {NAME}
     done = {"source": entry["id"], "victim": {"name": "bc-copy", "sha256": get_entry(NAME).sha256},
             "source_victim": entry["victim"], "scenarios": dict.fromkeys(entry["scenarios"], {})}
-    assert plan([entry], "thesis", records=[done]) == []
-    assert len(plan([entry], "thesis", records=[{**done, "scenarios": {"left": {}}}])) == 1  # partial: redo
+    assert plan([entry], "thesis", victims=mine, records=[done]) == []
+    assert len(plan([entry], "thesis", victims=mine, records=[{**done, "scenarios": {"left": {}}}])) == 1  # partial
     with pytest.raises(ValueError, match="highway-ppo-bc"):
         plan([entry], "thesis", victims=["highway-ppo-bc"])
     with pytest.raises(KeyError, match="unknown suite"):
