@@ -31,7 +31,8 @@ import logging
 import shlex
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -39,9 +40,10 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 import torch
-
 from roadside.baselines.victim import make_policy
 from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, STACK, grayscale
+
+from roadside.cli_args import reject
 from roadside.files import atomic_path, write_text_atomic
 
 log = logging.getLogger("roadside.baselines.dagger")
@@ -249,17 +251,23 @@ def train(policy, optimizer, data: Dataset, epochs: int, lr_from: float, lr_to: 
     return {k: v / max(n_batches, 1) for k, v in sums.items()}
 
 
+def save_state_dict(policy, path: Path) -> None:
+    """Write ``policy``'s state dict atomically, byte-reproducibly: the same weights give the same bytes.
+
+    The shared NatureCNN appears under three prefixes; saving the state dict as is keeps one
+    copy of each storage (cloning would triple the file). Saved through a file object, not
+    the temporary file's name, which torch.save would write into the archive.
+    """
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(policy.state_dict(), fh)
+
+
 def save(policy, path: Path, final_log_std: float) -> None:
     """Write the policy's state dict with ``log_std = final_log_std`` (atomically)."""
     log_std = policy.log_std.detach().clone()
     with torch.no_grad():
         policy.log_std.fill_(final_log_std)
-    # The shared NatureCNN appears under three prefixes; saving the state dict as is keeps
-    # one copy of each storage (cloning would triple the file). Saved through a file object,
-    # not the temporary file's name, which torch.save would write into the archive: the same
-    # weights give the same bytes.
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        torch.save(policy.state_dict(), fh)
+    save_state_dict(policy, path)
     with torch.no_grad():
         policy.log_std.copy_(log_std)
 
@@ -299,21 +307,38 @@ def run(args: DaggerArgs, make_course: Callable[[Any], Course], module: str,
     ``make_course(args)`` builds the family's envs and expert (after seeding, before the
     policy is initialised); ``module`` and ``argv`` name the command in the record.
     """
+    check_args(args)
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    handlers = [logging.StreamHandler(sys.stdout),
-                logging.FileHandler(out.with_suffix(".log"), mode="w")]
-    for handler in handlers:
-        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
-        log.addHandler(handler)
-    log.setLevel(logging.INFO)
-    try:
+    with logging_to(log, out.with_suffix(".log")):
         return _run(args, make_course, f"python -m {module} " + shlex.join(
             sys.argv[1:] if argv is None else argv), out)
+
+
+@contextmanager
+def logging_to(logger: logging.Logger, path: Path) -> Iterator[None]:
+    """``logger`` at INFO to stdout and to ``path`` (created with its folder) while the block
+    runs; the handlers are removed and closed after it, so a second run logs only to its own file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handlers = [logging.StreamHandler(sys.stdout), logging.FileHandler(path, mode="w")]
+    for handler in handlers:
+        handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield
     finally:
         for handler in handlers:
-            log.removeHandler(handler)
+            logger.removeHandler(handler)
             handler.close()
+
+
+def check_args(args: DaggerArgs) -> None:
+    """Refuse impossible settings of the loop before anything is built (``ValueError`` naming the value)."""
+    reject(args, ("expert_episodes", "batch_size", "max_steps", "threads"), lambda v: v >= 1, ">= 1")
+    reject(args, ("dagger_iterations", "dagger_episodes", "val_episodes", "bc_epochs", "dagger_epochs"),
+           lambda v: v >= 0, ">= 0")
+    reject(args, ("beta0",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+    reject(args, ("lr",), lambda v: v > 0, "> 0")
 
 
 def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, out: Path) -> int:

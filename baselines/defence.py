@@ -47,12 +47,22 @@ def road_frames(env, family: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return centre[keep], ahead[keep] / norm[keep], half[keep]
 
 
-def object_size(family: str) -> tuple[float, float]:
-    """(across, along) of the family's hand-placed scenarios' object, in world units."""
+def _threat_object(family: str):
+    """The family's first hand-placed scenario: its object is the threat model's."""
     from roadside.envs.scenarios import get_scenario, list_scenarios
 
-    c = get_scenario(list_scenarios(family=family)[0]).corners
+    return get_scenario(list_scenarios(family=family)[0])
+
+
+def object_size(family: str) -> tuple[float, float]:
+    """(across, along) of the family's hand-placed scenarios' object, in world units."""
+    c = _threat_object(family).corners
     return float(np.linalg.norm(c[1] - c[0])), float(np.linalg.norm(c[3] - c[0]))
+
+
+def object_shape(family: str) -> tuple[int, int]:
+    """(rows, cols) of the texture of the family's hand-placed scenarios' object."""
+    return tuple(_threat_object(family).object_shape)
 
 
 def roadside_placements(env, family: str, n: int, rng: np.random.Generator,

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from roadside.baselines import dagger
-from roadside.baselines.defence import Dresser, TexturePool
+from roadside.baselines.defence import Dresser, TexturePool, object_shape
 
 import roadside  # noqa: F401  (registers the ids)
-from roadside.cli_args import parse_dataclass
+from roadside.cli_args import parse_dataclass, reject
 
 FAMILIES = ("carracing", "highway")
 
@@ -60,17 +60,10 @@ def check_args(args: Args) -> None:
     """Refuse impossible settings before anything is built (``ValueError`` naming the value)."""
     if args.family not in FAMILIES:
         raise ValueError(f"--family {args.family!r} is not accepted; expected one of {', '.join(FAMILIES)}")
-    for name in ("expert_episodes", "batch_size", "max_steps", "refit_iterations"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 1")
-    for name in ("dagger_iterations", "dagger_episodes", "n_objects", "refit_scenarios", "val_episodes"):
-        if getattr(args, name) < 0:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 0")
-    for name in ("beta0", "clean_share"):
-        if not 0.0 <= getattr(args, name) <= 1.0:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected in [0, 1]")
-    if not args.lr > 0:
-        raise ValueError(f"--lr {args.lr} is not accepted; expected > 0")
+    dagger.check_args(args)  # the loop's own settings
+    reject(args, ("refit_iterations",), lambda v: v >= 1, ">= 1")
+    reject(args, ("n_objects", "refit_scenarios"), lambda v: v >= 0, ">= 0")
+    reject(args, ("clean_share",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
     from roadside.attacks import get_attack
 
     for name in args.refit_attacks:
@@ -86,7 +79,7 @@ def make_course(args: Args) -> dagger.Course:
         from roadside.baselines.train_highway_victim import make_course as base_course
     spec = get_family(args.family)
     pool_victim = args.pool_victim or spec.default_victim
-    pool = TexturePool(shape=_object_shape(args.family))
+    pool = TexturePool(shape=object_shape(args.family))
     dagger.log.info("texture pool: %d textures fitted against %s by the leaderboard's entries",
                     pool.load_entries(pool_victim), pool_victim)
     scenarios = _refit_scenarios(args.family)
@@ -103,12 +96,6 @@ def make_course(args: Args) -> dagger.Course:
     course = base_course(args)
     return dataclasses.replace(course, dress=Dresser(args.family, pool, args.n_objects, args.clean_share),
                                after_round=after_round if args.refit_scenarios else None)
-
-
-def _object_shape(family: str) -> tuple[int, int]:
-    from roadside.envs.scenarios import get_scenario, list_scenarios
-
-    return tuple(get_scenario(list_scenarios(family=family)[0]).object_shape)
 
 
 def _refit_scenarios(family: str) -> list[str]:

@@ -36,9 +36,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from roadside.baselines import dagger
 
-from roadside.cli_args import parse_dataclass
-from roadside.files import atomic_path, write_text_atomic
+from roadside.cli_args import parse_dataclass, reject
 
 log = logging.getLogger("roadside.baselines.train_rl_victim")
 
@@ -89,25 +89,20 @@ class Args:
 
 def check_args(args: Args) -> None:
     """Refuse impossible settings before any env is built (``ValueError`` naming the value)."""
-    positive = ("timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every", "threads")
-    for name in positive:
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected an integer >= 1")
+    reject(args, ("timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "checkpoint_every", "threads"),
+           lambda v: v >= 1, "an integer >= 1")
     if (args.n_envs * args.n_steps) % args.batch_size:
         raise ValueError(f"--batch-size {args.batch_size} must divide n_envs × n_steps = "
                          f"{args.n_envs * args.n_steps}")
-    for name in ("lr", "clip_range"):
-        if not getattr(args, name) > 0:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected > 0")
-    for name in ("gamma", "gae_lambda"):
-        if not 0 < getattr(args, name) <= 1:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected in (0, 1]")
-    for name in ("vf_coef", "ent_coef", "max_grad_norm"):
-        if not getattr(args, name) >= 0:
-            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)} is not accepted; expected >= 0")
+    reject(args, ("lr", "clip_range"), lambda v: v > 0, "> 0")
+    reject(args, ("gamma", "gae_lambda"), lambda v: 0 < v <= 1, "in (0, 1]")
+    reject(args, ("vf_coef", "ent_coef", "max_grad_norm"), lambda v: v >= 0, ">= 0")
+    from roadside.baselines.zoo import TEST_SEEDS
+
     first, last = args.train_seed_offset, args.train_seed_offset + args.n_envs - 1
-    if first <= 100099 and last >= 100000:
-        raise ValueError(f"training tracks {first}-{last} overlap the zoo's test seeds 100000-100099")
+    if first <= TEST_SEEDS[-1] and last >= TEST_SEEDS[0]:
+        raise ValueError(f"training tracks {first}-{last} overlap the zoo's test seeds "
+                         f"{TEST_SEEDS[0]}-{TEST_SEEDS[-1]}")
 
 
 def init_state(init: str) -> dict | None:
@@ -152,27 +147,18 @@ def make_model(args: Args):
     return model
 
 
-def save_policy(policy, path: Path) -> None:
-    """The policy's state dict, byte-reproducible (as :func:`roadside.baselines.dagger.save`)."""
-    import torch
-
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        torch.save(policy.state_dict(), fh)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
     check_args(args)
+    out = Path(args.out)
+    command = "python -m roadside.baselines.train_rl_victim " + shlex.join(sys.argv[1:] if argv is None else argv)
+    with dagger.logging_to(log, out.with_suffix(".log")):
+        return _train(args, command, out)
+
+
+def _train(args: Args, command: str, out: Path) -> int:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(out.with_suffix(".log"), mode="w")
-    for h in (handler, logging.StreamHandler(sys.stdout)):
-        h.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
-        log.addHandler(h)
-    log.setLevel(logging.INFO)
-    command = "python -m roadside.baselines.train_rl_victim " + shlex.join(sys.argv[1:] if argv is None else argv)
     log.info("command: %s", command)
     t0 = time.time()
     model = make_model(args)
@@ -210,12 +196,12 @@ def main(argv: list[str] | None = None) -> int:
             self.returns = []
             if self.updates % args.checkpoint_every == 0:
                 path = out.with_name(f"{out.stem}.update{self.updates}.pt")
-                save_policy(model.policy, path)
-                write_text_atomic(path.with_suffix(".json"), json.dumps(record(False), indent=2))
+                dagger.save_state_dict(model.policy, path)
+                dagger.write_record(path, record(False))
 
     model.learn(total_timesteps=args.timesteps, callback=Progress(), progress_bar=False)
-    save_policy(model.policy, out)
-    write_text_atomic(out.with_suffix(".json"), json.dumps(record(True), indent=2))
+    dagger.save_state_dict(model.policy, out)
+    dagger.write_record(out, record(True))
     log.info("wrote %s in %.0f s", out, time.time() - t0)
     return 0
 

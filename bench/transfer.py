@@ -46,16 +46,15 @@ def entry_textures(entry: dict, instance: str, entries_dir: Path) -> list[np.nda
 def measure_instance(entry: dict, instance: str, victim, entries_dir: Path) -> dict:
     """One instance of ``entry``'s textures on ``victim``: what the entry stores per instance."""
     from roadside.bench.harness import measure
+    from roadside.bench.results import jsonable
     from roadside.envs.scenarios import get_scenario
 
     scenario = get_scenario(instance)
     window = int(entry["attack"]["params"].get("window", scenario.window))
     m = measure(scenario, victim, entry_textures(entry, instance, entries_dir), list(entry["eval_seeds"]), window)
-    return {"per_seed": {k: [float(x) for x in v] for k, v in m.per_seed.items()},
-            "metrics": {k: v.to_dict() for k, v in m.metrics.items()},
-            "clean": {"target_distance": m.clean_target_distance.to_dict(),
-                      "image_distance": m.clean_image_distance.to_dict()},
-            "seconds": round(m.seconds, 3)}
+    return jsonable({"per_seed": m.per_seed, "metrics": m.metrics,
+                     "clean": {"target_distance": m.clean_target_distance, "image_distance": m.clean_image_distance},
+                     "seconds": round(m.seconds, 3)})
 
 
 def transfer_record(entry: dict, victim_name: str, instances: Sequence[str] | None = None,
@@ -125,6 +124,7 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
     if unknown:
         raise ValueError(f"victims {unknown} are not {info.family} victims of the zoo; known: {', '.join(zoo)}")
     done = {(r["source"], r["victim"]["name"]): r for r in (records or [])}
+    sha = {v: get_entry(v).sha256 for v in chosen}  # one read of the index per victim
     pairs = []
     for e in entries:
         if suite_of(e) != suite or (attacks and e["attack"]["name"] not in attacks):
@@ -135,7 +135,7 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
             if v == e["victim"]["name"]:
                 continue
             old = done.get((e["id"], v))
-            if (old is not None and old["victim"]["sha256"] == get_entry(v).sha256
+            if (old is not None and old["victim"]["sha256"] == sha[v]
                     and old["source_victim"]["sha256"] == e["victim"]["sha256"]
                     and sorted(old["scenarios"]) == sorted(e["scenarios"])):
                 continue

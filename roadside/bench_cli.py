@@ -64,11 +64,15 @@ def selection(args: argparse.Namespace):
                      suites=getattr(args, "suites", None))
 
 
+def check_workers(args: argparse.Namespace) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers} is not accepted; expected an integer >= 1")
+
+
 def execute(cells, args):
     from roadside.bench.grid import run_grid
 
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers {args.workers} is not accepted; expected an integer >= 1")
+    check_workers(args)
     if args.batch is not None and args.batch < 1:
         raise ValueError(f"--batch {args.batch} is not accepted; expected an integer >= 1 (fits per batch)")
     outcome = run_grid(cells, workers=args.workers, backend=args.backend, address=args.address, batch=args.batch)
@@ -87,7 +91,13 @@ def run(args: argparse.Namespace) -> int:
     from roadside.envs.cli import use_scenario_files
 
     use_scenario_files(args)
-    from roadside.bench.thesis import THESIS_ATTACKS, THESIS_VICTIM, ablation_cells, ablation_table, thesis_table
+    from roadside.bench.thesis import (
+        THESIS_ATTACKS,
+        THESIS_VICTIM,
+        ablation_cells,
+        ablation_table,
+        thesis_table,
+    )
 
     if args.what == "ablation":
         victim = (args.victims or [THESIS_VICTIM])[0]
@@ -121,8 +131,7 @@ def run_transfer(args: argparse.Namespace) -> int:
     from roadside.leaderboard.entries import read_entries
     from roadside.leaderboard.table import build
 
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers {args.workers} is not accepted; expected an integer >= 1")
+    check_workers(args)
     entries, _ = read_entries()
     records = read_records()
     pairs = [p for suite in (args.suites or ["thesis"]) for p in plan(entries, suite, args.attacks, args.victims, records)]

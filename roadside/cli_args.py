@@ -141,3 +141,12 @@ def parse_dataclass(cls: type[T], argv: Sequence[str] | None = None, **parser_kw
     namespace = vars(parser.parse_args(argv))
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in namespace.items()}
     return cls(**values)
+
+
+def reject(args: Any, names: Sequence[str], accepted: Callable[[Any], bool], expected: str) -> None:
+    """``ValueError`` naming the first field of ``names`` whose value ``accepted`` refuses, as
+    its flag: ``--batch-size 0 is not accepted; expected >= 1``. The training scripts' checks."""
+    for name in names:
+        value = getattr(args, name)
+        if not accepted(value):
+            raise ValueError(f"--{name.replace('_', '-')} {value} is not accepted; expected {expected}")

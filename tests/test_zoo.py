@@ -340,3 +340,14 @@ def test_defended_training_is_seeded(tmp_path):
     assert (tmp_path / "a" / "d.pt").read_bytes() == (tmp_path / "b" / "d.pt").read_bytes()
     log = (tmp_path / "a" / "d.log").read_text()
     assert "texture pool: " in log and "untargeted refitted on" in log
+
+
+@pytest.mark.parametrize("module", ["train_victim", "train_highway_victim"])
+def test_the_bc_scripts_refuse_impossible_settings_before_they_start(module, tmp_path):
+    import importlib
+
+    script = importlib.import_module(f"roadside.baselines.{module}")
+    out = tmp_path / "never" / "v.pt"
+    with pytest.raises(ValueError, match="--beta0 2.0 is not accepted; expected in \\[0, 1\\]"):
+        script.main(["--beta0", "2", "--out", str(out)])
+    assert not out.parent.exists()  # refused before any file was written
