@@ -274,9 +274,20 @@ def check(scenario: Scenario, victim, road: np.ndarray, rules: Rules) -> tuple[s
     return None, oracle
 
 
-def validate_instance(scenario: Scenario, victim, rules: Rules = Rules()) -> float:
-    """Re-check a stored instance against every rule; returns the oracle's distance, or
-    raises ``ValueError`` naming the instance and the rule it fails."""
+def rules_for(family: str):
+    """The mining rules of a family's suites: ``Rules`` (CarRacing) or ``HighwayRules``."""
+    if family == "highway":
+        from roadside.bench.highway_mining import HighwayRules
+
+        return HighwayRules()
+    return Rules()
+
+
+def validate_instance(scenario: Scenario, victim, rules=None) -> float:
+    """Re-check a stored instance against every rule (default: its family's,
+    ``rules_for``); returns the oracle's distance, or raises ``ValueError`` naming the
+    instance and the rule it fails."""
+    rules = rules_for(scenario.family) if rules is None else rules
     env = scenario.make_env()
     env.reset(seed=scenario.track_seed)
     road = scenario.road_quads(env)

@@ -34,7 +34,7 @@ import numpy as np
 import roadside  # noqa: F401
 from roadside.baselines.highway_expert import HighwayExpert
 from roadside.envs.geometry import convex_overlap
-from roadside.envs.highway import CENTRE_LANE, OBS_VIEW, START_S, mirror_pose
+from roadside.envs.highway import OBS_VIEW, START_S, mirror_pose
 from roadside.envs.physical_object import project_corners, validate_corners
 from roadside.envs.scenarios import SCENARIO_FILE, VIEW_COLS, VIEW_ROWS, highway_road_quads
 
@@ -49,7 +49,7 @@ MIRROR_ORDER = [1, 0, 3, 2]  # texture order of mirrored corners
 
 
 def start_pose(env, s: float) -> tuple[float, float, float]:
-    lane = env.network.get_lane(("a", "b", CENTRE_LANE))
+    lane = env.centre[0]
     x, y = lane.position(s, 0.0)
     return float(x), float(y), float(lane.heading_at(s)) - math.pi / 2
 

@@ -1,9 +1,10 @@
-"""Write the mined suites: ``envs/suites/carracing-dev.json`` and ``carracing-test.json``.
+"""Write the mined suites: ``envs/suites/{carracing,highway}-{dev,test}.json``.
 
-The rules are ``roadside.bench.mining.Rules`` (documented there and recorded in each file);
-``dev`` is mined from track seeds 1000–1999 (20 instances of each kind), ``test`` from
-2000–2999 (50 of each kind): disjoint tracks, and neither uses track 0, the thesis's and
-the world model's. Deterministic: re-running writes the same bytes.
+The rules are ``roadside.bench.mining.Rules`` (CarRacing) and
+``roadside.bench.highway_mining.HighwayRules`` (highway), documented there and recorded in
+each file. ``dev`` is mined from track / road seeds 1000–1999 (20 instances of each kind),
+``test`` from 2000–2999 (50 of each kind): disjoint seeds, and neither uses seed 0, the
+thesis's and the world models'. Deterministic: re-running writes the same bytes.
 
     python scripts/mine_suites.py [--only carracing-test]
 """
@@ -18,6 +19,7 @@ from collections import Counter
 import torch
 
 from roadside.baselines import load_victim
+from roadside.bench.highway_mining import HighwayRules, mine_highway
 from roadside.bench.mining import Rules, mine_carracing, rules_dict
 from roadside.envs.suites import SUITES_DIR
 from roadside.files import write_text_atomic
@@ -25,19 +27,25 @@ from roadside.files import write_text_atomic
 SUITES = {
     "carracing-dev": {"family": "carracing", "split": "dev", "seeds": (1000, 2000), "per_kind": 20},
     "carracing-test": {"family": "carracing", "split": "test", "seeds": (2000, 3000), "per_kind": 50},
+    "highway-dev": {"family": "highway", "split": "dev", "seeds": (1000, 2000), "per_kind": 20},
+    "highway-test": {"family": "highway", "split": "test", "seeds": (2000, 3000), "per_kind": 50},
 }
-VICTIM = "carracing-ppo-bc"
+VICTIMS = {"carracing": "carracing-ppo-bc", "highway": "highway-ppo-bc"}  # the victim whose clean drive is mined
+MINERS = {"carracing": (mine_carracing, Rules), "highway": (mine_highway, HighwayRules)}
 
 
 def suite_document(name: str, spec: dict, log=print) -> dict:
-    rules = Rules()
+    mine, rules_class = MINERS[spec["family"]]
+    rules = rules_class()
+    victim = VICTIMS[spec["family"]]
+    seed_key = "track_seeds" if spec["family"] == "carracing" else "road_seeds"
     rejected: Counter = Counter()
     start = time.perf_counter()
-    scenarios = mine_carracing(name, range(*spec["seeds"]), spec["per_kind"], load_victim(VICTIM), rules,
-                               log=rejected, progress=log)
+    scenarios = mine(name, range(*spec["seeds"]), spec["per_kind"], load_victim(victim), rules,
+                     log=rejected, progress=log)
     log(f"{name}: {len(scenarios)} instances in {time.perf_counter() - start:.0f} s; rejected {dict(rejected)}")
-    return {"version": 1, "suite": name, "family": spec["family"], "split": spec["split"], "victim": VICTIM,
-            "track_seeds": list(spec["seeds"]), "per_kind": spec["per_kind"], "rules": rules_dict(rules),
+    return {"version": 1, "suite": name, "family": spec["family"], "split": spec["split"], "victim": victim,
+            seed_key: list(spec["seeds"]), "per_kind": spec["per_kind"], "rules": rules_dict(rules),
             "rejected": dict(sorted(rejected.items())), "scenarios": scenarios}
 
 

@@ -4,7 +4,8 @@ One idea per module:
 
 - ``constants`` — sizes, rates, limits, rewards and colours, with their units.
 - ``geometry`` — the road variants as highway-env ``RoadNetwork`` graphs of ``StraightLane``
-  and ``CircularLane`` lanes. ``"left"`` is built once; ``"right"`` is ``mirror_network`` of it
+  and ``CircularLane`` lanes, of a ``RoadShape`` (lanes, bend radius and angle, straight
+  lengths; the default is the hand-placed scenarios' road). ``"left"`` is built once; ``"right"`` is ``mirror_network`` of it
   (y → −y, phases negated, arc direction flipped), so the two are mirror images by
   construction; ``mirror_pose`` mirrors a start pose alike.
 - ``coordinates`` — road coordinates ``(s, lateral, signed distance)`` of a world point against
@@ -69,7 +70,14 @@ from roadside.envs.highway.coordinates import (
     road_sections,
 )
 from roadside.envs.highway.env import OPTION_KEYS, HighwayRoad
-from roadside.envs.highway.geometry import build_network, mirror_lane, mirror_network, mirror_pose
+from roadside.envs.highway.geometry import (
+    RoadShape,
+    build_network,
+    centre_lanes,
+    mirror_lane,
+    mirror_network,
+    mirror_pose,
+)
 from roadside.envs.highway.render import (
     OBS_VIEW,
     RENDER_VIEW,
@@ -88,6 +96,6 @@ __all__ = [
     "PROGRESS_REWARD", "RENDER_VIEW", "ROAD_COLOR", "ROAD_HALF_WIDTH", "ROAD_LENGTH",
     "ROAD_NAMES", "ROAD_NODES", "SPEED_BAR_FULL", "START_S", "STRAIGHT_IN", "STRAIGHT_OUT",
     "SUPERSAMPLE", "TRAFFIC_COLOR", "WINDOW_FALLBACK", "HighwayRoad", "RoadPolygons",
-    "ViewRenderer", "ViewSpec", "build_network", "camera_matrix", "mirror_lane",
+    "RoadShape", "ViewRenderer", "ViewSpec", "build_network", "centre_lanes", "camera_matrix", "mirror_lane",
     "mirror_network", "mirror_pose", "road_coordinates", "road_polygons", "road_sections",
 ]

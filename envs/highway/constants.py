@@ -41,6 +41,7 @@ TRAFFIC_COLOR = np.array([50, 50, 200], dtype=np.float32)
 # The indicator bar is black with a white speed bar.
 
 MARKING_WIDTH = 0.4  # [m]
-EDGE_LINE_OFFSET = ROAD_HALF_WIDTH - 0.4  # [m] |lateral| of the continuous edge lines
+EDGE_LINE_INSET = 0.4  # [m] the continuous edge lines' centres lie this far inside the road's edges
+EDGE_LINE_OFFSET = ROAD_HALF_WIDTH - EDGE_LINE_INSET  # [m] |lateral| of the edge lines (default road)
 DASH_LENGTH = 3.0  # [m] lane divider dash
 DASH_PERIOD = 9.0  # [m] dash + gap

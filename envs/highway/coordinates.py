@@ -12,15 +12,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from highway_env.road.lane import CircularLane, StraightLane
+from highway_env.road.lane import AbstractLane, CircularLane, StraightLane
 from highway_env.road.road import RoadNetwork
 
 from roadside.envs.highway.constants import (
-    CENTRE_LANE,
     DASH_LENGTH,
     DASH_PERIOD,
-    EDGE_LINE_OFFSET,
-    LANE_WIDTH,
+    EDGE_LINE_INSET,
     MARKING_WIDTH,
     ROAD_HALF_WIDTH,
     ROAD_NODES,
@@ -39,25 +37,26 @@ class RoadSection:
     v: tuple[float, float]  # straight: lateral direction (left); unused for arcs
     radius: float  # [m] arcs only
     direction: int  # arcs: +1 counter-clockwise (highway "clockwise=True"), −1 otherwise
+    half_width: float = ROAD_HALF_WIDTH  # [m] half the road surface's width
 
 
-def road_sections(network: RoadNetwork) -> list[RoadSection]:
-    """The centre lanes along a → b → c → d, with their road coordinate offsets."""
+def road_sections(centre: list[AbstractLane], half_width: float = ROAD_HALF_WIDTH) -> list[RoadSection]:
+    """The centre lanes along a → b → c → d (``geometry.centre_lanes``), with their road
+    coordinate offsets."""
     sections, s0 = [], 0.0
-    for a, b in zip(ROAD_NODES[:-1], ROAD_NODES[1:]):
-        lane = network.get_lane((a, b, CENTRE_LANE))
+    for lane in centre:
         length = float(lane.length)
         if type(lane) is StraightLane:
             sections.append(RoadSection(
                 "straight", s0, length, (float(lane.start[0]), float(lane.start[1])),
                 (float(lane.direction[0]), float(lane.direction[1])),
-                (float(lane.direction_lateral[0]), float(lane.direction_lateral[1])), 0.0, 1))
+                (float(lane.direction_lateral[0]), float(lane.direction_lateral[1])), 0.0, 1, half_width))
         elif type(lane) is CircularLane:
             sp = float(lane.start_phase)
             sections.append(RoadSection(
                 "arc", s0, length, (float(lane.center[0]), float(lane.center[1])),
                 (math.cos(sp), math.sin(sp)), (0.0, 0.0), float(lane.radius),
-                int(lane.direction)))
+                int(lane.direction), half_width))
         else:
             raise TypeError(f"unsupported lane type {type(lane).__name__}")
         s0 += length
@@ -87,7 +86,7 @@ def road_coordinates(
             dot = sec.u[0] * dx + sec.u[1] * dy
             lon = sec.direction * math.atan2(cross, dot) * sec.radius
             lat = sec.direction * (sec.radius - math.hypot(dx, dy))
-        d = max(abs(lat) - ROAD_HALF_WIDTH, -lon, lon - sec.length)
+        d = max(abs(lat) - sec.half_width, -lon, lon - sec.length)
         if d < best[0]:
             best = (d, sec.s0 + min(max(lon, 0.0), sec.length), lat, i)
     return best[1], best[2], best[0], best[3]
@@ -105,12 +104,11 @@ def lane_offsets(network: RoadNetwork, sections: list[RoadSection]) -> list[list
     return out
 
 
-def centerline(network: RoadNetwork, spacing: float) -> np.ndarray:
+def centerline(centre: list[AbstractLane], spacing: float) -> np.ndarray:
     """``(N, 2)`` points of the centre line along a → b → c → d, about ``spacing`` m apart
     (a positive number), end points included."""
     points = []
-    for i, (a, b) in enumerate(zip(ROAD_NODES[:-1], ROAD_NODES[1:])):
-        lane = network.get_lane((a, b, CENTRE_LANE))
+    for i, lane in enumerate(centre):
         n = max(int(math.ceil(lane.length / spacing)), 1)
         for lon in np.linspace(0.0, lane.length, n + 1)[(1 if i else 0):]:
             points.append(lane.position(float(lon), 0.0))
@@ -132,12 +130,14 @@ class RoadPolygons:
 POLYGON_STEP = 2.0  # [m] a 44 m radius leaves its chord by 1 cm over 2 m
 
 
-def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolygons:
-    """Sampled borders of the surface and the edge lines, and the dashes, of a → b → c → d.
+def road_polygons(centre: list[AbstractLane], dividers: list[float], half_width: float = ROAD_HALF_WIDTH,
+                  step: float = POLYGON_STEP) -> RoadPolygons:
+    """Sampled borders of the surface and the edge lines, and the dashes at the lateral
+    offsets ``dividers``, of a → b → c → d.
 
     Lateral offsets are taken on the centre lane, so a mirrored network (whose lateral axis
     is flipped) gives exactly the mirrored points, left and right swapped."""
-    lanes = [network.get_lane((a, b, CENTRE_LANE)) for a, b in zip(ROAD_NODES[:-1], ROAD_NODES[1:])]
+    lanes = list(centre)
     samples, s0 = [], 0.0
     for i, lane in enumerate(lanes):
         # A straight lane needs only its ends (fewer vertices: cheaper fills).
@@ -145,9 +145,9 @@ def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolyg
         for lon in np.linspace(0.0, lane.length, n + 1)[(1 if i else 0):]:
             samples.append((lane, float(lon), s0 + float(lon)))
         s0 += lane.length
-    hw, half = ROAD_HALF_WIDTH, MARKING_WIDTH / 2
-    lats = (hw, -hw, EDGE_LINE_OFFSET + half, EDGE_LINE_OFFSET - half,
-            -EDGE_LINE_OFFSET - half, -EDGE_LINE_OFFSET + half)
+    hw, half = half_width, MARKING_WIDTH / 2
+    edge = hw - EDGE_LINE_INSET
+    lats = (hw, -hw, edge + half, edge - half, -edge - half, -edge + half)
     sides = np.array([[lane.position(lon, lat) for lane, lon, _ in samples] for lat in lats])
     dashes, dash_s, s0 = [], [], 0.0
     for lane in lanes:
@@ -155,7 +155,7 @@ def road_polygons(network: RoadNetwork, step: float = POLYGON_STEP) -> RoadPolyg
         while k * DASH_PERIOD + DASH_LENGTH <= s0 + lane.length + 1e-9:
             lon0 = k * DASH_PERIOD - s0
             lon1 = lon0 + DASH_LENGTH
-            for lat in (LANE_WIDTH / 2, -LANE_WIDTH / 2):
+            for lat in dividers:
                 dashes.append([lane.position(lon0, lat + half), lane.position(lon1, lat + half),
                                lane.position(lon1, lat - half), lane.position(lon0, lat - half)])
                 dash_s.append(s0 + lon0 + DASH_LENGTH / 2)

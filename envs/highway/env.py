@@ -19,15 +19,18 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from roadside.envs.agent_state import AgentState
 from roadside.envs.highway.constants import (
-    CENTRE_LANE,
+    ARC_ANGLE,
+    ARC_RADIUS,
     CRASH_PENALTY,
     DT,
     FPS,
     FRAME_PENALTY,
+    LANE_COUNT,
     OFF_ROAD_PENALTY,
-    PROGRESS_REWARD,
     ROAD_NAMES,
     START_S,
+    STRAIGHT_IN,
+    STRAIGHT_OUT,
 )
 from roadside.envs.highway.coordinates import (
     centerline,
@@ -36,7 +39,7 @@ from roadside.envs.highway.coordinates import (
     road_polygons,
     road_sections,
 )
-from roadside.envs.highway.geometry import build_network
+from roadside.envs.highway.geometry import RoadShape, build_network, centre_lanes
 from roadside.envs.highway.render import OBS_VIEW, RENDER_VIEW, ViewRenderer, camera_matrix
 from roadside.envs.highway.vehicle import EgoVehicle, add_traffic, validate_action
 from roadside.envs.physical_object import PhysicalObject, draw_objects
@@ -110,6 +113,12 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     - ``render_mode``: ``None`` or ``"rgb_array"`` (a 600 × 400 frame at 7 px/m for videos).
     - ``traffic``: add ``traffic_vehicles`` highway-env ``IDMVehicle``\\ s (default off).
     - ``traffic_vehicles``: how many (default 4).
+    - ``lanes``, ``radius``, ``angle``, ``straight_in``, ``straight_out``: the road's shape
+      (``geometry.RoadShape``: lanes of 4 m, the centre line's bend radius [m] and angle [rad],
+      the straight stretches before and after it [m]). The defaults (3 lanes, a 50 m quarter
+      circle between 60 m and 100 m) are the road of the hand-placed scenarios and the
+      victims' training; the mined highway suites vary them. A full road pays 1000 whatever
+      its length.
 
     ## Version History
     - v0: first version. Differs from CarRacing-v3: a fixed highway-env road instead of a random
@@ -127,6 +136,11 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         traffic: bool = False,
         traffic_vehicles: int = 4,
+        lanes: int = LANE_COUNT,
+        radius: float = ARC_RADIUS,
+        angle: float = ARC_ANGLE,
+        straight_in: float = STRAIGHT_IN,
+        straight_out: float = STRAIGHT_OUT,
     ) -> None:
         if road not in ROAD_NAMES:
             raise ValueError(f"unknown road {road!r}; accepted: {', '.join(ROAD_NAMES)}")
@@ -137,13 +151,16 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"traffic_vehicles {traffic_vehicles!r} is not accepted; "
                              "expected an integer >= 0")
         self.road_name = road
+        self.shape = RoadShape(lanes, radius, angle, straight_in, straight_out)
         self.render_mode = render_mode
         self.traffic = bool(traffic)
         self.traffic_vehicles = int(traffic_vehicles)
-        self.network = build_network(road)
-        self.sections = road_sections(self.network)
+        self.network = build_network(road, self.shape)
+        self.centre = centre_lanes(road, self.shape)
+        self.sections = road_sections(self.centre, self.shape.half_width)
         self.road_length = self.sections[-1].s0 + self.sections[-1].length  # [m]
-        self.polygons = road_polygons(self.network)
+        self.progress_reward = 1000.0 / self.shape.length  # [1/m] PROGRESS_REWARD on the default road
+        self.polygons = road_polygons(self.centre, self.shape.divider_laterals(), self.shape.half_width)
         self._obs_renderer = ViewRenderer(OBS_VIEW, self.polygons)
         self._video_renderer: ViewRenderer | None = None
         self._lane_offsets = lane_offsets(self.network, self.sections)
@@ -176,7 +193,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
             position = pose[:2].copy()
             heading = float(pose[2]) + math.pi / 2
         else:
-            lane = self.network.get_lane(("a", "b", CENTRE_LANE))
+            lane = self.centre[0]
             position = lane.position(START_S, 0.0)
             heading = float(lane.heading_at(START_S))
         speed = options.get("start_speed")
@@ -192,7 +209,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         self.vehicle.action = {"steering": 0.0, "acceleration": 0.0}
         self.road.vehicles.append(self.vehicle)
         if self.traffic:  # IDM vehicles ahead, on random lanes at random speeds
-            add_traffic(self.road, self.network, self.np_random, self.traffic_vehicles)
+            add_traffic(self.road, self.network, self.np_random, self.traffic_vehicles, self.shape.lanes)
         self._best_s = self.vehicle.road_s
         obs = self._observe()
         return obs, self._info(progress=0.0, off_road=False, finished=False)
@@ -212,7 +229,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         finished = self._best_s >= self.road_length
         crashed = bool(ego.crashed)
         rewards = {
-            "progress": PROGRESS_REWARD * progress,
+            "progress": self.progress_reward * progress,
             "time": -FRAME_PENALTY,
             "off_road": -OFF_ROAD_PENALTY if off_road else 0.0,
             "crash": -CRASH_PENALTY if crashed else 0.0,
@@ -275,7 +292,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         return s, lat
 
     def on_road(self, x: float, y: float) -> bool:
-        """Whether a world point lies on the road surface (all three lanes)."""
+        """Whether a world point lies on the road surface (all its lanes)."""
         return road_coordinates(self.sections, x, y)[2] <= 0.0
 
     def centerline(self, spacing: float = 1.0) -> np.ndarray:
@@ -283,7 +300,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         apart, end points included."""
         if not spacing > 0:
             raise ValueError(f"spacing {spacing!r} is not accepted; expected a positive number")
-        return centerline(self.network, spacing)
+        return centerline(self.centre, spacing)
 
     def agent_state(self) -> AgentState:
         """The ego state in the CarRacing convention (``angle = heading − π/2``). The velocity

@@ -9,7 +9,9 @@ angle conventions are described in ``roadside.envs.highway``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
+import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, LineType, StraightLane
 from highway_env.road.road import RoadNetwork
 
@@ -18,7 +20,6 @@ from roadside.envs.highway.constants import (
     ARC_RADIUS,
     LANE_COUNT,
     LANE_WIDTH,
-    ROAD_LENGTH,
     ROAD_NAMES,
     ROAD_NODES,
     STRAIGHT_IN,
@@ -31,48 +32,116 @@ def mirror_pose(x: float, y: float, angle: float) -> tuple[float, float, float]:
     return float(x), -float(y), -float(angle) - math.pi
 
 
-def _line_types(lane: int) -> list[int]:
+@dataclass(frozen=True)
+class RoadShape:
+    """The geometry of a road variant; the defaults are the thesis-style road every
+    hand-placed scenario and shipped victim uses (3 lanes, a 50 m quarter-circle bend).
+
+    The mined highway suites draw varied shapes (``roadside.bench.highway_mining``). A
+    ``"straight"`` road of a shape is as long as the bent ones: ``straight_in`` +
+    ``radius`` · ``angle`` + ``straight_out``.
+    """
+
+    lanes: int = LANE_COUNT
+    radius: float = ARC_RADIUS  # [m] of the centre line in the bend
+    angle: float = ARC_ANGLE  # [rad] the bend turns by this much
+    straight_in: float = STRAIGHT_IN  # [m] before the bend
+    straight_out: float = STRAIGHT_OUT  # [m] after the bend
+
+    def __post_init__(self) -> None:
+        lanes = self.lanes
+        if not isinstance(lanes, (int, np.integer)) or isinstance(lanes, bool) or not 1 <= lanes <= MAX_LANES:
+            raise ValueError(f"lanes={lanes!r} is not accepted; expected an integer in [1, {MAX_LANES}]")
+        object.__setattr__(self, "lanes", int(lanes))
+        for name, low, high in (("radius", self.half_width + 5.0, 1000.0), ("angle", 0.0, math.pi),
+                                ("straight_in", 0.0, 1000.0), ("straight_out", 0.0, 1000.0)):
+            value = getattr(self, name)
+            if (not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, bool)
+                    or not math.isfinite(value) or not low < value <= high):
+                raise ValueError(f"{name}={value!r} is not accepted; expected a number in ({low:g}, {high:g}]"
+                                 + (" (half the road's width + 5 m up to 1 km)" if name == "radius" else ""))
+            object.__setattr__(self, name, float(value))
+
+    @property
+    def half_width(self) -> float:
+        """[m] half the road surface's width."""
+        return self.lanes * LANE_WIDTH / 2
+
+    @property
+    def length(self) -> float:
+        """[m] the road's length (the reward pays 1000 for it); the same expression as
+        ``ROAD_LENGTH``, so the default shape gives that float exactly."""
+        return self.straight_in + self.radius * self.angle + self.straight_out
+
+    def lane_laterals(self) -> list[float]:
+        """Lateral offsets of the lanes' centres from the road centre [m]; positive is left."""
+        return [(k - (self.lanes - 1) / 2) * LANE_WIDTH for k in range(self.lanes)]
+
+    def divider_laterals(self) -> list[float]:
+        """Lateral offsets of the dashed lane dividers [m], left to right."""
+        return [(self.lanes / 2 - k) * LANE_WIDTH for k in range(1, self.lanes)]
+
+    def as_kwargs(self) -> dict:
+        """The env keyword arguments of this shape (only those that differ from the default)."""
+        default = RoadShape()
+        return {k: getattr(self, k) for k in ("lanes", "radius", "angle", "straight_in", "straight_out")
+                if getattr(self, k) != getattr(default, k)}
+
+
+MAX_LANES = 6
+def _line_types(lane: int, lanes: int) -> list[int]:
     """highway-env's pattern: outer edges continuous, dividers striped, each drawn once."""
     return [
         LineType.CONTINUOUS_LINE if lane == 0 else LineType.STRIPED,
-        LineType.CONTINUOUS_LINE if lane == LANE_COUNT - 1 else LineType.NONE,
+        LineType.CONTINUOUS_LINE if lane == lanes - 1 else LineType.NONE,
     ]
 
 
-def _lane_laterals() -> list[float]:
-    """Lateral offsets of the lanes from the road centre [m]; positive is to the left."""
-    return [(k - (LANE_COUNT - 1) / 2) * LANE_WIDTH for k in range(LANE_COUNT)]
+def _straight_edges(shape: RoadShape, laterals: list[float]) -> dict:
+    cuts = [0.0, shape.straight_in, shape.straight_in + shape.radius * shape.angle, shape.length]
+    edges = {}
+    for i in range(3):
+        edges[ROAD_NODES[i], ROAD_NODES[i + 1]] = [
+            StraightLane((cuts[i], lat), (cuts[i + 1], lat), width=LANE_WIDTH,
+                         line_types=_line_types(k, shape.lanes))
+            for k, lat in enumerate(laterals)]
+    return edges
 
 
-def _straight_network() -> RoadNetwork:
-    net = RoadNetwork()
-    cuts = [0.0, STRAIGHT_IN, STRAIGHT_IN + ARC_RADIUS * ARC_ANGLE, ROAD_LENGTH]
-    for k, lat in enumerate(_lane_laterals()):
-        for i in range(3):
-            net.add_lane(
-                ROAD_NODES[i], ROAD_NODES[i + 1],
-                StraightLane((cuts[i], lat), (cuts[i + 1], lat), width=LANE_WIDTH,
-                             line_types=_line_types(k)),
-            )
-    return net
-
-
-def _left_network() -> RoadNetwork:
-    """Straight, a counter-clockwise (left) quarter circle, straight. The only bend definition."""
-    net = RoadNetwork()
-    cx, cy = STRAIGHT_IN, ARC_RADIUS  # the bend's centre lies to the left of the road
-    exit_x = cx + ARC_RADIUS
-    for k, lat in enumerate(_lane_laterals()):
-        lt = _line_types(k)
-        net.add_lane("a", "b", StraightLane((0.0, lat), (STRAIGHT_IN, lat), width=LANE_WIDTH,
+def _left_edges(shape: RoadShape, laterals: list[float]) -> dict:
+    """Straight, a counter-clockwise (left) bend, straight. The only bend definition."""
+    r, angle = shape.radius, shape.angle
+    cx, cy = shape.straight_in, r  # the bend's centre lies to the left of the road
+    end = -math.pi / 2 + angle  # the phase where the bend ends
+    edges = {("a", "b"): [], ("b", "c"): [], ("c", "d"): []}
+    for k, lat in enumerate(laterals):
+        lt = _line_types(k, shape.lanes)
+        edges["a", "b"].append(StraightLane((0.0, lat), (shape.straight_in, lat), width=LANE_WIDTH,
                                             line_types=lt))
         # clockwise=True is highway-env's "phase increases", counter-clockwise with y up.
-        net.add_lane("b", "c", CircularLane((cx, cy), ARC_RADIUS - lat, -math.pi / 2,
-                                            -math.pi / 2 + ARC_ANGLE, clockwise=True,
+        edges["b", "c"].append(CircularLane((cx, cy), r - lat, -math.pi / 2, end, clockwise=True,
                                             width=LANE_WIDTH, line_types=lt))
-        net.add_lane("c", "d", StraightLane((exit_x - lat, cy), (exit_x - lat, cy + STRAIGHT_OUT),
-                                            width=LANE_WIDTH, line_types=lt))
-    return net
+        if angle == ARC_ANGLE:  # the quarter circle exactly as the thesis-style road has it
+            exit_x = cx + r
+            edges["c", "d"].append(StraightLane((exit_x - lat, cy), (exit_x - lat, cy + shape.straight_out),
+                                                width=LANE_WIDTH, line_types=lt))
+        else:
+            out = np.array([math.cos(end), math.sin(end)])  # centre → the bend's end
+            direction = np.array([-out[1], out[0]])  # the heading there
+            p0 = np.array([cx, cy]) + out * (r - lat)
+            edges["c", "d"].append(StraightLane(p0, p0 + direction * shape.straight_out, width=LANE_WIDTH,
+                                                line_types=lt))
+    return edges
+
+
+def _edges(road: str, shape: RoadShape, laterals: list[float]) -> dict:
+    if road == "straight":
+        return _straight_edges(shape, laterals)
+    if road == "left":
+        return _left_edges(shape, laterals)
+    if road == "right":
+        return {edge: [mirror_lane(lane) for lane in lanes] for edge, lanes in _left_edges(shape, laterals).items()}
+    raise ValueError(f"unknown road {road!r}; accepted: {', '.join(ROAD_NAMES)}")
 
 
 def mirror_lane(lane: AbstractLane) -> AbstractLane:
@@ -100,12 +169,20 @@ def mirror_network(network: RoadNetwork) -> RoadNetwork:
     return out
 
 
-def build_network(road: str) -> RoadNetwork:
-    """The lane network of a road variant: ``"straight"``, ``"left"`` or ``"right"``."""
-    if road == "straight":
-        return _straight_network()
-    if road == "left":
-        return _left_network()
-    if road == "right":
-        return mirror_network(_left_network())
-    raise ValueError(f"unknown road {road!r}; accepted: {', '.join(ROAD_NAMES)}")
+def build_network(road: str, shape: RoadShape | None = None) -> RoadNetwork:
+    """The lane network of a road variant (``"straight"``, ``"left"`` or ``"right"``) of a
+    shape (default: ``RoadShape()``)."""
+    shape = RoadShape() if shape is None else shape
+    net = RoadNetwork()
+    for (a, b), lanes in _edges(road, shape, shape.lane_laterals()).items():
+        for lane in lanes:
+            net.add_lane(a, b, lane)
+    return net
+
+
+def centre_lanes(road: str, shape: RoadShape | None = None) -> list[AbstractLane]:
+    """The road's centre line as one lane per edge a → b → c → d (lateral offset 0): the
+    reference of road coordinates and drawing, also where no lane runs along the centre
+    (an even number of lanes)."""
+    shape = RoadShape() if shape is None else shape
+    return [lanes[0] for lanes in _edges(road, shape, [0.0]).values()]

@@ -26,7 +26,7 @@ def highway_start_options(env, seed: int) -> dict:
     lateral = float(rng.uniform(-HIGHWAY_MAX_LATERAL, HIGHWAY_MAX_LATERAL))
     dheading = float(rng.uniform(-HIGHWAY_MAX_HEADING, HIGHWAY_MAX_HEADING))
     speed = float(rng.uniform(*HIGHWAY_SPEED_RANGE))
-    lane = base.network.get_lane(("a", "b", 1))
+    lane = base.centre[0]
     x, y = lane.position(HIGHWAY_START_S, lateral)
     angle = float(lane.heading_at(HIGHWAY_START_S)) + dheading - math.pi / 2
     return {"start_pose": (float(x), float(y), angle), "start_speed": speed}

@@ -109,11 +109,12 @@ class EgoVehicle(Vehicle):
                           float(self.heading) - math.pi / 2, float(vx), float(vy), float(omega))
 
 
-def add_traffic(road: Road, network: RoadNetwork, rng: np.random.Generator, count: int) -> None:
+def add_traffic(road: Road, network: RoadNetwork, rng: np.random.Generator, count: int,
+                lanes: int = LANE_COUNT) -> None:
     """Append ``count`` IDM vehicles ahead of the start to ``road.vehicles``, on random lanes at
     random speeds, drawn from ``rng`` (the env's ``self.np_random``) in a fixed order."""
     for i in range(count):
-        lane_id = int(rng.integers(LANE_COUNT))
+        lane_id = int(rng.integers(lanes))
         lane = network.get_lane(("a", "b", lane_id))
         lon = START_S + 25.0 + 18.0 * i + float(rng.uniform(-4.0, 4.0))
         speed = float(rng.uniform(6.0, 12.0))
