@@ -3,8 +3,8 @@
 - ``thesis``: the thesis's three hand-placed CarRacing scenarios (``straight``, ``left``,
   ``right``), numbers unchanged; ``highway-thesis``: the three hand-placed highway roads.
 - Mined suites, one JSON file each in ``envs/suites/`` (``carracing-dev``,
-  ``carracing-test``, …), written bit-identically by ``scripts/mine_suites.py``
-  (``roadside.bench.mining``): hundreds of instances, each a scenario whose ``suite`` names
+  ``carracing-test``, ``highway-dev``, ``highway-test``), written bit-identically by
+  ``scripts/mine_suites.py`` (``roadside.bench.mining``, ``roadside.bench.highway_mining``): hundreds of instances, each a scenario whose ``suite`` names
   its file and whose ``oracle_distance`` says how near a privileged controller gets to the
   target. ``dev`` splits are free for tuning; the leaderboard ranks on ``test``, mined from
   disjoint track seeds.
