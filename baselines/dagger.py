@@ -44,7 +44,7 @@ from roadside.baselines.victim import make_policy
 from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, STACK, grayscale
 
 from roadside.cli_args import reject
-from roadside.files import atomic_path, write_text_atomic
+from roadside.files import torch_save_atomic, write_text_atomic
 
 log = logging.getLogger("roadside.baselines.dagger")
 
@@ -255,11 +255,9 @@ def save_state_dict(policy, path: Path) -> None:
     """Write ``policy``'s state dict atomically, byte-reproducibly: the same weights give the same bytes.
 
     The shared NatureCNN appears under three prefixes; saving the state dict as is keeps one
-    copy of each storage (cloning would triple the file). Saved through a file object, not
-    the temporary file's name, which torch.save would write into the archive.
+    copy of each storage (cloning would triple the file).
     """
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        torch.save(policy.state_dict(), fh)
+    torch_save_atomic(policy.state_dict(), path)
 
 
 def save(policy, path: Path, final_log_std: float) -> None:

@@ -43,7 +43,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
 from roadside.bench.mining import check, in_view, kind_of, overlaps, place, quad
 from roadside.envs.scenarios import scenario_from_dict
 
@@ -97,7 +96,6 @@ def warmup_distance(speed: float, rules: HighwayRules) -> float:
     default straight road (the driver follows the centre line, so D does not depend on the
     road's shape beyond that)."""
     import gymnasium as gym
-
     from roadside.baselines.highway_expert import HighwayExpert
 
     env = gym.make(ENV_ID, road="straight", straight_out=1000.0).unwrapped
@@ -152,7 +150,6 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
     """One instance on ``road_name`` whose window opens near road coordinate ``window_s``,
     before validation; or None (the reason counted in ``log``)."""
     import gymnasium as gym
-
     from roadside.attacks.window import WindowEnv
     from roadside.bench.mining import _victim_window_from, clean_state0
     from roadside.envs.scenarios import highway_road_quads
@@ -271,7 +268,7 @@ def mine_highway(suite: str, road_seeds, per_kind: int, victim, rules: HighwayRu
                     progress(f"{suite}: road {seed}: straight, oracle {straight['oracle_distance']:.2f}")
     short = {k: len(v) for k, v in found.items() if len(v) < per_kind}
     if short and strict:
-        raise ValueError(f"suite {suite!r}: the road seeds gave only {dict((k, len(v)) for k, v in found.items())} "
+        raise ValueError(f"suite {suite!r}: the road seeds gave only { {k: len(v) for k, v in found.items()} } "
                          f"instances; {per_kind} of each kind were asked for (short: {short}); use more seeds")
     out = [d for k in ("straight", "left", "right") for d in found[k][:per_kind]]
     out.sort(key=lambda d: (d["track_seed"], ("straight", "left", "right").index(d["expected"])))

@@ -55,6 +55,17 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     return Path(path)
 
 
+def torch_save_atomic(obj, path: str | Path) -> Path:
+    """``torch.save`` ``obj`` to ``path`` atomically and byte-reproducibly: through a file
+    object, since ``torch.save`` given a file name writes that (temporary) name into the
+    archive."""
+    import torch
+
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(obj, fh)
+    return Path(path)
+
+
 def copy_atomic(source: str | Path, dest: str | Path) -> Path:
     """Copy ``source`` to ``dest`` atomically (a reader never sees a partial copy)."""
     import shutil

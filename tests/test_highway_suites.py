@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
+from roadside.envs.highway import ROAD_LENGTH, HighwayRoad, RoadShape, mirror_pose
 
 import roadside  # noqa: F401  (registers the ids)
-from roadside.envs.highway import ROAD_LENGTH, HighwayRoad, RoadShape, mirror_pose
 
 SHAPE = {"lanes": 2, "radius": 37.5, "angle": 1.1, "straight_in": 80.0, "straight_out": 70.0}
 

@@ -25,7 +25,7 @@ import torch
 from roadside.attacks.worldmodel.collect import Dataset, collect
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
 from roadside.cli_args import parse_dataclass
-from roadside.files import atomic_path, sha256_of, write_text_atomic
+from roadside.files import sha256_of, torch_save_atomic, write_text_atomic
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 INDEX = WEIGHTS_DIR / "index.json"
@@ -67,12 +67,6 @@ class Args:
 
 def _parse() -> Args:
     return parse_dataclass(Args, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-
-
-def _atomic_save(obj, path: Path) -> None:
-    # Through a file object: torch.save would write a temporary file's name into the archive.
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        torch.save(obj, fh)
 
 
 def train_vae(model: WorldModel, frames: np.ndarray, args: Args, log) -> None:
@@ -193,14 +187,14 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
         log.info("resumed: VAE")
     else:
         train_vae(model, train.frames, args, log)
-        _atomic_save(model.vae.state_dict(), vae_path)
+        torch_save_atomic(model.vae.state_dict(), vae_path)
     train_rnn(model, encode_all(model, train.frames), train.actions, args, log)
     model.eval()
     figures = quality(model, held)
     log.info("quality on held-out rollouts: %s", figures)
     if not figures["one_step_mse"] < figures["copy_last_frame_mse"]:
         log.warning("f does not beat the copy-the-last-frame baseline")
-    _atomic_save({"config": model.cfg.to_dict(), "state_dict": model.state_dict()}, out)
+    torch_save_atomic({"config": model.cfg.to_dict(), "state_dict": model.state_dict()}, out)
     entry = {
         "family": args.family, "file": out.name, "sha256": sha256_of(out), "bytes": out.stat().st_size,
         "victim": args.victim, "args": dataclasses.asdict(args), "quality": figures,
