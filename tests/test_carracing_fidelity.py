@@ -107,6 +107,27 @@ def test_frames_look_like_gymnasium_at_100_poses(pair):
     assert mean <= 3.0
 
 
+def test_frames_look_like_gymnasium_off_the_lane_centre_and_at_an_angle(pair):
+    """Poses 3-6 units off the centre line, heading within ±0.3 rad of the road's, 1 s after
+    reset (the zoom complete): the look stays as close as on the track (issue #14)."""
+    import math
+
+    ref, ours = pair
+    rng = np.random.default_rng(1)
+    diffs = []
+    for seed in range(6):
+        ours.reset(seed=seed)
+        for _ in range(8):
+            _, beta, x, y = ours.track[int(rng.integers(len(ours.track)))]
+            off = rng.choice([-1, 1]) * rng.uniform(3.0, 6.0)
+            pose = (x + off * math.cos(beta), y + off * math.sin(beta), beta + rng.uniform(-0.3, 0.3))
+            ref_frame, ours_frame = frame_at_pose(ref, ours, seed, pose, t=1.0)
+            diffs.append(np.abs(ours_frame.astype(int) - ref_frame.astype(int)).mean())
+    mean = float(np.mean(diffs))
+    print(f"off-centre poses: mean absolute pixel difference over {len(diffs)} poses: {mean:.3f} (max {max(diffs):.3f})")
+    assert mean <= 2.5 and max(diffs) <= 3.0
+
+
 def test_first_frame_after_reset_looks_like_gymnasium(pair):
     """reset()'s observation (t = 0.02, zoomed out over the whole map) stays close."""
     ref, ours = pair
