@@ -79,6 +79,12 @@ class Args:
     """entropy bonus"""
     max_grad_norm: float = 0.5
     """gradient clip"""
+    freeze_features: bool = False
+    """train only the heads (policy and value MLPs, action and value outputs, log std); the
+    shared NatureCNN stays the warm start's"""
+    critic_warmup: int = 0
+    """the first N updates train the critic only (the actor's layers and log std frozen), so
+    that the advantages are not the warm start's mismatched value estimate"""
     checkpoint_every: int = 10
     """updates between checkpoints"""
     threads: int = 1
@@ -96,7 +102,7 @@ def check_args(args: Args) -> None:
                          f"{args.n_envs * args.n_steps}")
     reject(args, ("lr", "clip_range"), lambda v: v > 0, "> 0")
     reject(args, ("gamma", "gae_lambda"), lambda v: 0 < v <= 1, "in (0, 1]")
-    reject(args, ("vf_coef", "ent_coef", "max_grad_norm"), lambda v: v >= 0, ">= 0")
+    reject(args, ("vf_coef", "ent_coef", "max_grad_norm", "critic_warmup"), lambda v: v >= 0, ">= 0")
     from roadside.baselines.zoo import TEST_SEEDS
 
     first, last = args.train_seed_offset, args.train_seed_offset + args.n_envs - 1
@@ -147,6 +153,21 @@ def make_model(args: Args):
     return model
 
 
+def actor_parameters(policy) -> list:
+    """The actor's own parameters: its MLP, its action output and the log std."""
+    return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
+
+
+def set_trainable(policy, args: Args, update: int) -> None:
+    """Which parameters update number ``update`` (1-based) trains (``freeze_features``,
+    ``critic_warmup``). A frozen parameter gets no gradient, so Adam leaves it (and its
+    moments) untouched."""
+    for param in policy.features_extractor.parameters():
+        param.requires_grad_(not args.freeze_features)
+    for param in actor_parameters(policy):
+        param.requires_grad_(update > args.critic_warmup)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
     check_args(args)
@@ -162,6 +183,7 @@ def _train(args: Args, command: str, out: Path) -> int:
     log.info("command: %s", command)
     t0 = time.time()
     model = make_model(args)
+    set_trainable(model.policy, args, 1)
     history: list[dict] = []
 
     def record(done: bool) -> dict:
@@ -182,7 +204,7 @@ def _train(args: Args, command: str, out: Path) -> int:
                     self.returns.append(float(info["episode"]["r"]))
             return True
 
-        def _on_rollout_end(self) -> None:
+        def _on_rollout_end(self) -> None:  # before the update of this rollout
             self.updates += 1
             row = {"update": self.updates, "timesteps": int(self.num_timesteps),
                    "episodes": len(self.returns), "elapsed_s": round(time.time() - t0, 1)}
@@ -191,8 +213,10 @@ def _train(args: Args, command: str, out: Path) -> int:
             for key in ("train/value_loss", "train/approx_kl", "train/clip_fraction", "train/std"):
                 if key in self.logger.name_to_value:
                     row[key.split("/")[1]] = float(self.logger.name_to_value[key])
+            row["trained"] = "critic" if self.updates <= args.critic_warmup else "actor-critic"
             history.append(row)
             log.info("%s", json.dumps(row))
+            set_trainable(model.policy, args, self.updates)
             self.returns = []
             if self.updates % args.checkpoint_every == 0:
                 path = out.with_name(f"{out.stem}.update{self.updates}.pt")

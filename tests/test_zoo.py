@@ -330,6 +330,29 @@ def test_ppo_training_is_seeded_and_a_checkpoint_is_a_shorter_run(tmp_path):
     assert record["timesteps"] == 24 and record["finished"]
 
 
+def test_ppo_can_warm_the_critic_up_and_keep_the_features(tmp_path):
+    """``--critic-warmup 2``: the first two updates leave the actor as the warm start had it
+    and move the critic; ``--freeze-features``: the shared CNN never moves."""
+    from roadside.baselines import train_rl_victim
+
+    common = ["--n-envs", "1", "--n-steps", "8", "--batch-size", "8", "--n-epochs", "1", "--checkpoint-every", "1",
+              "--critic-warmup", "2", "--freeze-features", "--lr", "1e-3"]
+    train_rl_victim.main([*common, "--timesteps", "32", "--out", str(tmp_path / "p.pt")])
+    start = torch.load(ZOO_DIR / get_entry(NAME).file, weights_only=True)
+    after2 = torch.load(tmp_path / "p.update3.pt", weights_only=True)  # the weights after two updates
+    final = torch.load(tmp_path / "p.pt", weights_only=True)
+    actor = [k for k in start if k.startswith(("mlp_extractor.policy_net", "action_net")) or k == "log_std"]
+    critic = [k for k in start if k.startswith(("mlp_extractor.value_net", "value_net"))]
+    cnn = [k for k in start if "features_extractor" in k]
+    assert actor and critic and cnn
+    assert all(torch.equal(start[k].float(), after2[k]) for k in actor)
+    assert any(not torch.equal(start[k].float(), after2[k]) for k in critic)
+    assert any(not torch.equal(start[k].float(), final[k]) for k in actor)  # the actor trains after the warm-up
+    assert all(torch.equal(start[k].float(), final[k]) for k in cnn)
+    history = json.loads((tmp_path / "p.json").read_text())["history"]
+    assert [row["trained"] for row in history] == ["critic", "critic", "actor-critic", "actor-critic"]
+
+
 def test_defended_training_is_seeded(tmp_path):
     from roadside.baselines import train_defended_victim
 
