@@ -32,6 +32,15 @@ def run_list(args: argparse.Namespace) -> int:
         critic = f"{e.critic['pearson_r']:.3f}" if e.critic else "—"
         method = e.algorithm.split(",")[0] + (" (defended)" if e.defence else "")
         print(f"{e.name:<22} {e.family:<10} {ret:<38} {critic:>8}  {e.size_bytes / 1e6:5.1f} MB  {method}")
+    stressed = [e for e in entries.values() if e.stress_test]
+    if stressed:
+        print("\nstress test (python -m roadside.baselines.stress; tight bends, hard starts):")
+        for e in stressed:
+            st = e.stress_test
+            finished = ", ".join(f"{label} {c['finished']:.0%} finished" for label, c in (st.get("per_condition") or {}).items()
+                                 if "finished" in c)
+            print(f"{e.name:<22} {st['mean']:.1f} ± {st['std']:.1f} [{st['ci95'][0]:.1f}, {st['ci95'][1]:.1f}] "
+                  f"n={st['episodes']}  {finished}")
     return 0
 
 

@@ -66,14 +66,21 @@ def evaluate_victim(
 
 
 def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
-                       n_envs: int = 10, max_steps: int = 1000, values: bool = False) -> dict[str, dict]:
-    """The family's victim test: per condition label, ``{"returns": [...], "finished": [...]}``
-    (``finished`` only when the family defines it), one value per seed, in seed order; with
-    ``values``, also ``"traces"``: each episode's ``(value, reward)`` array."""
+                       n_envs: int = 10, max_steps: int = 1000, values: bool = False,
+                       stress: bool = False) -> dict[str, dict]:
+    """The family's victim test (``stress``: its stress test): per condition label,
+    ``{"returns": [...], "finished": [...]}`` (``finished`` only when the family defines it),
+    one value per seed, in seed order; with ``values``, also ``"traces"``: each episode's
+    ``(value, reward)`` array."""
     from roadside.envs.family import get_family
 
     fam = get_family(family)
     test = fam.victim_test
+    if stress:
+        if fam.stress_test is None:
+            raise ValueError(f"family {family!r} has no stress test; families with one: "
+                             f"{', '.join(stress_families()) or '(none)'}")
+        test = fam.stress_test
     options = test.options_fn()
     victim = load_victim(name) if isinstance(name, str) else name
     out = {}
@@ -90,6 +97,12 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
             res["finished"] = [bool(i is not None and i.get(test.finished_key)) for i in infos]
         out[label] = res
     return out
+
+
+def stress_families() -> list[str]:
+    from roadside.envs.family import get_family, list_families
+
+    return [f for f in list_families() if get_family(f).stress_test is not None]
 
 
 def evaluate_highway_victim(name: str | Victim, episodes: int = 100, seeds: Sequence[int] | None = None,
@@ -161,9 +174,10 @@ class FamilyTestResult:
 
 
 def run_family_test(victim: str | Victim, family: str, seeds: Sequence[int], progress: bool = True,
-                   n_envs: int = 10, critic: bool = False) -> FamilyTestResult:
-    """Run the family's victim test and summarise it as the zoo card does."""
-    results = evaluate_on_family(victim, family, seeds, progress=progress, n_envs=n_envs, values=critic)
+                   n_envs: int = 10, critic: bool = False, stress: bool = False) -> FamilyTestResult:
+    """Run the family's victim test (or its stress test) and summarise it as the zoo card does."""
+    results = evaluate_on_family(victim, family, seeds, progress=progress, n_envs=n_envs, values=critic,
+                                 stress=stress)
     returns = [r for res in results.values() for r in res["returns"]]
     per = None
     if len(results) > 1 or any("finished" in res for res in results.values()):

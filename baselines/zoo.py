@@ -64,6 +64,7 @@ class ZooEntry:
     warm_start: str = ""  # the weights it started from ("": random initialisation)
     defence: str = ""  # how it was trained to resist the object ("": undefended)
     critic: dict | None = None  # the critic's fit to the discounted return on the test episodes
+    stress_test: dict | None = None  # the family's stress test, if it has one (roadside.baselines.stress)
     observation: str = DEFAULT_OBSERVATION  # the frame pipeline it was trained on
     zoo_dir: str = ""  # the folder it was read from (not stored in the index)
 
@@ -104,7 +105,7 @@ def read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
 def write_index(entries: dict[str, ZooEntry], zoo_dir: Path | None = None) -> Path:
     """Write ``entries`` as ``zoo_dir``'s index (default: the shipped zoo), atomically."""
     path = Path(zoo_dir or ZOO_DIR) / INDEX_NAME
-    optional = {"test_per_road", "critic", "data", "warm_start", "defence"}
+    optional = {"test_per_road", "critic", "data", "warm_start", "defence", "stress_test"}
     victims = [{k: v for k, v in asdict(entries[name]).items()
                 if k != "zoo_dir" and not (k in optional and not v)} for name in sorted(entries)]
     return write_text_atomic(path, json.dumps({"version": 1, "victims": victims}, indent=2) + "\n")

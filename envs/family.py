@@ -13,6 +13,9 @@ used to branch on a family string (``if family == "highway"``) asks it instead:
 - ``scenario_files``: the JSON files its scenarios are read from (more can be registered
   with ``register_scenario``);
 - ``victim_test``: how a victim of the family is tested (the zoo's test return).
+- ``stress_test``: an optional harder test, run on demand (``roadside.baselines.stress``),
+  for a family whose own test every victim passes; its result goes on the card beside the
+  test return.
 
 Callables may be given as ``"module:attribute"`` strings and are imported on first use,
 so registering a family imports nothing heavy and ``envs`` never imports a folder to its
@@ -87,6 +90,7 @@ class Family:
     world_model: str | None = None  # name in the world-model index; None: no world model
     scenario_files: tuple[Path, ...] = ()
     victim_test: VictimTest = VictimTest()
+    stress_test: VictimTest | None = None
     description: str = ""
 
     def __post_init__(self):

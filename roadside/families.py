@@ -35,5 +35,11 @@ HIGHWAY = register_family(Family(
         reset_options="roadside.envs.highway.starts:highway_start_options",
         finished_key="road_finished",
     ),
+    stress_test=VictimTest(  # tight two-lane bends (envs.highway.starts.STRESS_ROAD), faster, further off the centre
+        conditions=tuple((f"tight-{road}", {"road": road, "lanes": 2, "radius": 25.0, "straight_in": 40.0})
+                         for road in ("left", "right")),
+        reset_options="roadside.envs.highway.starts:highway_stress_start_options",
+        finished_key="road_finished",
+    ),
     description="highway-env roads (straight, left, right mirrored) with CarRacing-style observations",
 ))

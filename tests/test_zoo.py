@@ -374,3 +374,54 @@ def test_the_bc_scripts_refuse_impossible_settings_before_they_start(module, tmp
     with pytest.raises(ValueError, match="--beta0 2.0 is not accepted; expected in \\[0, 1\\]"):
         script.main(["--beta0", "2", "--out", str(out)])
     assert not out.parent.exists()  # refused before any file was written
+
+
+# --------------------------------------------------------------------------- the stress test
+def test_stress_starts_are_drawn_from_their_ranges():
+    import math
+
+    import gymnasium as gym
+
+    from roadside.envs.highway.starts import STRESS_SPEED_RANGE, highway_stress_start_options
+
+    env = gym.make("roadside/HighwayRoad-v0", road="left", lanes=2, radius=25.0, straight_in=40.0)
+    for seed in range(20):
+        o = highway_stress_start_options(env, seed)
+        x, y, angle = o["start_pose"]
+        assert x == pytest.approx(5.0) and abs(y) <= 2.5 and abs(angle + math.pi / 2) <= 0.25
+        assert STRESS_SPEED_RANGE[0] <= o["start_speed"] <= STRESS_SPEED_RANGE[1]
+        assert highway_stress_start_options(env, seed) == o  # seeded
+
+
+def test_the_stress_test_goes_on_the_card_and_leaves_the_rest(tmp_path, monkeypatch):
+    """``stress_card`` on a copy of highway-ppo-bc: the card gains ``stress_test``, whose returns
+    are the episodes driven directly on the tight roads from the stress starts; nothing else on
+    the card changes."""
+    import math
+
+    from roadside.baselines.evaluation import evaluate_victim, first_test_seeds
+    from roadside.baselines.stress import stress_card
+    from roadside.envs.highway.starts import highway_stress_start_options
+
+    entry = get_entry("highway-ppo-bc")
+    shutil.copy(ZOO_DIR / entry.file, tmp_path / "hw-copy.pt")
+    write_index({"hw-copy": replace(entry, name="hw-copy", file="hw-copy.pt")}, tmp_path)
+    monkeypatch.setenv("ROADSIDE_ZOO", str(tmp_path))
+    result = stress_card("hw-copy", episodes=2, progress=False)
+    direct = [r for road in ("left", "right") for r in evaluate_victim(
+        "highway-ppo-bc", seeds=first_test_seeds(2), progress=False, n_envs=2, env_id="roadside/HighwayRoad-v0",
+        env_kwargs={"road": road, "lanes": 2, "radius": 25.0, "straight_in": 40.0},
+        reset_options=highway_stress_start_options)]
+    assert result["mean"] == pytest.approx(sum(direct) / 4, abs=0.01) and result["episodes"] == 4
+    assert set(result["per_condition"]) == {"tight-left", "tight-right"}
+    card = get_entry("hw-copy")
+    assert card.stress_test == json.loads(json.dumps(result))
+    assert replace(card, stress_test=None) == replace(entry, name="hw-copy", file="hw-copy.pt", zoo_dir=str(tmp_path))
+    assert not math.isnan(result["ci95"][0])
+
+
+def test_a_victim_of_a_family_without_a_stress_test_is_refused():
+    from roadside.baselines.stress import stress_card
+
+    with pytest.raises(ValueError, match="carracing victim; the families with a stress test: highway"):
+        stress_card(NAME, episodes=1)
