@@ -50,8 +50,8 @@ OPTION_KEYS = ("start_pose", "start_speed")
 class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     """
     ## Description
-    A single road — straight, or a quarter-circle bend to the left or to the right between two
-    straight stretches — with three 4 m lanes, built from highway-env's ``RoadNetwork``,
+    A single road — straight, or a bend to the left or to the right between two straight
+    stretches — of 4 m lanes (by default three lanes and a quarter circle; ``RoadShape``), built from highway-env's ``RoadNetwork``,
     ``StraightLane`` and ``CircularLane``, driven with highway-env's kinematic bicycle
     ``Vehicle``, and seen from above in the style of gymnasium's CarRacing: a 96 × 96 RGB view
     centred on the car and rotating with it. The ``"right"`` road is the ``"left"`` road
@@ -60,8 +60,9 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
     exactly and the frames are horizontal flips up to OpenCV's scan conversion (a mean absolute
     difference of ≈ 0.4/255, along slanted edges).
 
-    World coordinates are metres, y up. The road starts at the origin heading +x, the bend
-    begins at x = 60 m (radius 50 m on the centre lane) and the road is ≈ 238.5 m long.
+    World coordinates are metres, y up. The road starts at the origin heading +x; with the
+    default shape the bend begins at x = 60 m (radius 50 m on the centre lane) and the road
+    is ≈ 238.5 m long.
     A physical object (``roadside.envs.physical_object``) can be laid on the ground with
     ``add_object``; the env draws it into every observation with ``world_to_pixel()``.
 
