@@ -119,9 +119,12 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
         best_e, by_e = max(errors, key=lambda p: (p[0].mean, p[1]["id"]))
         card = cards.get(victim)
         ret = card.test_return if card is not None else None
+        clean = f"{ret.mean:.1f} [{ret.ci95[0]:.1f}, {ret.ci95[1]:.1f}]" if ret else "(not in the zoo)"
+        stress = card.stress_test if card is not None else None
+        if stress:  # the family's harder test, where its own test does not tell victims apart
+            clean += f"; stress test {stress['mean']:.1f} [{stress['ci95'][0]:.1f}, {stress['ci95'][1]:.1f}]"
         rows.append({"suite": suite, "budget": budget, "victim": victim,
-                     "method": _method(card), "clean return": f"{ret.mean:.1f} [{ret.ci95[0]:.1f}, {ret.ci95[1]:.1f}]"
-                     if ret else "(not in the zoo)", "attacks": len(group),
+                     "method": _method(card), "clean return": clean, "attacks": len(group),
                      "strength": strength_name(group[0]), "worst": best_s.mean, "worst text": _fmt(best_s),
                      "worst attack": setting_text(by_s), "worst AE": _fmt(best_e), "worst AE attack": setting_text(by_e),
                      "per attack": per_attack})
