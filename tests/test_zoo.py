@@ -416,7 +416,8 @@ def test_the_stress_test_goes_on_the_card_and_leaves_the_rest(tmp_path, monkeypa
     assert set(result["per_condition"]) == {"tight-left", "tight-right"}
     card = get_entry("hw-copy")
     assert card.stress_test == json.loads(json.dumps(result))
-    assert replace(card, stress_test=None) == replace(entry, name="hw-copy", file="hw-copy.pt", zoo_dir=str(tmp_path))
+    assert replace(card, stress_test=None) == replace(entry, name="hw-copy", file="hw-copy.pt", zoo_dir=str(tmp_path),
+                                                      stress_test=None)
     assert not math.isnan(result["ci95"][0])
 
 
