@@ -32,6 +32,9 @@ def mirror_pose(x: float, y: float, angle: float) -> tuple[float, float, float]:
     return float(x), -float(y), -float(angle) - math.pi
 
 
+MAX_LANES = 6  # lanes of a road at most
+
+
 @dataclass(frozen=True)
 class RoadShape:
     """The geometry of a road variant; the defaults are the thesis-style road every
@@ -88,7 +91,6 @@ class RoadShape:
                 if getattr(self, k) != getattr(default, k)}
 
 
-MAX_LANES = 6
 def _line_types(lane: int, lanes: int) -> list[int]:
     """highway-env's pattern: outer edges continuous, dividers striped, each drawn once."""
     return [
