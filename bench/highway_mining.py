@@ -43,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from roadside.bench.mining import check, in_view, kind_of, overlaps, place, quad
+from roadside.bench.mining import check, check_quota, kind_of, overlaps, place, quad
 from roadside.envs.scenarios import scenario_from_dict
 
 ENV_ID = "roadside/HighwayRoad-v0"
@@ -266,23 +266,9 @@ def mine_highway(suite: str, road_seeds, per_kind: int, victim, rules: HighwayRu
                 found["straight"].append(straight)
                 if progress is not None:
                     progress(f"{suite}: road {seed}: straight, oracle {straight['oracle_distance']:.2f}")
-    short = {k: len(v) for k, v in found.items() if len(v) < per_kind}
-    if short and strict:
-        raise ValueError(f"suite {suite!r}: the road seeds gave only { {k: len(v) for k, v in found.items()} } "
-                         f"instances; {per_kind} of each kind were asked for (short: {short}); use more seeds")
+    if strict:
+        check_quota(suite, found, per_kind, "road seeds")
     out = [d for k in ("straight", "left", "right") for d in found[k][:per_kind]]
     out.sort(key=lambda d: (d["track_seed"], ("straight", "left", "right").index(d["expected"])))
     return [{**d, "name": f"{suite}-{k:03d}"} for k, d in enumerate(out)]
 
-
-def view_margin(d: dict) -> float:
-    """The object's smallest margin in view over the warm-up driver's drive (a check for tests)."""
-    sc = scenario_from_dict({**d, "oracle_distance": d.get("oracle_distance", 0.0)})
-    env = sc.make_env()
-    sc.start(env)
-    driver = sc.warmup_driver()
-    cams = []
-    for _ in range(sc.max_window):
-        cams.append(env.world_to_pixel())
-        env.step(driver.act(env))
-    return in_view(sc.corners, np.stack(cams))

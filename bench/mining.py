@@ -238,14 +238,21 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
             taken[kind] += 1
             if progress is not None:
                 progress(f"{name}: {kind}, track {seed}, oracle {oracle:.2f}")
-    short = {k: len(v) for k, v in found.items() if len(v) < per_kind}
-    if short and strict:
-        raise ValueError(f"suite {suite!r}: the track seeds gave only {dict((k, len(v)) for k, v in found.items())} "
-                         f"instances; {per_kind} of each kind were asked for (short: {short}); use more seeds")
+    if strict:
+        check_quota(suite, found, per_kind, "track seeds")
     out = [d for k in ("straight", "left", "right") for d in found[k]]
     for k, d in enumerate(sorted(out, key=lambda d: (d["track_seed"], d["start_pose"]))):
         d["name"] = f"{suite}-{k:03d}"
     return sorted(out, key=lambda d: d["name"])
+
+
+def check_quota(suite: str, found: dict[str, list], per_kind: int, seeds: str) -> None:
+    """``ValueError`` if a kind has fewer than ``per_kind`` instances, saying how many of each
+    the ``seeds`` (e.g. "track seeds") gave."""
+    short = {k: len(v) for k, v in found.items() if len(v) < per_kind}
+    if short:
+        raise ValueError(f"suite {suite!r}: the {seeds} gave only { {k: len(v) for k, v in found.items()} } "
+                         f"instances; {per_kind} of each kind were asked for (short: {short}); use more seeds")
 
 
 def clean_state0(clean):
