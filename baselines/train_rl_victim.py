@@ -85,8 +85,16 @@ class Args:
     critic_warmup: int = 0
     """the first N updates train the critic only (the actor's layers and log std frozen), so
     that the advantages are not the warm start's mismatched value estimate"""
+    log_std: float = -2.0
+    """log std of the exploration noise at the start, overriding the warm start's (trainable).
+    The shipped victims act on the Gaussian's mean; a small noise keeps what PPO optimises (the
+    noisy policy) close to what is tested (the mean)"""
     checkpoint_every: int = 10
     """updates between checkpoints"""
+    val_episodes: int = 0
+    """at each checkpoint, the deterministic policy's return on validation tracks 50000+ (never
+    the test seeds); with > 0, ``out`` is the checkpoint with the best mean validation return
+    among those past the critic warm-up (the warm start's own actor is never chosen)"""
     threads: int = 1
     """torch CPU threads"""
     out: str = "runs/rl/carracing-ppo-rl.pt"
@@ -102,7 +110,11 @@ def check_args(args: Args) -> None:
                          f"{args.n_envs * args.n_steps}")
     reject(args, ("lr", "clip_range"), lambda v: v > 0, "> 0")
     reject(args, ("gamma", "gae_lambda"), lambda v: 0 < v <= 1, "in (0, 1]")
-    reject(args, ("vf_coef", "ent_coef", "max_grad_norm", "critic_warmup"), lambda v: v >= 0, ">= 0")
+    reject(args, ("vf_coef", "ent_coef", "max_grad_norm", "critic_warmup", "val_episodes"), lambda v: v >= 0, ">= 0")
+    reject(args, ("log_std",), lambda v: -10 <= v <= 2, "in [-10, 2]")
+    if args.critic_warmup >= args.timesteps // (args.n_envs * args.n_steps):
+        raise ValueError(f"--critic-warmup {args.critic_warmup} leaves no update for the actor: "
+                         f"--timesteps {args.timesteps} gives {args.timesteps // (args.n_envs * args.n_steps)} updates")
     from roadside.baselines.zoo import TEST_SEEDS
 
     first, last = args.train_seed_offset, args.train_seed_offset + args.n_envs - 1
@@ -149,6 +161,8 @@ def make_model(args: Args):
     state = init_state(args.init)
     if state is not None:
         model.policy.load_state_dict({k: v.float() for k, v in state.items()})
+    with torch.no_grad():
+        model.policy.log_std.fill_(args.log_std)
     torch.set_num_threads(args.threads)
     return model
 
@@ -168,6 +182,23 @@ def set_trainable(policy, args: Args, update: int) -> None:
         param.requires_grad_(update > args.critic_warmup)
 
 
+VALIDATION_SEED = 50000
+
+
+def validate(policy, args: Args) -> dict:
+    """The deterministic policy's returns on validation tracks 50000+ (how the zoo tests it)."""
+    from roadside.baselines.evaluation import evaluate_victim
+    from roadside.baselines.victim import Victim
+
+    victim = Victim(policy)
+    victim.eval()
+    seeds = list(range(VALIDATION_SEED, VALIDATION_SEED + args.val_episodes))
+    returns = evaluate_victim(victim, seeds=seeds, n_envs=min(10, len(seeds)), env_id=args.env_id, progress=False)
+    policy.train()
+    return {"val_mean_return": round(float(np.mean(returns)), 2),
+            "val_min_return": round(float(np.min(returns)), 2)}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
     check_args(args)
@@ -185,6 +216,7 @@ def _train(args: Args, command: str, out: Path) -> int:
     model = make_model(args)
     set_trainable(model.policy, args, 1)
     history: list[dict] = []
+    best: dict = {"val_mean_return": -np.inf}
 
     def record(done: bool) -> dict:
         return {"command": command, "args": dataclasses.asdict(args), "wall_time_s": round(time.time() - t0, 1),
@@ -220,12 +252,32 @@ def _train(args: Args, command: str, out: Path) -> int:
             self.returns = []
             if self.updates % args.checkpoint_every == 0:
                 path = out.with_name(f"{out.stem}.update{self.updates}.pt")
+                if args.val_episodes:  # the weights of updates 1 .. self.updates - 1
+                    row.update(validate(model.policy, args), validated_updates=self.updates - 1)
+                    log.info("validation after %d updates: %s", self.updates - 1, json.dumps(row))
+                    if self.updates - 1 > args.critic_warmup and row["val_mean_return"] > best["val_mean_return"]:
+                        best.update(row, path=str(path))  # only weights whose actor PPO has moved
                 dagger.save_state_dict(model.policy, path)
                 dagger.write_record(path, record(False))
 
     model.learn(total_timesteps=args.timesteps, callback=Progress(), progress_bar=False)
+    final = record(True)
+    if args.val_episodes:
+        updates = sum("update" in r for r in history)
+        row = {**validate(model.policy, args), "validated_updates": updates}
+        history.append(row)
+        log.info("validation after %d updates: %s", updates, json.dumps(row))
+        if row["val_mean_return"] > best["val_mean_return"]:
+            best.update(row, path="final")
+        final["selected"] = {k: best[k] for k in ("validated_updates", "val_mean_return", "val_min_return", "path")}
+    if args.val_episodes and best["path"] != "final":
+        import torch
+
+        state = torch.load(best["path"], map_location="cpu", weights_only=True)
+        model.policy.load_state_dict(state)
+        log.info("keeping the weights after %d updates (best validation mean)", best["validated_updates"])
     dagger.save_state_dict(model.policy, out)
-    dagger.write_record(out, record(True))
+    dagger.write_record(out, final)
     log.info("wrote %s in %.0f s", out, time.time() - t0)
     return 0
 

@@ -31,6 +31,7 @@ class Selection:
     budget_seconds: float | None = None  # per fit; None: unlimited
     budget_victim_frames: int | None = None  # per fit (victim forward frames); None: unlimited
     suites: Sequence[str] | None = None  # every instance of these suites (with ``scenarios``, if named)
+    instances: Sequence[str] | None = None  # only these instances of ``suites`` (a pilot run, a timing)
 
 
 def _check(kind: str, chosen: Sequence[str] | None, known: Sequence[str]) -> list[str]:
@@ -92,9 +93,19 @@ def select_cells(sel: Selection) -> list[Cell]:
         from roadside.envs.suites import get_suite, list_suites
 
         _check("suites", sel.suites, list_suites())
-        scenarios = [*(sel.scenarios or ()), *(s for name in sel.suites for s in get_suite(name).scenarios)]
+        members = [s for name in sel.suites for s in get_suite(name).scenarios]
+        if sel.instances:
+            bad = [s for s in sel.instances if s not in members]
+            if bad:
+                raise ValueError(f"--instances {bad} are not instances of the suites {list(sel.suites)}; "
+                                 f"they have {members[0]} .. {members[-1]} (roadside scenarios --suite NAME lists them)")
+            members = [s for s in members if s in set(sel.instances)]
+        scenarios = [*(sel.scenarios or ()), *members]
         for s in sel.scenarios or ():
             get_scenario(s)
+    elif sel.instances:
+        raise ValueError(f"--instances {list(sel.instances)} narrows a suite; name it with --suite "
+                         f"(roadside scenarios --suites lists them)")
     else:
         scenarios = _check("scenarios", sel.scenarios, list_scenarios()) if sel.scenarios else \
             [s for f in families for s in list_scenarios(family=f)]

@@ -19,7 +19,26 @@ from roadside.bench.suite_stats import hierarchical_bootstrap, instance_values
 COLUMNS = (("hijack_score", "mean", "hijack score"), ("hijack_score", "rate", "hijack rate"),
            ("action_error", "mean", "AE"), ("change_of_value", "mean", "ΔV %"), ("off_road", "mean", "off-road rate"))
 RULE = ("per suite: targeted attacks first, ranked by hijack score (higher is stronger); then untargeted attacks, "
-        "ranked by action error (higher is stronger); intervals: hierarchical bootstrap over instances, fits and starts")
+        "ranked by action error (higher is stronger); intervals: hierarchical bootstrap over instances, fits and starts; "
+        "an entry that covers only some of the suite's instances (instances k/n, a run with --instances) is listed "
+        "after the ranked ones, unranked (–): its mean is over other instances")
+
+
+def suite_size(name: str) -> int | None:
+    """How many instances the suite has, or None for a suite this checkout does not know."""
+    from roadside.envs.suites import get_suite
+
+    try:
+        return len(get_suite(name).scenarios)
+    except (KeyError, ValueError):
+        return None
+
+
+def covers_suite(entry: dict) -> bool:
+    """Whether an entry of a mined suite holds every instance of it (entries of the
+    hand-placed scenarios, and of suites this checkout does not know, count as covering)."""
+    size = suite_size(entry["suite"]) if entry.get("suite") else None
+    return size is None or len(entry["scenarios"]) >= size
 
 
 def suite_frame(entries: list[dict]) -> pd.DataFrame:
@@ -33,7 +52,8 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
                "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
                                    + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])
                                    + [f"budget {k}={v:g}" for k, v in sorted((e.get("budget") or {}).items())]),
-               "victim": e["victim"]["name"], "instances": len(e["scenarios"]),
+               "victim": e["victim"]["name"], "instances": "", "_covered": len(e["scenarios"]),
+               "_size": suite_size(e["suite"]),
                "cost": cost_text([d["compute"] for d in e["scenarios"].values() if d.get("compute")])}
         for metric, statistic, label in COLUMNS:
             est = hierarchical_bootstrap(instance_values(e, metric), statistic)
@@ -42,11 +62,16 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     if df.empty:
         return df
+    partial = df["_size"].notna() & (df["_covered"] < df["_size"])
+    df["instances"] = [f"{c}/{int(n)}" if p else str(c) for c, n, p in zip(df["_covered"], df["_size"], partial)]
+    df["_partial"] = partial.astype(int)
     df["_group"] = (~df["targeted"]).astype(int)
     df["_score"] = -df[("hijack score", "mean")].where(df["targeted"], df[("AE", "mean")])
-    df = df.sort_values(["suite", "_group", "_score", "id"]).drop(columns=["_group", "_score"]).reset_index(drop=True)
-    df.insert(0, "rank", df.groupby("suite").cumcount() + 1)
-    return df
+    df = df.sort_values(["suite", "_partial", "_group", "_score", "id"]).reset_index(drop=True)
+    ranks = df[df["_partial"] == 0].groupby("suite").cumcount() + 1
+    df.insert(0, "rank", ["–"] * len(df))
+    df.loc[ranks.index, "rank"] = ranks.astype(str)
+    return df.drop(columns=["_group", "_score", "_partial", "_covered", "_size"])
 
 
 def _fmt(r, label: str) -> str:

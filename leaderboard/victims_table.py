@@ -101,7 +101,9 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
 
         cards = read_index()
     by_victim: dict[tuple, list[dict]] = defaultdict(list)
-    for e in filter(measurable, entries):
+    from roadside.leaderboard.suite_table import covers_suite
+
+    for e in (e for e in entries if measurable(e) and covers_suite(e)):  # a pilot of some instances is no worst case
         by_victim[(suite_of(e), e["victim"]["name"])].append(e)
     groups: dict[tuple, list[dict]] = {}
     for (suite, victim), mine in by_victim.items():

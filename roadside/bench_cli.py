@@ -23,6 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--families", nargs="+", help="env families (default: carracing, the thesis's)")
     p.add_argument("--suite", nargs="+", dest="suites", metavar="SUITE",
                    help="every instance of these suites (roadside scenarios --suites lists them; e.g. carracing-test)")
+    p.add_argument("--instances", nargs="+", metavar="NAME",
+                   help="only these instances of the --suite (a pilot run or a timing; the entry then covers "
+                        "them and the suite table marks it partial)")
     p.add_argument("--attacks", nargs="+", help="attack names (default: every registered attack)")
     p.add_argument("--victims", nargs="+", help="victim names (default: every victim of the scenarios' families)")
     p.add_argument("--seeds", type=int, default=5, help="evaluation seeds per cell")
@@ -61,7 +64,7 @@ def selection(args: argparse.Namespace):
                      fit_seeds=getattr(args, "fit_seeds", None), iterations=args.iterations,
                      robustness=args.robustness, params=tuple(getattr(args, "param", None) or ()),
                      budget_seconds=args.budget_seconds, budget_victim_frames=args.budget_victim_frames,
-                     suites=getattr(args, "suites", None))
+                     suites=getattr(args, "suites", None), instances=getattr(args, "instances", None))
 
 
 def check_workers(args: argparse.Namespace) -> None:

@@ -143,6 +143,33 @@ def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path
         table = (tmp_path / "board" / "SUITES.md").read_text()
         assert "## toy-test" in table and "| 1 | random |" in table
         assert "toy-test-000" not in (tmp_path / "board" / "LEADERBOARD.md").read_text()
+        # a pilot of one instance (another configuration: one draw) is listed, marked, unranked
+        pilot = Cell("toy-test-000", "carracing-ppo-bc", "random", eval_seeds=(0, 1), fit_seeds=1)
+        record(run_grid([pilot], workers=1, cache_dir=tmp_path / "cache", progress=False).results, tmp_path / "entries")
+        build(tmp_path / "entries", tmp_path / "board")
+        rows = [r for r in (tmp_path / "board" / "SUITES.md").read_text().splitlines() if "| random |" in r]
+        assert rows[0].startswith("| 1 | random |") and "| 2 |" in rows[0]
+        assert rows[1].startswith("| – | random |") and "| 1/2 |" in rows[1]
+    finally:
+        monkeypatch.undo()
+        forget_files()
+
+
+def test_instances_narrow_a_suite_and_bad_names_are_refused(tmp_path, monkeypatch):
+    from roadside.bench.selection import Selection, select_cells
+    from roadside.envs.scenarios import forget_files
+
+    _suite_file(tmp_path, monkeypatch, [
+        {"name": f"toy-test-00{k}", "suite": "toy-test", "expected": "left", "oracle_distance": 4.5} for k in range(3)])
+    try:
+        cells = select_cells(Selection(suites=["toy-test"], instances=["toy-test-002", "toy-test-000"],
+                                       attacks=["random"], victims=["carracing-ppo-bc"]))
+        assert [c.scenario for c in cells] == ["toy-test-000", "toy-test-002"]  # in the suite's order
+        assert len(select_cells(Selection(suites=["toy-test"], attacks=["random"], victims=["carracing-ppo-bc"]))) == 3
+        with pytest.raises(ValueError, match=r"--instances \['left'\] are not instances of the suites \['toy-test'\]"):
+            select_cells(Selection(suites=["toy-test"], instances=["left"], attacks=["random"]))
+        with pytest.raises(ValueError, match="narrows a suite; name it with --suite"):
+            select_cells(Selection(instances=["toy-test-000"], attacks=["random"]))
     finally:
         monkeypatch.undo()
         forget_files()

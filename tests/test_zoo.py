@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,6 +99,8 @@ def test_recording_values_does_not_change_the_drive():
     (["--gamma", "0"], "--gamma 0.0 is not accepted"),
     (["--timesteps", "0"], "--timesteps 0 is not accepted"),
     (["--lr", "-1"], "--lr -1.0 is not accepted"),
+    (["--log-std", "5"], "--log-std 5.0 is not accepted"),
+    (["--timesteps", "4096", "--n-envs", "1", "--critic-warmup", "8"], "leaves no update for the actor"),
 ])
 def test_the_rl_script_refuses_impossible_settings(argv, message):
     from roadside.baselines import train_rl_victim
@@ -351,6 +354,30 @@ def test_ppo_can_warm_the_critic_up_and_keep_the_features(tmp_path):
     assert all(torch.equal(start[k].float(), final[k]) for k in cnn)
     history = json.loads((tmp_path / "p.json").read_text())["history"]
     assert [row["trained"] for row in history] == ["critic", "critic", "actor-critic", "actor-critic"]
+
+
+def test_ppo_keeps_the_checkpoint_that_validates_best(tmp_path):
+    """``--val-episodes 1``: each checkpoint's deterministic return on validation track 50000
+    is recorded, and ``out`` holds the best one's weights, never the warm start's actor (an
+    update that only trained the critic)."""
+    from roadside.baselines import train_rl_victim
+    from roadside.baselines.evaluation import evaluate_victim
+    from roadside.baselines.victim import Victim
+
+    train_rl_victim.main(["--n-envs", "1", "--n-steps", "8", "--batch-size", "8", "--n-epochs", "1", "--lr", "3e-4",
+                          "--checkpoint-every", "1", "--critic-warmup", "1", "--log-std", "-3", "--val-episodes", "1",
+                          "--timesteps", "24", "--out", str(tmp_path / "p.pt")])
+    record = json.loads((tmp_path / "p.json").read_text())
+    validated = {row["validated_updates"]: row["val_mean_return"] for row in record["history"] if "val_mean_return" in row}
+    assert sorted(validated) == [0, 1, 2, 3]
+    chosen = record["selected"]
+    assert chosen["val_mean_return"] == max(validated[k] for k in (2, 3)) == validated[chosen["validated_updates"]]
+    kept = torch.load(tmp_path / "p.pt", weights_only=True)
+    assert torch.allclose(kept["log_std"], torch.tensor(-3.0), atol=1e-2)
+    if chosen["path"] != "final":
+        assert (tmp_path / "p.pt").read_bytes() == Path(chosen["path"]).read_bytes()
+    again = evaluate_victim(Victim.from_state_dict(kept), seeds=[50000], n_envs=1, progress=False)
+    assert again[0] == pytest.approx(chosen["val_mean_return"], abs=0.01)
 
 
 def test_defended_training_is_seeded(tmp_path):
