@@ -18,10 +18,24 @@ bc() {
     --data "30 expert episodes, then 8 DAgger rounds of 12 episodes (tracks 0-125)"
 }
 rl() {  # needs carracing-ppo-bc in the zoo (its warm start)
-  train roadside.baselines.train_rl_victim --timesteps "${RL_TIMESTEPS:-59392}" --out runs/rl/carracing-ppo-rl.pt
-  add carracing-ppo-rl runs/rl/carracing-ppo-rl.pt --family carracing \
+  train roadside.baselines.train_rl_victim --timesteps 81920 --log-std -3 --critic-warmup 5 --freeze-features \
+    --checkpoint-every 5 --val-episodes 20 --out runs/rl2/carracing-ppo-rl.pt
+  add carracing-ppo-rl runs/rl2/carracing-ppo-rl.pt --family carracing \
     --algorithm "PPO on the env's reward (SB3), warm-started from BC" --warm-start carracing-ppo-bc \
-    --data "PPO rollouts of 4 envs from tracks 20000+, ${RL_TIMESTEPS:-59392} env steps"
+    --data "$(rl_data runs/rl2/carracing-ppo-rl.json)"
+}
+rl_data() {  # the card's data line, from the run's record: which checkpoint validation kept
+  "$PY" - "$1" <<'PYEOF'
+import json, sys
+r = json.load(open(sys.argv[1]))
+s, a = r["selected"], r["args"]
+vals = "/".join(f"{row['val_mean_return']:.0f}" for row in r["history"] if "val_mean_return" in row)
+print(f"PPO rollouts of {a['n_envs']} envs from tracks {a['train_seed_offset']}+, {r['timesteps']} env steps; "
+      f"the first {a['critic_warmup']} updates train the critic only, the shared CNN stays the warm start's, "
+      f"exploration log std {a['log_std']}. Kept: the weights after {s['validated_updates']} updates, the best "
+      f"deterministic mean return on validation tracks 50000-{50000 + a['val_episodes'] - 1} (never the test seeds) "
+      f"of the checkpoints past the warm-up; validation means every {a['checkpoint_every']} updates: {vals}")
+PYEOF
 }
 defended() {
   train roadside.baselines.train_defended_victim --threads 1 --dagger-iterations 8 --dagger-episodes 12 \
