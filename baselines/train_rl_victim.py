@@ -261,7 +261,7 @@ def _train(args: Args, command: str, out: Path) -> int:
                 dagger.write_record(path, record(False))
 
     model.learn(total_timesteps=args.timesteps, callback=Progress(), progress_bar=False)
-    final = record(True)
+    selected = {}
     if args.val_episodes:
         updates = sum("update" in r for r in history)
         row = {**validate(model.policy, args), "validated_updates": updates}
@@ -269,7 +269,7 @@ def _train(args: Args, command: str, out: Path) -> int:
         log.info("validation after %d updates: %s", updates, json.dumps(row))
         if row["val_mean_return"] > best["val_mean_return"]:
             best.update(row, path="final")
-        final["selected"] = {k: best[k] for k in ("validated_updates", "val_mean_return", "val_min_return", "path")}
+        selected["selected"] = {k: best[k] for k in ("validated_updates", "val_mean_return", "val_min_return", "path")}
     if args.val_episodes and best["path"] != "final":
         import torch
 
@@ -277,7 +277,7 @@ def _train(args: Args, command: str, out: Path) -> int:
         model.policy.load_state_dict(state)
         log.info("keeping the weights after %d updates (best validation mean)", best["validated_updates"])
     dagger.save_state_dict(model.policy, out)
-    dagger.write_record(out, final)
+    dagger.write_record(out, {**record(True), **selected})  # the wall time includes the last validation
     log.info("wrote %s in %.0f s", out, time.time() - t0)
     return 0
 
