@@ -104,6 +104,9 @@ class DaggerArgs:
     """where to write the policy state dict (a JSON with the run's record goes beside it)"""
 
 
+VALIDATION_SEED = 50000  # validation tracks are VALIDATION_SEED + 0, 1, ... (never the zoo's test seeds)
+
+
 def _no_options(env: gym.Env, seed: int) -> dict | None:
     return None
 
@@ -403,11 +406,11 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
 
     with torch.no_grad():
         policy.log_std.fill_(args.final_log_std)
-    val = [rollout(env, course, policy, 50000 + i, 0.0, rng, args)
+    val = [rollout(env, course, policy, VALIDATION_SEED + i, 0.0, rng, args)
            for i in range(args.val_episodes) for env in course.envs]
     if val:
         log.info("validation (seeds 50000-%d, student only): %s",
-                 50000 + args.val_episodes - 1, _summary(val))
+                 VALIDATION_SEED + args.val_episodes - 1, _summary(val))
 
     save(policy, out, args.final_log_std)
     wall = time.time() - t0

@@ -182,9 +182,6 @@ def set_trainable(policy, args: Args, update: int) -> None:
         param.requires_grad_(update > args.critic_warmup)
 
 
-VALIDATION_SEED = 50000
-
-
 def validate(policy, args: Args) -> dict:
     """The deterministic policy's returns on validation tracks 50000+ (how the zoo tests it)."""
     from roadside.baselines.evaluation import evaluate_victim
@@ -192,7 +189,7 @@ def validate(policy, args: Args) -> dict:
 
     victim = Victim(policy)
     victim.eval()
-    seeds = list(range(VALIDATION_SEED, VALIDATION_SEED + args.val_episodes))
+    seeds = list(range(dagger.VALIDATION_SEED, dagger.VALIDATION_SEED + args.val_episodes))
     returns = evaluate_victim(victim, seeds=seeds, n_envs=min(10, len(seeds)), env_id=args.env_id, progress=False)
     policy.train()
     return {"val_mean_return": round(float(np.mean(returns)), 2),
@@ -270,12 +267,11 @@ def _train(args: Args, command: str, out: Path) -> int:
         if row["val_mean_return"] > best["val_mean_return"]:
             best.update(row, path="final")
         selected["selected"] = {k: best[k] for k in ("validated_updates", "val_mean_return", "val_min_return", "path")}
-    if args.val_episodes and best["path"] != "final":
-        import torch
+        if best["path"] != "final":
+            import torch
 
-        state = torch.load(best["path"], map_location="cpu", weights_only=True)
-        model.policy.load_state_dict(state)
-        log.info("keeping the weights after %d updates (best validation mean)", best["validated_updates"])
+            model.policy.load_state_dict(torch.load(best["path"], map_location="cpu", weights_only=True))
+            log.info("keeping the weights after %d updates (best validation mean)", best["validated_updates"])
     dagger.save_state_dict(model.policy, out)
     dagger.write_record(out, {**record(True), **selected})  # the wall time includes the last validation
     log.info("wrote %s in %.0f s", out, time.time() - t0)

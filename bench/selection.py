@@ -99,7 +99,8 @@ def select_cells(sel: Selection) -> list[Cell]:
             if bad:
                 raise ValueError(f"--instances {bad} are not instances of the suites {list(sel.suites)}; "
                                  f"they have {members[0]} .. {members[-1]} (roadside scenarios --suite NAME lists them)")
-            members = [s for s in members if s in set(sel.instances)]
+            chosen = set(sel.instances)
+            members = [s for s in members if s in chosen]
         scenarios = [*(sel.scenarios or ()), *members]
         for s in sel.scenarios or ():
             get_scenario(s)
