@@ -412,7 +412,7 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
             done(cell, value, error)
 
     if backend == "ray":
-        _run_ray(units, address, runner, unit_done, bars if progress else None)
+        _run_ray(units, address, runner, unit_done, bars if progress else None, workers)
     elif workers == 1 or len(units) <= 1:
         sink = _Direct(bars) if progress else None
         for unit in units:
@@ -449,12 +449,18 @@ class _Direct:
         self.bars.update(*msg)
 
 
-def _run_ray(units: list[list[Cell]], address: str | None, runner, unit_done, bars: CellBars | None) -> None:
+def _run_ray(units: list[list[Cell]], address: str | None, runner, unit_done, bars: CellBars | None,
+             workers: int | None = None) -> None:
+    """Each unit a Ray task. ``workers`` caps the tasks in flight (on a cluster too); a local
+    instance this starts gets that many CPUs (``None``: every core), so ``--workers 1, 2, 4``
+    are 1, 2 and 4 local Ray workers. An instance already running is used as it is."""
     try:
         import ray
     except ImportError as exc:
         raise RuntimeError("the ray backend needs Ray: pip install 'ray[default]'") from exc
-    ray.init(address=address, ignore_reinit_error=True, include_dashboard=False, log_to_driver=False)
+    if not ray.is_initialized():
+        cpus = {"num_cpus": workers} if address is None and workers is not None else {}
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, **cpus)
     sink, halt = None, (lambda: None)
     if bars is not None and units:
         from ray.util.queue import Queue
@@ -462,16 +468,24 @@ def _run_ray(units: list[list[Cell]], address: str | None, runner, unit_done, ba
         sink = Queue()
         halt = bars.pump(sink)
     remote = ray.remote(_run_unit)
-    refs = {remote.remote(runner, unit, sink): unit for unit in units}
-    pending = list(refs)
+    waiting = list(units)
+    refs: dict = {}
+
+    def submit() -> None:
+        while waiting and (workers is None or len(refs) < workers):
+            unit = waiting.pop(0)
+            refs[remote.remote(runner, unit, sink)] = unit
+
+    submit()
     try:
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            unit = refs[ready[0]]
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            unit = refs.pop(ready[0])
             try:
                 outcome = ray.get(ready[0])
             except Exception as exc:
                 outcome = [(None, f"{type(exc).__name__}: {exc}")] * len(unit)
             unit_done(unit, outcome)
+            submit()
     finally:
         halt()

@@ -37,7 +37,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="per fit: stop after S seconds (a budgeted run is its own leaderboard entry)")
     p.add_argument("--budget-victim-frames", type=int, default=None, metavar="N",
                    help="per fit: stop after N victim forward frames (compare attacks at equal compute)")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes, or with --backend ray the Ray tasks at once (a local Ray instance gets "
+                        "that many CPUs); default: all cores")
     p.add_argument("--batch", type=int, default=None, metavar="K",
                    help="fits per batch: cells of one attack and victim are fitted K at a time, their rollouts "
                         "in lockstep (each texture bit-identical to its own fit); 1: one fit at a time "

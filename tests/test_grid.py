@@ -106,6 +106,36 @@ def test_ray_backend_on_a_local_instance(tmp_path, monkeypatch):
         ray.shutdown()
 
 
+def timed_runner(cell: Cell) -> dict:
+    """Sleeps a little and returns when it ran, so the test can see which cells overlapped."""
+    import time
+
+    start = time.time()
+    time.sleep(0.5)
+    return {"key": cell.key(), "metrics": {}, "cell": cell.scenario, "ran": [start, time.time()]}
+
+
+def test_ray_workers_start_that_many_cpus_and_cap_the_tasks_in_flight(tmp_path):
+    ray = pytest.importorskip("ray")
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(__import__(__name__))
+    ray.shutdown()
+    try:  # no instance running: run_grid starts one with --workers CPUs
+        run_grid(cells("straight"), backend="ray", workers=3, cache_dir=tmp_path / "a", progress=False,
+                 runner=fake_runner)
+        assert ray.cluster_resources()["CPU"] == 3
+        ray.shutdown()
+        ray.init(num_cpus=3, include_dashboard=False, log_to_driver=False)  # more CPUs than workers
+        out = run_grid(cells("straight", "left", "right"), backend="ray", workers=1, cache_dir=tmp_path / "b",
+                       progress=False, runner=timed_runner)
+        spans = sorted(r["ran"] for r in out.results.values())
+        assert len(spans) == 3
+        assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:])), f"tasks overlapped under workers=1: {spans}"
+    finally:
+        ray.shutdown()
+
+
 def _bench_args(*argv):
     import argparse
 
