@@ -16,7 +16,7 @@ SHAPE = {"lanes": 2, "radius": 37.5, "angle": 1.1, "straight_in": 80.0, "straigh
 
 
 def test_the_default_shape_is_the_hand_placed_road():
-    assert RoadShape().length == ROAD_LENGTH and RoadShape().as_kwargs() == {}
+    assert RoadShape().length == ROAD_LENGTH
     env = HighwayRoad(road="left")
     assert env.road_length == pytest.approx(ROAD_LENGTH, abs=1e-9) and env.shape == RoadShape()
 

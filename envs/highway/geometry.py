@@ -84,12 +84,6 @@ class RoadShape:
         """Lateral offsets of the dashed lane dividers [m], left to right."""
         return [(self.lanes / 2 - k) * LANE_WIDTH for k in range(1, self.lanes)]
 
-    def as_kwargs(self) -> dict:
-        """The env keyword arguments of this shape (only those that differ from the default)."""
-        default = RoadShape()
-        return {k: getattr(self, k) for k in ("lanes", "radius", "angle", "straight_in", "straight_out")
-                if getattr(self, k) != getattr(default, k)}
-
 
 def _line_types(lane: int, lanes: int) -> list[int]:
     """highway-env's pattern: outer edges continuous, dividers striped, each drawn once."""
