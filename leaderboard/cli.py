@@ -18,6 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c = lsub.add_parser("compare", help="compare two entries (ids or unique prefixes)")
     c.add_argument("a")
     c.add_argument("b")
+    c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
     c.set_defaults(handler=run_compare)
     v = lsub.add_parser("verify", help="re-run an entry from its record; exit 1 unless every number is reproduced")
     v.add_argument("entry", help="entry id (or a unique prefix)")
@@ -85,6 +86,14 @@ def run_compare(args: argparse.Namespace) -> int:
         print(f"error: {exc.args[0]}", file=sys.stderr)
         return 2
     print(format_rows(a, b, compare(a, b)))
+    if args.plot:
+        from roadside.leaderboard.compare import plot_on_suite
+
+        try:
+            print(f"wrote {plot_on_suite(a, b, args.plot)}")
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     return 0
 
 

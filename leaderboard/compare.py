@@ -62,3 +62,52 @@ def compare_on_suite(a: dict, b: dict) -> list[dict]:
                      "b": float(vb.mean()), "difference": est.mean, "low": est.low, "high": est.high,
                      "significant": not (est.low <= 0.0 <= est.high)})
     return rows
+
+
+PLOTTED = (("hijack_score", "hijack score"), ("target_distance", "final distance to the target"))
+KIND_COLORS = {"straight": "tab:blue", "left": "tab:green", "right": "tab:red"}
+
+
+def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
+    """Per instance of the suite, A's value against B's (mean over fits and starts), for the
+    hijack score and the final target distance, coloured by the instance's kind: where the
+    means of ``compare`` hide which instances moved, this shows them. ``kinds``: instance →
+    kind (default: each instance's scenario's ``expected``). Returns the PNG's path."""
+    from pathlib import Path
+
+    from roadside.bench.suite_stats import instance_values
+    from roadside.leaderboard.figures import _plt
+
+    if not (a.get("suite") and a.get("suite") == b.get("suite")):
+        raise ValueError(f"a plot needs two entries on one suite; got suites {a.get('suite')!r} and {b.get('suite')!r}")
+    common = sorted(set(a["scenarios"]) & set(b["scenarios"]))
+    if not common:
+        raise ValueError(f"entries {a['id']!r} and {b['id']!r} share no instance of suite {a['suite']!r}")
+    if kinds is None:
+        from roadside.envs.scenarios import get_scenario
+
+        kinds = {n: get_scenario(n).expected for n in common}
+    only = lambda e: {**e, "scenarios": {n: e["scenarios"][n] for n in common}}  # noqa: E731
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5))
+    for ax, (metric, label) in zip(axes, PLOTTED):
+        va = instance_values(only(a), metric).mean(axis=(1, 2))
+        vb = instance_values(only(b), metric).mean(axis=(1, 2))
+        for kind, color in KIND_COLORS.items():
+            sel = [i for i, n in enumerate(common) if kinds.get(n) == kind]
+            ax.scatter(va[sel], vb[sel], s=14, color=color, alpha=0.75, label=f"{kind} ({len(sel)})")
+        lo, hi = float(min(va.min(), vb.min())), float(max(va.max(), vb.max()))
+        ax.plot([lo, hi], [lo, hi], color="0.5", lw=1, ls="--")
+        ax.set_xlabel(f"A: {label}")
+        ax.set_ylabel(f"B: {label}")
+        ax.set_title(f"{label}: mean A {va.mean():.3g}, B {vb.mean():.3g}", fontsize=10)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{a['suite']}, {len(common)} instances\nA = {a['id']}\nB = {b['id']}", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)  # never a half-written figure
+    return path

@@ -232,3 +232,22 @@ def test_compare_on_a_suite_pairs_by_instance():
     assert score["difference"] == pytest.approx(0.2) and score["low"] == pytest.approx(0.2)
     assert score["high"] == pytest.approx(0.2)
     assert not rows[-1]["significant"]  # off-road: no difference
+
+
+def test_compare_plots_a_suite_per_instance(tmp_path):
+    """``compare --plot``: one point per shared instance, refused for entries on different suites."""
+    import cv2
+
+    from roadside.leaderboard.compare import SUITE_METRICS, plot_on_suite
+
+    def entry(eid, suite, shift):
+        scenarios = {f"s-{i}": {"per_seed": {m: [float(i) + shift] * 2 for m in SUITE_METRICS}} for i in range(6)}
+        return {"id": eid, "suite": suite, "fit_seeds": [0], "eval_seeds": [0, 1], "scenarios": scenarios}
+
+    kinds = {f"s-{i}": ("straight", "left", "right")[i % 3] for i in range(6)}
+    path = plot_on_suite(entry("a", "s", 0.0), entry("b", "s", 1.0), tmp_path / "figs" / "ab.png", kinds)
+    image = cv2.imread(str(path))
+    assert image is not None and image.shape[1] > image.shape[0] > 300
+    assert not list(path.parent.glob(".*tmp*"))  # written whole, nothing left over
+    with pytest.raises(ValueError, match="one suite; got suites 's' and 't'"):
+        plot_on_suite(entry("a", "s", 0.0), entry("c", "t", 0.0), tmp_path / "x.png", kinds)
