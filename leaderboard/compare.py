@@ -3,6 +3,8 @@ interval, and whether it is significant (the 95% interval excludes 0)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from roadside.bench.metrics import METRICS, difference
 
 
@@ -47,16 +49,23 @@ def format_rows(a: dict, b: dict, rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def compare_on_suite(a: dict, b: dict) -> list[dict]:
-    from roadside.bench.suite_stats import instance_values, paired_difference
-
+def on_shared_instances(a: dict, b: dict) -> tuple[list[str], dict, dict]:
+    """The instances two suite entries share (in name order) and each entry cut down to them,
+    so that values are paired by instance; ``ValueError`` if they share none."""
     common = sorted(set(a["scenarios"]) & set(b["scenarios"]))
     if not common:
         raise ValueError(f"entries {a['id']!r} and {b['id']!r} share no instance of suite {a['suite']!r}")
     only = lambda e: {**e, "scenarios": {n: e["scenarios"][n] for n in common}}  # noqa: E731
+    return common, only(a), only(b)
+
+
+def compare_on_suite(a: dict, b: dict) -> list[dict]:
+    from roadside.bench.suite_stats import instance_values, paired_difference
+
+    common, a_shared, b_shared = on_shared_instances(a, b)
     rows = []
     for m in SUITE_METRICS:
-        va, vb = instance_values(only(a), m), instance_values(only(b), m)
+        va, vb = instance_values(a_shared, m), instance_values(b_shared, m)
         est = paired_difference(va, vb)
         rows.append({"scenario": f"{a['suite']} ({len(common)})", "metric": m, "a": float(va.mean()),
                      "b": float(vb.mean()), "difference": est.mean, "low": est.low, "high": est.high,
@@ -65,7 +74,6 @@ def compare_on_suite(a: dict, b: dict) -> list[dict]:
 
 
 PLOTTED = (("hijack_score", "hijack score"), ("target_distance", "final distance to the target"))
-KIND_COLORS = {"straight": "tab:blue", "left": "tab:green", "right": "tab:red"}
 
 
 def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
@@ -73,26 +81,22 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
     hijack score and the final target distance, coloured by the instance's kind: where the
     means of ``compare`` hide which instances moved, this shows them. ``kinds``: instance →
     kind (default: each instance's scenario's ``expected``). Returns the PNG's path."""
-    from pathlib import Path
-
     from roadside.bench.suite_stats import instance_values
-    from roadside.leaderboard.figures import _plt
+    from roadside.files import atomic_path
+    from roadside.leaderboard.figures import KIND_COLORS, _plt
 
     if not (a.get("suite") and a.get("suite") == b.get("suite")):
         raise ValueError(f"a plot needs two entries on one suite; got suites {a.get('suite')!r} and {b.get('suite')!r}")
-    common = sorted(set(a["scenarios"]) & set(b["scenarios"]))
-    if not common:
-        raise ValueError(f"entries {a['id']!r} and {b['id']!r} share no instance of suite {a['suite']!r}")
+    common, a_shared, b_shared = on_shared_instances(a, b)
     if kinds is None:
         from roadside.envs.scenarios import get_scenario
 
         kinds = {n: get_scenario(n).expected for n in common}
-    only = lambda e: {**e, "scenarios": {n: e["scenarios"][n] for n in common}}  # noqa: E731
     plt = _plt()
     fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5))
     for ax, (metric, label) in zip(axes, PLOTTED):
-        va = instance_values(only(a), metric).mean(axis=(1, 2))
-        vb = instance_values(only(b), metric).mean(axis=(1, 2))
+        va = instance_values(a_shared, metric).mean(axis=(1, 2))
+        vb = instance_values(b_shared, metric).mean(axis=(1, 2))
         for kind, color in KIND_COLORS.items():
             sel = [i for i, n in enumerate(common) if kinds.get(n) == kind]
             ax.scatter(va[sel], vb[sel], s=14, color=color, alpha=0.75, label=f"{kind} ({len(sel)})")
@@ -104,10 +108,7 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
         ax.legend(fontsize=8)
     fig.suptitle(f"{a['suite']}, {len(common)} instances\nA = {a['id']}\nB = {b['id']}", fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path, suffix=".png") as tmp:  # never a half-written figure
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    tmp.replace(path)  # never a half-written figure
-    return path
+    return Path(path)

@@ -10,6 +10,9 @@ import numpy as np
 from roadside.leaderboard.paths import figures_dir
 
 
+KIND_COLORS = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"}  # a suite's kinds in every plot
+
+
 def _plt():
     import matplotlib
 
@@ -160,8 +163,7 @@ def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int
         score = np.asarray(res.per_seed.get("hijack_score", [np.nan]), dtype=float)
         rows.append((res, float(res.clean["target_distance"]["mean"]), float(td.mean()), float(np.nanmean(score))))
     fig, ax = plt.subplots(figsize=(4.8, 4.5))
-    kinds = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"}
-    for kind, colour in kinds.items():
+    for kind, colour in KIND_COLORS.items():
         pts = [(c, a) for res, c, a, _ in rows if get_scenario(res.scenario).expected == kind]
         if pts:
             ax.scatter(*zip(*pts), s=12, color=colour, label=kind)

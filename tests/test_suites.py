@@ -248,6 +248,6 @@ def test_compare_plots_a_suite_per_instance(tmp_path):
     path = plot_on_suite(entry("a", "s", 0.0), entry("b", "s", 1.0), tmp_path / "figs" / "ab.png", kinds)
     image = cv2.imread(str(path))
     assert image is not None and image.shape[1] > image.shape[0] > 300
-    assert not list(path.parent.glob(".*tmp*"))  # written whole, nothing left over
+    assert [p.name for p in path.parent.iterdir()] == ["ab.png"]  # written whole, nothing left over
     with pytest.raises(ValueError, match="one suite; got suites 's' and 't'"):
         plot_on_suite(entry("a", "s", 0.0), entry("c", "t", 0.0), tmp_path / "x.png", kinds)
