@@ -1,0 +1,120 @@
+"""The ``roadside bench`` commands behind the suite entries (``leaderboard/SUITES.md``).
+
+Every test-suite entry the repo ships was made by one of these commands, so anyone can
+re-run it and compare (the cells are cached per instance and resumable: a run that is
+stopped picks up where it was). ``tests/test_suite_entries.py`` checks that each command
+selects the configuration of a shipped entry, or is marked as not run yet.
+
+    python scripts/suite_entries.py --list              # the commands, their entries, wall times
+    python scripts/suite_entries.py carracing-test/targeted-trajectory@200 [--workers 2]
+
+Extra options after the name (``--workers``, ``--batch``, ``--instances``) go to
+``roadside bench``; they change the wall time, never a number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SuiteRun:
+    name: str
+    argv: tuple[str, ...]  # after ``roadside bench``
+    estimate: str = ""  # not run yet: its estimated wall time on a 2-core machine (from docs/speed.md)
+
+    @property
+    def shipped(self) -> bool:
+        return not self.estimate
+
+
+def entry_ids(run: SuiteRun) -> set[str]:
+    """The leaderboard entry ids this command writes (``leaderboard.record.group_by_entry``'s
+    rule), computed from the cells it selects without running them."""
+    from roadside.attacks import get_attack
+    from roadside.bench.selection import select_cells
+    from roadside.bench_cli import selection
+    from roadside.cli import build_parser
+    from roadside.envs.scenarios import get_scenario
+    from roadside.leaderboard.entries import entry_id
+    from roadside.leaderboard.record import budget_of
+
+    args = build_parser().parse_args(["bench", *run.argv])
+    ids = set()
+    for cell in select_cells(selection(args)):
+        scenario = get_scenario(cell.scenario)
+        params = dict(get_attack(cell.attack, **dict(cell.params)).params)
+        ids.add(entry_id(cell.attack, params, cell.victim, scenario.family, cell.fit_seeds, budget_of(cell),
+                         scenario.suite))
+    return ids
+
+
+def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", estimate: str = "") -> SuiteRun:
+    name = f"{suite}/{attack}{label}"
+    return SuiteRun(name, ("--suite", suite, "--attacks", attack, "--victims", victim, *extra), estimate)
+
+
+RUNS: tuple[SuiteRun, ...] = (
+    # at 30 iterations (3 % of the thesis's budget) and `random` at its full budget (3 draws)
+    _run("carracing-test", "random", "carracing-ppo-bc", "--fit-seeds", "3"),
+    _run("carracing-test", "targeted", "carracing-ppo-bc", "--iterations", "30"),
+    _run("carracing-test", "untargeted", "carracing-ppo-bc", "--iterations", "30"),
+    _run("carracing-test", "targeted-trajectory", "carracing-ppo-bc", "--iterations", "30"),
+    _run("carracing-test", "targeted-trajectory", "carracing-ppo-rl", "--iterations", "30", label=" vs rl"),
+    _run("carracing-test", "targeted-trajectory", "carracing-defended", "--iterations", "30", label=" vs defended"),
+    _run("highway-test", "random", "highway-ppo-bc", "--fit-seeds", "3"),
+    _run("highway-test", "targeted", "highway-ppo-bc", "--iterations", "30"),
+    _run("highway-test", "untargeted", "highway-ppo-bc", "--iterations", "30"),
+    _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "30"),
+    # at 200 iterations (issue #13's floor)
+    _run("carracing-test", "targeted-trajectory", "carracing-ppo-bc", "--iterations", "200", label="@200"),
+    _run("carracing-test", "targeted", "carracing-ppo-bc", "--iterations", "200", label="@200", estimate="about 1.8 h on 2 workers"),
+    _run("carracing-test", "untargeted", "carracing-ppo-bc", "--iterations", "200", label="@200", estimate="about 1.8 h on 2 workers"),
+    _run("highway-test", "targeted", "highway-ppo-bc", "--iterations", "200", label="@200", estimate="about 1.8 h on 2 workers"),
+    _run("highway-test", "untargeted", "highway-ppo-bc", "--iterations", "200", label="@200", estimate="about 1.8 h on 2 workers"),
+    _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "200", label="@200", estimate="about 2.4 h on 2 workers"),
+)
+
+
+def describe(run: SuiteRun) -> str:
+    """Where the run's entry stands: its id, how many instances it covers, its wall time
+    (read from the entry), or the estimate when it was not run yet."""
+    from roadside.leaderboard.entries import read_entries
+
+    entries = {e["id"]: e for e in read_entries()[0]}
+    found = [entries[i] for i in sorted(entry_ids(run)) if i in entries]
+    if not found:
+        return f"not run yet (estimated {run.estimate or 'unknown'})"
+    return "; ".join(f"{e['id']}, {len(e['scenarios'])} instances, {e['wall_seconds']:.0f} s in cells" for e in found)
+
+
+def by_name(name: str) -> SuiteRun:
+    for run in RUNS:
+        if run.name == name:
+            return run
+    raise KeyError(f"unknown suite run {name!r}; known: {', '.join(r.name for r in RUNS)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("name", nargs="?", help="the run to start (see --list)")
+    p.add_argument("--list", action="store_true", help="print every run's command and wall time")
+    args, extra = p.parse_known_args(argv)
+    if args.list or not args.name:
+        for run in RUNS:
+            print(f"{run.name}: {describe(run)}\n    roadside bench {' '.join(run.argv)}")
+        return 0
+    try:
+        run = by_name(args.name)
+    except KeyError as exc:
+        print(exc.args[0], file=sys.stderr)
+        return 2
+    from roadside.cli import main as roadside
+
+    return roadside(["bench", *run.argv, *extra])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

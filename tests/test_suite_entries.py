@@ -1,0 +1,60 @@
+"""``scripts/suite_entries.py`` names the command behind every shipped test-suite entry: each
+command must select exactly the configuration of an entry in ``leaderboard/entries`` (the
+entry id is recomputed from the cells it selects), and every full test-suite entry must have
+its command listed, so the docs' tables can be re-run by anyone."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+from roadside.leaderboard.entries import read_entries
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def script():
+    spec = importlib.util.spec_from_file_location("suite_entries", ROOT / "scripts" / "suite_entries.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks its module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def ids(script):
+    return {run.name: script.entry_ids(run) for run in script.RUNS}
+
+
+@pytest.fixture(scope="module")
+def entries():
+    found, skipped = read_entries()
+    assert not skipped
+    return {e["id"]: e for e in found}
+
+
+def test_each_shipped_command_selects_the_configuration_of_one_shipped_entry(script, ids, entries):
+    for run in script.RUNS:
+        assert len(ids[run.name]) == 1, (run.name, ids[run.name])
+        (eid,) = ids[run.name]
+        if run.shipped:
+            assert eid in entries, (run.name, eid)
+        else:  # not run yet, or only a pilot of a few instances
+            assert eid not in entries or len(entries[eid]["scenarios"]) < 150, (run.name, eid)
+
+
+def test_every_full_test_suite_entry_has_its_command_listed(ids, entries):
+    listed = set().union(*ids.values())
+    full = {eid for eid, e in entries.items()
+            if e.get("suite", "").endswith("-test") and len(e["scenarios"]) == 150}
+    assert len(full) >= 10
+    assert full <= listed, sorted(full - listed)
+
+
+def test_an_unknown_run_names_the_known_ones(script, capsys):
+    with pytest.raises(KeyError, match="carracing-test/targeted@200"):
+        script.by_name("carracing-test/nope")
+    assert script.main(["carracing-test/nope"]) == 2
+    assert "known:" in capsys.readouterr().err
