@@ -242,7 +242,10 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description="test a trained victim and add it to the zoo with its card")
     p.add_argument("name")
-    p.add_argument("weights", type=Path, help="the state dict a training script wrote (its .json beside it)")
+    p.add_argument("weights", type=Path, nargs="?", help="the state dict a training script wrote (its .json beside it)")
+    p.add_argument("--retest", action="store_true",
+                   help="NAME is in the zoo: re-run its test with the critic's correlation and rewrite its card "
+                        "(the weights stay; the test's returns must equal the card's)")
     p.add_argument("--family", default="carracing")
     p.add_argument("--algorithm", default="BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy")
     p.add_argument("--data", default="", help="what it was trained on, in words")
@@ -250,6 +253,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--defence", default="", help="how it was trained to resist the object")
     p.add_argument("--episodes", type=int, default=100)
     args = p.parse_args(argv)
+    if args.retest:
+        if args.weights is not None:
+            p.error("--retest takes only the zoo victim's NAME, not weights")
+        e = retest_card(args.name, episodes=args.episodes)
+        print(json.dumps({"name": e.name, "test_return": asdict(e.test_return), "critic": e.critic}, indent=2))
+        return 0
+    if args.weights is None:
+        p.error("WEIGHTS is required (or --retest NAME for a victim already in the zoo)")
     record_path = args.weights.with_suffix(".json")
     if not args.weights.is_file() or not record_path.is_file():
         p.error(f"{args.weights} and its record {record_path} must both exist")

@@ -92,6 +92,28 @@ def test_recording_values_does_not_change_the_drive():
     assert np.isfinite(traces[0][:, 0]).all() and traces[0][:, 0].std() > 0
 
 
+def test_retest_writes_the_critic_onto_a_card_whose_returns_it_reproduces(zoo_copy):
+    """``python -m roadside.baselines.evaluation NAME --retest``: the test's returns must equal
+    the card's (else the card is left byte for byte); then only the critic is added."""
+    from roadside.baselines.evaluation import first_test_seeds, main, run_family_test
+
+    index = zoo_copy / "index.json"
+    before = index.read_bytes()
+    with pytest.raises(ValueError, match="the card is left as it was"):  # the card's n=100, the test's 1
+        main(["bc-copy", "--retest", "--episodes", "1"])
+    assert index.read_bytes() == before
+
+    one = run_family_test("bc-copy", "carracing", first_test_seeds(1), progress=False).stats
+    card = replace(get_entry("bc-copy"), test_return=one, critic=None)
+    write_index({"bc-copy": card}, zoo_copy)
+    assert main(["bc-copy", "--retest", "--episodes", "1"]) == 0
+    after = get_entry("bc-copy")
+    assert -1.0 <= after.critic["pearson_r"] <= 1.0 and after.critic["steps"] > 0
+    assert replace(after, critic=None) == card
+    with pytest.raises(SystemExit):
+        main(["bc-copy", "some.pt", "--retest"])  # --retest takes no weights
+
+
 # --------------------------------------------------------------------------- training guards
 @pytest.mark.parametrize("argv, message", [
     (["--batch-size", "100"], "must divide"),
