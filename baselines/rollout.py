@@ -103,8 +103,9 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
     def act_and_value(stacks):
         with torch.no_grad():
             x = torch.from_numpy(np.stack(stacks).astype(np.float32, copy=False))
-            pending[:] = victim.value(x).tolist()
-        return act(victim, stacks)
+            actions, value = victim.act_and_value(x)
+        pending[:] = value.tolist()
+        return actions.numpy().astype(np.float32, copy=False)
 
     def on_end(k: int, info: dict) -> bool:
         infos[episode[k]] = info

@@ -98,6 +98,13 @@ class Victim(torch.nn.Module):
         _, latent_vf = self._latents(x)
         return self.policy.value_net(latent_vf).squeeze(-1)
 
+    def act_and_value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(forward(x), value(x))`` from one pass of the shared features: the same bits as
+        the two calls, at half the cost (the zoo's critic test records both every step)."""
+        latent_pi, latent_vf = self._latents(x)
+        return (torch.clamp(self.policy.action_net(latent_pi), self.low, self.high),
+                self.policy.value_net(latent_vf).squeeze(-1))
+
     @torch.no_grad()
     def act(self, stack: np.ndarray) -> np.ndarray:
         """numpy ``(4, 96, 96)`` stack → float32 action ``(3,)``, ready for ``env.step``."""

@@ -78,6 +78,15 @@ def test_critic_correlation_against_a_hand_computed_case():
     assert out["mean_abs_error"] == pytest.approx(np.abs(v - g).mean(), abs=1e-3)
 
 
+@pytest.mark.parametrize("batch", [1, 10])
+def test_one_pass_gives_the_actions_and_values_of_two(batch):
+    victim = load_victim(NAME)
+    x = torch.rand(batch, 4, 96, 96, generator=torch.Generator().manual_seed(batch))
+    with torch.no_grad():
+        actions, values = victim.act_and_value(x)
+        assert torch.equal(actions, victim(x)) and torch.equal(values, victim.value(x))
+
+
 def test_recording_values_does_not_change_the_drive():
     from roadside.baselines.rollout import drive_episodes
 
