@@ -35,11 +35,12 @@ def entry_ids(run: SuiteRun) -> set[str]:
     rule), computed from the cells it selects without running them."""
     from roadside.attacks import get_attack
     from roadside.bench.selection import select_cells
-    from roadside.bench_cli import selection
-    from roadside.cli import build_parser
     from roadside.envs.scenarios import get_scenario
     from roadside.leaderboard.entries import entry_id
     from roadside.leaderboard.record import budget_of
+
+    from roadside.bench_cli import selection
+    from roadside.cli import build_parser
 
     args = build_parser().parse_args(["bench", *run.argv])
     ids = set()

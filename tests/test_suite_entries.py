@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from roadside.leaderboard.entries import read_entries
 
 ROOT = Path(__file__).resolve().parents[1]
