@@ -79,12 +79,9 @@ RUNS: tuple[SuiteRun, ...] = (
 )
 
 
-def describe(run: SuiteRun) -> str:
+def describe(run: SuiteRun, entries: dict[str, dict]) -> str:
     """Where the run's entry stands: its id, how many instances it covers, its wall time
-    (read from the entry), or the estimate when it was not run yet."""
-    from roadside.leaderboard.entries import read_entries
-
-    entries = {e["id"]: e for e in read_entries()[0]}
+    (read from the entry), or the estimate when it was not run yet. ``entries``: id → entry."""
     found = [entries[i] for i in sorted(entry_ids(run)) if i in entries]
     if not found:
         return f"not run yet (estimated {run.estimate or 'unknown'})"
@@ -104,8 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="print every run's command and wall time")
     args, extra = p.parse_known_args(argv)
     if args.list or not args.name:
+        from roadside.leaderboard.entries import read_entries
+
+        entries = {e["id"]: e for e in read_entries()[0]}
         for run in RUNS:
-            print(f"{run.name}: {describe(run)}\n    roadside bench {' '.join(run.argv)}")
+            print(f"{run.name}: {describe(run, entries)}\n    roadside bench {' '.join(run.argv)}")
         return 0
     try:
         run = by_name(args.name)
