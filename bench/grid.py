@@ -236,6 +236,12 @@ def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR):
         return None
 
 
+def cached_cells(cells: Iterable[Cell], cache_dir: Path | None = None) -> list[Cell]:
+    """The cells whose results are in the cache (valid ones: a corrupt file does not count),
+    so that a run stopped part way can be recorded as far as it got (``--cached-only``)."""
+    return [c for c in cells if load_cached(c, CACHE_DIR if cache_dir is None else cache_dir) is not None]
+
+
 def store(cell: Cell, result, cache_dir: Path = CACHE_DIR) -> Path:
     value = result.to_dict() if hasattr(result, "to_dict") else result
     return write_text_atomic(cache_path(cell, cache_dir), json.dumps(value))

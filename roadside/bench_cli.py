@@ -50,6 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="an attack hyper-parameter, for every selected attack that declares it (repeatable)")
     p.add_argument("--no-record", action="store_true", help="do not write leaderboard entries")
+    p.add_argument("--cached-only", action="store_true",
+                   help="fit nothing: keep only the selected cells whose results are in the cell cache, so a run "
+                        "stopped part way is recorded as far as it got (on a suite, a partial entry k/n)")
     from roadside.envs.cli import add_scenario_file_option
     from roadside.leaderboard.cli import add_leaderboard_option
 
@@ -88,6 +91,17 @@ def execute(cells, args):
     return outcome
 
 
+def only_cached(cells: list) -> list:
+    from roadside.bench.grid import CACHE_DIR, cached_cells
+
+    kept = cached_cells(cells)
+    if not kept:
+        raise ValueError(f"--cached-only: none of the {len(cells)} selected cells is in the cell cache ({CACHE_DIR}); "
+                         "run without --cached-only to fit them")
+    print(f"--cached-only: {len(kept)} of the {len(cells)} selected cells are cached; the rest are left out")
+    return kept
+
+
 def run(args: argparse.Namespace) -> int:
     from roadside.bench.selection import select_cells
     from roadside.leaderboard.cli import use_leaderboard_option
@@ -117,6 +131,8 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "thesis" and not args.victims:
         args.victims = [THESIS_VICTIM]  # Table 5.2 is the thesis's victim's; `roadside bench` runs the zoo
     cells = select_cells(selection(args))
+    if args.cached_only:
+        cells = only_cached(cells)
     outcome = execute(cells, args)
     if not args.no_record and outcome.results:
         from roadside.leaderboard.record import publish

@@ -2,13 +2,14 @@
 
 Every test-suite entry the repo ships was made by one of these commands, so anyone can
 re-run it and compare (the cells are cached per instance and resumable: a run that is
-stopped picks up where it was). ``tests/test_suite_entries.py`` checks that each command
+stopped picks up where it was; ``NAME --cached-only`` records a stopped run as far as it got,
+a partial entry ``k/150`` that a later run of the rest merges into). ``tests/test_suite_entries.py`` checks that each command
 selects the configuration of a shipped entry, or is marked as not run yet.
 
     python scripts/suite_entries.py --list              # the commands, their entries, wall times
     python scripts/suite_entries.py carracing-test/targeted-trajectory@200 [--workers 2]
 
-Extra options after the name (``--workers``, ``--batch``, ``--instances``) go to
+Extra options after the name (``--workers``, ``--batch``, ``--instances``, ``--cached-only``) go to
 ``roadside bench``; they change the wall time, never a number.
 """
 

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from roadside.bench.grid import Cell, cache_path, run_grid
+from roadside.bench.grid import Cell, cache_path, cached_cells, run_grid
 
 CALLS: list[str] = []
 
@@ -48,6 +48,21 @@ def test_corrupt_cache_entry_is_recomputed(tmp_path):
     out = run_grid(cells("straight"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
     assert CALLS == ["straight"] and out.cached == 0
     json.loads(cache_path(cells("straight")[0], tmp_path).read_text())
+
+
+def test_cached_cells_are_the_finished_ones_and_a_corrupt_file_is_not(tmp_path):
+    run_grid(cells("straight", "left"), workers=1, cache_dir=tmp_path, progress=False, runner=fake_runner)
+    cache_path(cells("left")[0], tmp_path).write_text("{truncated")
+    assert cached_cells(cells("straight", "left", "right"), tmp_path) == cells("straight")
+
+
+def test_cached_only_with_nothing_cached_says_so(tmp_path, monkeypatch, capsys):
+    from roadside.cli import main
+
+    monkeypatch.setattr("roadside.bench.grid.CACHE_DIR", tmp_path)
+    assert main(["bench", "--scenarios", "left", "--attacks", "random", "--victims", "carracing-ppo-bc",
+                 "--cached-only", "--no-record"]) == 2
+    assert "--cached-only: none of the 1 selected cells is in the cell cache" in capsys.readouterr().err
 
 
 def test_failing_cell_is_reported_and_others_finish(tmp_path):
