@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
+import sys
 from collections import defaultdict
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -104,15 +106,35 @@ def entries_from_results(results: dict) -> list[dict]:
     return entries
 
 
-def merge(existing: dict, new: dict) -> dict:
+NUMBERS = ("per_seed", "clean", "metrics")  # a scenario's results; times and commits are not
+
+
+def numbers_differ(old: dict, new: dict) -> list[str]:
+    """Where a recomputed scenario's numbers differ from its record: the metrics (per start, the
+    clean drive, the summaries) and the fitted textures' checksums, compared where both have
+    them (a metric that only the new run measures is an addition, not a change)."""
+    changed = []
+    for field in NUMBERS:
+        a, b = old.get(field) or {}, new.get(field) or {}
+        changed += [f"{field}.{k}" for k in sorted(set(a) & set(b)) if a[k] != b[k]]
+    sums = lambda sc: [t.get("sha256") for t in sc.get("textures") or []]  # noqa: E731
+    if sums(old) and sums(new) and sums(old) != sums(new):
+        changed.append("textures")
+    return changed
+
+
+def merge(existing: dict, new: dict, keep: Iterable[str] = ()) -> dict:
     """A run of some scenarios updates those and keeps the entry's others (same configuration,
     so the same id); within a scenario it updates field by field and never replaces a value
     with nothing (a run without ``--robustness`` keeps the grid an earlier run measured):
-    recording never loses what an earlier run wrote."""
+    recording never loses what an earlier run wrote. The scenarios named in ``keep`` stay as
+    the entry has them (``record`` keeps those whose recomputed numbers differ)."""
     merged = dict(new)
     scenarios = dict(existing.get("scenarios", {}))
     for name, sc in new["scenarios"].items():
         old = scenarios.get(name, {})
+        if name in keep and old:
+            continue
         scenarios[name] = {**old, **{k: v for k, v in sc.items() if v is not None or k not in old}}
     merged["scenarios"] = scenarios
     merged["wall_seconds"] = _wall_seconds(existing, new, scenarios)
@@ -160,8 +182,13 @@ def prune_textures(entry: dict, entries_dir: Path) -> None:
             f.unlink()
 
 
-def record(results: dict, entries_dir: Path | None = None) -> list[Path]:
-    """Write (or merge into) one entry per group of cells, with its textures."""
+def record(results: dict, entries_dir: Path | None = None, replace: bool = False) -> list[Path]:
+    """Write (or merge into) one entry per group of cells, with its textures.
+
+    A scenario the entry already has and whose recomputed numbers differ (another machine's
+    floats, changed code) keeps the entry's numbers and is reported on stderr, so a run never
+    silently changes a recorded number; ``replace=True`` (``roadside bench --replace``) takes
+    the new ones."""
     entries_dir = default_entries_dir() if entries_dir is None else entries_dir
     import json
 
@@ -174,20 +201,44 @@ def record(results: dict, entries_dir: Path | None = None) -> list[Path]:
         path = Path(entries_dir) / f"{entry['id']}.json"
         if path.exists():
             try:
-                entry = merge(validate(json.loads(path.read_text())), entry)
+                existing = validate(json.loads(path.read_text()))
             except (json.JSONDecodeError, EntryError):
-                pass  # a malformed old entry is replaced, not merged
+                existing = None  # a malformed old entry is replaced, not merged
+            if existing is not None:
+                differ = {n: numbers_differ(existing["scenarios"][n], sc) for n, sc in entry["scenarios"].items()
+                          if n in existing.get("scenarios", {})}
+                differ = {n: fields for n, fields in differ.items() if fields}
+                if differ:
+                    report_differences(entry["id"], existing, entry, differ, replace)
+                entry = merge(existing, entry, keep=() if replace else differ)
         paths.append(write_entry(entry, entries_dir))
         prune_textures(entry, entries_dir)
     return paths
 
 
-def publish(results: dict, video: bool = True) -> list[Path]:
+def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, replace: bool) -> None:
+    """Say on stderr which scenarios' recomputed numbers differ from the entry's, and by how much."""
+    lines = [f"{entry_id}: {len(differ)} recomputed scenarios differ from the entry's numbers; "
+             + ("this run's replace them (--replace)" if replace else
+                "the entry's are kept (roadside bench --replace takes this run's)")]
+    for name, fields in sorted(differ.items()):
+        gaps = []
+        for field in ("per_seed",):
+            a, b = existing["scenarios"][name].get(field) or {}, new["scenarios"][name].get(field) or {}
+            for metric in sorted(set(a) & set(b)):
+                x, y = np.asarray(a[metric], dtype=float), np.asarray(b[metric], dtype=float)
+                if x.shape == y.shape and not np.array_equal(x, y):
+                    gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
+        lines.append(f"  {name}: {', '.join(gaps) or ', '.join(fields)}")
+    print("\n".join(lines), file=sys.stderr)
+
+
+def publish(results: dict, video: bool = True, replace: bool = False) -> list[Path]:
     """Record a grid's results as entries, draw their figures, rebuild the tables."""
     from roadside.leaderboard.figures import draw_figures, existing_figures
     from roadside.leaderboard.table import build
 
-    paths = record(results)
+    paths = record(results, replace=replace)
     draw_figures(results, video=video)
     build(figures=existing_figures())
     return paths

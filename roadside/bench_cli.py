@@ -50,6 +50,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="an attack hyper-parameter, for every selected attack that declares it (repeatable)")
     p.add_argument("--no-record", action="store_true", help="do not write leaderboard entries")
+    p.add_argument("--replace", action="store_true",
+                   help="where a recomputed scenario's numbers differ from its leaderboard entry's (another "
+                        "machine's floats, changed code), take this run's (default: keep the entry's, and say which differ)")
     p.add_argument("--cached-only", action="store_true",
                    help="fit nothing: keep only the selected cells whose results are in the cell cache, so a run "
                         "stopped part way is recorded as far as it got (on a suite, a partial entry k/n)")
@@ -137,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_record and outcome.results:
         from roadside.leaderboard.record import publish
 
-        paths = publish(outcome.results)
+        paths = publish(outcome.results, replace=args.replace)
         print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
     if args.what == "thesis":
         print(thesis_table(outcome.results))

@@ -126,11 +126,33 @@ def test_re_recording_without_robustness_keeps_the_robustness_grid(tmp_path):
     grid = {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[1.0] * 3] * 3, "summary": 1.0, "loss_at_placement": 5.0}
     [path] = record({cell: fake_result(cell, 9.0, robustness=grid)}, tmp_path)
     plain = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10, 0)
-    [again] = record({plain: fake_result(plain, 7.0)}, tmp_path)
+    [again] = record({plain: fake_result(plain, 7.0)}, tmp_path, replace=True)
     assert again == path  # the same entry
     sc = json.loads(path.read_text())["scenarios"]["left"]
     assert sc["robustness"] == grid  # kept
     assert sc["metrics"]["target_distance"]["mean"] == 7.0  # what was recomputed is updated
+
+
+def test_re_recording_other_numbers_keeps_the_entrys_and_says_so_unless_replaced(tmp_path, capsys):
+    """A recomputed scenario whose numbers differ (another machine's floats) must not silently
+    overwrite the recorded ones: the entry keeps them and stderr names the scenario and the
+    gap; with ``replace`` the new numbers are taken. Equal numbers update as before."""
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.record import record
+
+    cells = {s: Cell(s, "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10) for s in ("left", "right")}
+    [path] = record({cells["left"]: fake_result(cells["left"], 9.0), cells["right"]: fake_result(cells["right"], 4.0)},
+                    tmp_path)
+    capsys.readouterr()
+    record({cells["left"]: fake_result(cells["left"], 9.000001), cells["right"]: fake_result(cells["right"], 4.0, commit="c2")},
+           tmp_path)
+    entry = json.loads(path.read_text())
+    assert entry["scenarios"]["left"]["per_seed"]["target_distance"] == [9.0, 9.0]  # kept
+    assert entry["scenarios"]["right"]["computed_at"] == "c2"  # equal numbers: updated as before
+    err = capsys.readouterr().err
+    assert "1 recomputed scenarios differ" in err and "left: action_error max |Δ| 1e-06" in err and "right" not in err
+    record({cells["left"]: fake_result(cells["left"], 9.000001)}, tmp_path, replace=True)
+    assert json.loads(path.read_text())["scenarios"]["left"]["per_seed"]["target_distance"] == [9.000001, 9.000001]
 
 
 def test_re_recording_some_scenarios_keeps_the_others_wall_seconds(tmp_path):
