@@ -115,7 +115,7 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     from roadside.attacks.worldmodel import list_world_models, load_world_model
     from roadside.baselines import load_victim
     from roadside.bench.harness import evaluate_batch
-    from roadside.bench.provenance import git_commit
+    from roadside.bench.provenance import git_commit, machine
     from roadside.envs.scenarios import get_scenario
 
     if len({batch_key(c) for c in cells}) > 1:
@@ -147,11 +147,11 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
                              budget=first.budget(), fit_seeds=first.fit_seeds, victim_name=first.victim,
                              robustness_grid=first.robustness_grid, reports=reports)
     share = (time.perf_counter() - start) / len(cells)
-    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share)
+    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share, machine())
             for cell, res in zip(cells, results)]
 
 
-def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: float) -> CellResult:
+def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: float, on: dict) -> CellResult:
     return CellResult(
         cell=jsonable(cell.config()), key=cell.key(), family=family.name,
         victim_sha256=victim_sha256(cell.victim), world_model_sha256=world_model_sha256(cell.scenario),
@@ -166,7 +166,7 @@ def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: flo
         clean_states=[jsonable(r.states) for r in res.clean],
         attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],
         fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
-        fit_compute=jsonable(res.fit_compute),
+        fit_compute=jsonable(res.fit_compute), machine=dict(on),
     )
 
 

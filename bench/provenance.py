@@ -1,4 +1,5 @@
-"""Which code computed a result: the git commit of the checkout the package runs from.
+"""Which code computed a result, and on what: the git commit of the checkout the package
+runs from, and the machine traits that decide its floats (``machine``).
 
 Read once per process, at its first use (``run_cell`` asks before it computes), so that a
 long-lived worker names the commit whose code it imported even when commits land while it
@@ -23,3 +24,26 @@ def git_commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")
+
+
+@lru_cache(maxsize=1)
+def machine() -> dict:
+    """What decides a result's floats beyond the code: torch and OpenCV pick their kernels by
+    the CPU's vector instructions, so the same seed gives bit-identical numbers only where
+    these match (an AVX-512 machine and an AVX2 one differ in the 4th digit of a distance)."""
+    import platform
+
+    import cv2
+    import numpy as np
+    import torch
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(), "torch": torch.__version__,
+            "opencv": cv2.__version__, "numpy": np.__version__}

@@ -61,6 +61,7 @@ class CellResult:
     fit_iterations: list[int] = field(default_factory=list)
     fit_losses: list[list[float]] = field(default_factory=list)
     fit_compute: list[dict] = field(default_factory=list)  # per fit: env steps, victim frames, ..., seconds
+    machine: dict = field(default_factory=dict)  # provenance.machine() of the process that computed it
 
     def compute_per_fit(self) -> dict | None:
         """The attacker's compute, mean over the cell's fits (None for results before it was counted)."""
@@ -104,7 +105,7 @@ class CellResult:
         d.setdefault("world_model_sha256", "")
         names = {f.name for f in fields(cls)}
         missing = sorted(n for n in names if n not in d and n not in ("robustness", "fit_iterations", "fit_losses",
-                                                                       "fit_compute"))
+                                                                       "fit_compute", "machine"))
         if missing:
             raise ValueError(f"cell result lacks {missing}")
         return cls(**{k: v for k, v in d.items() if k in names})

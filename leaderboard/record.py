@@ -85,6 +85,7 @@ def entries_from_results(results: dict) -> list[dict]:
                 "metrics": res.metrics, "per_seed": res.per_seed, "clean": res.clean,
                 "fit_seconds": res.fit_seconds, "robustness": res.robustness, "compute": res.compute_per_fit(),
                 "computed_at": res.git_commit or "unknown",  # cells come from the cache too
+                "computed_on": res.machine or None,  # what decides the floats (None: not recorded then)
                 "wall_seconds": float(res.wall_seconds),  # the cell's (its share of a batch's)
             }
         entries.append({

@@ -65,7 +65,23 @@ def _checksum_warnings(entry: dict) -> list[str]:
         if now != recorded:
             warnings.append(f"the world model installed has sha256 {now!r}, the entry was fitted with {recorded!r}: "
                             "a refit may differ for that reason")
-    return warnings
+    return warnings + _machine_warnings(entry)
+
+
+def _machine_warnings(entry: dict) -> list[str]:
+    """Name the scenarios recorded on a machine whose floats may differ from this one's."""
+    from roadside.bench.provenance import machine
+
+    here = machine()
+    traits = ("torch_cpu_capability", "torch", "opencv", "numpy")
+    elsewhere: dict[str, list[str]] = {}
+    for name, sc in entry["scenarios"].items():
+        on = sc.get("computed_on") or {}
+        gaps = [f"{t} {on[t]} (here {here[t]})" for t in traits if t in on and on[t] != here[t]]
+        if gaps:
+            elsewhere.setdefault(", ".join(gaps), []).append(name)
+    return [f"{len(names)} scenarios were computed with {gap}: their floats may differ here for that reason "
+            f"({', '.join(sorted(names)[:3])}{', ...' if len(names) > 3 else ''})" for gap, names in elsewhere.items()]
 
 
 def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios: list[str] | None = None,

@@ -48,6 +48,29 @@ def test_verify_reproduces_the_entry_bit_for_bit(recorded, capsys):
     assert "re-evaluation reproduces every number" in capsys.readouterr().out
 
 
+def test_the_entry_names_the_machine_and_verify_warns_on_another(recorded):
+    """Each scenario records what decides its floats (torch's CPU capability, the library
+    versions); verify says which scenarios came from a machine unlike this one."""
+    import platform
+
+    import torch
+
+    from roadside.bench.provenance import machine
+    from roadside.leaderboard.verify import verify_entry
+
+    _, entries, path, res = recorded
+    entry = json.loads(path.read_text())
+    on = entry["scenarios"]["left"]["computed_on"]
+    assert on == res.machine == machine() and on["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert on["cpu"] and platform.machine()
+    other = "AVX512" if on["torch_cpu_capability"] != "AVX512" else "AVX2"
+    entry["scenarios"]["left"]["computed_on"] = {**on, "torch_cpu_capability": other}
+    report = verify_entry(entry, entries)
+    assert report.reproduced  # the same machine computed it; only the record says otherwise
+    assert report.warnings == [f"1 scenarios were computed with torch_cpu_capability {other} (here "
+                               f"{on['torch_cpu_capability']}): their floats may differ here for that reason (left)"]
+
+
 def test_a_tampered_texture_is_caught_by_the_validator_and_by_verify(recorded, tmp_path, capsys):
     import shutil
 
@@ -158,7 +181,13 @@ SHIPPED = "targeted--carracing-ppo-bc--35c90218"  # Table 5.2's targeted row
 
 def test_a_shipped_entry_still_reproduces_bit_for_bit():
     """CI's guard: a change that silently moves the benchmark's numbers fails here. The
-    shipped targeted entry's stored textures are re-evaluated on two scenarios."""
+    shipped targeted entry's stored textures are re-evaluated on two scenarios, bit for bit
+    against the entry, or, on a machine whose CPU gives other floats (torch's kernels follow
+    its vector instructions), against what ``scripts/shipped_reference.py`` recorded for that
+    class of CPU (``tests/data/shipped_reevaluation.json``)."""
+    from pathlib import Path
+
+    from roadside.bench.provenance import machine
     from roadside.leaderboard.entries import read_entries
     from roadside.leaderboard.paths import PACKAGE_DIR
     from roadside.leaderboard.verify import verify_entry
@@ -168,4 +197,14 @@ def test_a_shipped_entry_still_reproduces_bit_for_bit():
     entry = next(e for e in entries if e["id"] == SHIPPED)
     report = verify_entry(entry, PACKAGE_DIR / "entries", scenarios=["left", "right"])
     assert not report.warnings, report.warnings
-    assert report.reproduced, "\n".join(report.lines())
+    if report.reproduced:
+        return
+    capability = machine()["torch_cpu_capability"]
+    known = json.loads((Path(__file__).parent / "data" / "shipped_reevaluation.json").read_text())
+    assert capability in known, (f"not reproduced, and no reference for torch CPU capability {capability} "
+                                 f"(known: {sorted(known)}):\n" + "\n".join(report.lines()))
+    now = {}
+    for c in report.checks:
+        now.setdefault(c.scenario, {})[c.metric] = c.now
+    assert now == {n: {m: known[capability]["per_seed"][n][m] for m in ms} for n, ms in now.items()}, \
+        f"moved from the {capability} reference:\n" + "\n".join(report.lines())
