@@ -30,7 +30,8 @@ def git_commit() -> str:
 def machine() -> dict:
     """What decides a result's floats beyond the code: torch and OpenCV pick their kernels by
     the CPU's vector instructions, so the same seed gives bit-identical numbers only where
-    these match (an AVX-512 machine and an AVX2 one differ in the 4th digit of a distance)."""
+    these match (the AVX2 machine of 2026-12-17 and the one that recorded the thesis entries differ in the
+    4th digit of a distance)."""
     import platform
 
     import cv2

@@ -3,7 +3,7 @@
 ``tests/test_verify.py::test_a_shipped_entry_still_reproduces_bit_for_bit`` re-evaluates the
 stored textures of Table 5.2's targeted entry and demands every number bit for bit. Torch picks
 its kernels by the CPU's vector instructions, so on a machine unlike the one that recorded the
-entry (AVX2 against AVX-512) the floats differ in the 4th digit and the guard would fail for a
+entry (an AVX2 one, measured) the floats differ in the 4th digit and the guard would fail for a
 reason that is not a change of code. This script re-evaluates the same textures here and adds
 the numbers under this machine's torch CPU capability to ``tests/data/shipped_reevaluation.json``;
 the guard then demands bit-identity with those on such machines. Run it on a commit whose
