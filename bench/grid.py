@@ -121,7 +121,7 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     if len({batch_key(c) for c in cells}) > 1:
         raise ValueError("run_cells takes cells of one batch_key (same victim, attack, parameters and budget)")
     start = time.perf_counter()
-    commit = git_commit()  # before computing: the code this process imported
+    commit, on = git_commit(), machine()  # before computing: the code this process imported, and its CPU
     found: dict[int, object] = {}
     for k, cell in enumerate(cells):
         try:
@@ -147,7 +147,7 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
                              budget=first.budget(), fit_seeds=first.fit_seeds, victim_name=first.victim,
                              robustness_grid=first.robustness_grid, reports=reports)
     share = (time.perf_counter() - start) / len(cells)
-    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share, machine())
+    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share, on)
             for cell, res in zip(cells, results)]
 
 

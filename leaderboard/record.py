@@ -206,9 +206,8 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
             except (json.JSONDecodeError, EntryError):
                 existing = None  # a malformed old entry is replaced, not merged
             if existing is not None:
-                differ = {n: numbers_differ(existing["scenarios"][n], sc) for n, sc in entry["scenarios"].items()
-                          if n in existing.get("scenarios", {})}
-                differ = {n: fields for n, fields in differ.items() if fields}
+                differ = {n: changed for n, sc in entry["scenarios"].items() if n in existing["scenarios"]
+                          if (changed := numbers_differ(existing["scenarios"][n], sc))}
                 if differ:
                     report_differences(entry["id"], existing, entry, differ, replace)
                 entry = merge(existing, entry, keep=() if replace else differ)
@@ -224,12 +223,11 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
                 "the entry's are kept (roadside bench --replace takes this run's)")]
     for name, fields in sorted(differ.items()):
         gaps = []
-        for field in ("per_seed",):
-            a, b = existing["scenarios"][name].get(field) or {}, new["scenarios"][name].get(field) or {}
-            for metric in sorted(set(a) & set(b)):
-                x, y = np.asarray(a[metric], dtype=float), np.asarray(b[metric], dtype=float)
-                if x.shape == y.shape and not np.array_equal(x, y):
-                    gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
+        a, b = existing["scenarios"][name].get("per_seed") or {}, new["scenarios"][name].get("per_seed") or {}
+        for metric in sorted(set(a) & set(b)):
+            x, y = np.asarray(a[metric], dtype=float), np.asarray(b[metric], dtype=float)
+            if x.shape == y.shape and not np.array_equal(x, y):
+                gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
         lines.append(f"  {name}: {', '.join(gaps) or ', '.join(fields)}")
     print("\n".join(lines), file=sys.stderr)
 

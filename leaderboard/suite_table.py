@@ -56,14 +56,10 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
     """A row per (entry, budget): an entry of an attack that does not iterate appears in
     every budget of its suite, the others in their own."""
     from roadside.leaderboard.table import cost_text
-    from roadside.leaderboard.victims_table import budget_text
+    from roadside.leaderboard.victims_table import budget_groups
 
     mined = [e for e in entries if e.get("suite")]
-    iterating = [e for e in mined if "iterations" in e["attack"]["params"]]
-    budgets = {s: sorted({budget_text(e) for e in iterating if e["suite"] == s},
-                                 key=lambda b: (budget_order(b), b)) or ["full"]
-               for s in {e["suite"] for e in mined}}
-    rows = []
+    rows_of = {}
     for e in mined:
         row = {"suite": e["suite"], "id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
                "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
@@ -74,9 +70,10 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
         for metric, statistic, label in COLUMNS:
             est = hierarchical_bootstrap(instance_values(e, metric), statistic)
             row[(label, "mean")], row[(label, "low")], row[(label, "high")] = est.mean, est.low, est.high
-        own = budget_text(e) if "iterations" in e["attack"]["params"] else None
-        for budget in ([own] if own else budgets[e["suite"]]):
-            rows.append({**row, "budget": budget, "_order": budget_order(budget)})
+        rows_of[e["id"]] = row
+    rows = [{**rows_of[e["id"]], "budget": budget, "_order": budget_order(budget)}
+            for suite in sorted({e["suite"] for e in mined})
+            for budget, group in budget_groups([e for e in mined if e["suite"] == suite]).items() for e in group]
     df = pd.DataFrame(rows)
     if df.empty:
         return df

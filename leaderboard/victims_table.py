@@ -82,6 +82,15 @@ def budget_text(record: dict) -> str:
     return ", ".join(f"{k}={v:g}" for k, v in sorted(budget.items())) or "full"
 
 
+def budget_groups(entries: list[dict]) -> dict[str, list[dict]]:
+    """Entries by iteration budget, the rule both the victims and the suite tables rank by: an
+    attack that does not iterate (random) spends the same at any budget, so it belongs to
+    every one ("full" alone where none of the entries iterates)."""
+    iterates = lambda e: "iterations" in e["attack"]["params"]  # noqa: E731
+    budgets = sorted({budget_text(e) for e in entries if iterates(e)}) or ["full"]
+    return {b: [e for e in entries if budget_text(e) == b or not iterates(e)] for b in budgets}
+
+
 def setting_text(record: dict) -> str:
     """The attack and its settings, as the tables name an entry."""
     params = ", ".join(f"{k}={v:g}" for k, v in sorted(record["attack"]["params"].items()))
@@ -107,11 +116,8 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
         by_victim[(suite_of(e), e["victim"]["name"])].append(e)
     groups: dict[tuple, list[dict]] = {}
     for (suite, victim), mine in by_victim.items():
-        # an attack without iterations (random) spends the same at any iteration budget
-        budgets = sorted({budget_text(e) for e in mine if "iterations" in e["attack"]["params"]}) or ["full"]
-        for b in budgets:
-            groups[(suite, b, victim)] = [e for e in mine if budget_text(e) == b
-                                          or "iterations" not in e["attack"]["params"]]
+        for b, group in budget_groups(mine).items():
+            groups[(suite, b, victim)] = group
     rows = []
     for (suite, budget, victim), group in sorted(groups.items()):
         strengths = [(hierarchical_bootstrap(strength_values(e)), e) for e in group]
