@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -128,58 +129,135 @@ def draw_entry_figures(entry_id: str, cells: list, random_cells: dict | None = N
     return links
 
 
-def draw_figures(results: dict, video: bool = True) -> None:
+@dataclass
+class StoredWindows:
+    """A recorded scenario's windows re-run here from the entry's stored first texture: what
+    its figures show where this run's cell is not the one the entry's numbers came from. It
+    offers the parts of a ``CellResult`` that the figures read."""
+
+    scenario: str
+    attack: str
+    victim: str
+    eval_seeds: list[int]
+    clean_states: list  # per eval seed
+    attacked_states: list  # one fit (the stored first), per eval seed
+    stored_texture: np.ndarray
+    robustness: dict | None = None
+    per_seed: dict = field(default_factory=dict)
+    clean: dict = field(default_factory=dict)
+
+    def texture(self, k: int = 0) -> np.ndarray:
+        return self.stored_texture
+
+
+def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> StoredWindows:
+    """Re-run ``entry``'s first stored texture on its scenario ``name`` from each of the entry's
+    evaluation seeds (as ``roadside leaderboard verify`` does), for its figures."""
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import measure
+    from roadside.bench.textures import load_texture
+    from roadside.envs.scenarios import get_scenario
+    from roadside.leaderboard.paths import entries_dir as default_entries_dir
+
+    sc = entry["scenarios"][name]
+    if not sc.get("textures"):
+        raise ValueError(f"entry {entry['id']!r} stores no texture for {name!r}, so its figures cannot be redrawn "
+                         "from what it recorded")
+    scenario = get_scenario(name)
+    folder = default_entries_dir() if entries_dir is None else Path(entries_dir)
+    texture = load_texture(folder / sc["textures"][0]["file"], scenario.object_shape)
+    seeds = [int(s) for s in entry["eval_seeds"]]
+    window = int(entry["attack"]["params"].get("window", scenario.window))
+    run = measure(scenario, load_victim(entry["victim"]["name"]), [texture], seeds, window)
+    return StoredWindows(name, entry["attack"]["name"], entry["victim"]["name"], seeds,
+                         [r.states for r in run.clean], [[r.states for r in run.attacked[0]]], texture,
+                         sc.get("robustness"), sc["per_seed"], sc["clean"])
+
+
+def as_recorded(results: dict, recorded: dict[str, dict], entries_dir: Path | None = None) -> dict:
+    """Each cell's result as its figures should show it: the cell itself where its entry took
+    its numbers, or the entry's stored texture re-run (``StoredWindows``) where the entry kept
+    numbers of its own (``record`` keeps them when a recomputation differs), so that no
+    figure shows a fit whose numbers the entry does not have."""
+    from roadside.leaderboard.record import entries_from_results, group_by_entry, numbers_differ
+
+    fresh = {e["id"]: e for e in entries_from_results(results)}
+    shown = dict(results)
+    for eid, pairs in group_by_entry(results).items():
+        entry = recorded.get(eid)
+        for cell, res in pairs if entry else ():
+            old = entry["scenarios"].get(res.scenario)
+            if old is not None and numbers_differ(old, fresh[eid]["scenarios"][res.scenario]):
+                shown[cell] = stored_windows(entry, res.scenario, entries_dir)
+    return shown
+
+
+def draw_figures(results: dict, video: bool = True, recorded: dict[str, dict] | None = None,
+                 entries_dir: Path | None = None) -> None:
     """Each entry's figures from a grid's results; trajectories also show the random
-    baseline of the same victim."""
+    baseline of the same victim. ``recorded``: the entries as written (id → entry), so the
+    figures show what each entry holds (see ``as_recorded``; a suite's drill-down covers all
+    of its instances, not only this run's)."""
     from collections import defaultdict
 
+    from roadside.envs.scenarios import get_scenario
     from roadside.leaderboard.record import group_by_entry
 
+    recorded = recorded or {}
+    shown = as_recorded(results, recorded, entries_dir)
     randoms: dict = defaultdict(dict)
-    for cell, res in results.items():
+    for cell, res in shown.items():
         if cell.attack == "random":
             randoms[cell.victim][cell.scenario] = res
-    from roadside.envs.scenarios import get_scenario
-
     for eid, pairs in group_by_entry(results).items():
+        cells = [shown[cell] for cell, _ in pairs]
         if get_scenario(pairs[0][0].scenario).suite:  # a mined suite: one drill-down, not a figure per instance
-            draw_suite_figures(eid, [res for _, res in pairs], video=video)
+            draw_suite_figures(eid, cells, video=video, entry=recorded.get(eid), entries_dir=entries_dir)
         else:
-            draw_entry_figures(eid, [res for _, res in pairs], randoms[pairs[0][0].victim], video=video)
+            draw_entry_figures(eid, cells, randoms[pairs[0][0].victim], video=video)
 
 
-def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int = 5) -> list[tuple[str, str]]:
+def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int = 5, entry: dict | None = None,
+                       entries_dir: Path | None = None) -> list[tuple[str, str]]:
     """A suite entry's drill-down: clean against attacked final distance to the target, one
     point per instance (mean over fits and starts), and the ``show`` best and worst instances
-    by hijack score with their trajectories (and videos)."""
+    by hijack score with their trajectories (and videos). With ``entry`` the points are the
+    entry's recorded numbers over all its instances (a run may have computed only some), and
+    a chosen instance this run did not compute is re-run from its stored texture."""
     from roadside.envs.scenarios import get_scenario
 
     plt = _plt()
     out = figures_dir() / entry_id
     out.mkdir(parents=True, exist_ok=True)
+    by_name = {res.scenario: res for res in cells}
+    numbers = ({n: (sc["per_seed"], sc["clean"]) for n, sc in entry["scenarios"].items()} if entry is not None
+               else {n: (res.per_seed, res.clean) for n, res in by_name.items()})
     rows = []
-    for res in cells:
-        td = np.asarray(res.per_seed["target_distance"], dtype=float)
-        score = np.asarray(res.per_seed.get("hijack_score", [np.nan]), dtype=float)
-        rows.append((res, float(res.clean["target_distance"]["mean"]), float(td.mean()), float(np.nanmean(score))))
+    for name, (per_seed, clean) in sorted(numbers.items()):
+        td = np.asarray(per_seed["target_distance"], dtype=float)
+        score = np.asarray(per_seed.get("hijack_score", [np.nan]), dtype=float)
+        rows.append((name, float(clean["target_distance"]["mean"]), float(td.mean()), float(np.nanmean(score))))
+    attack = entry["attack"]["name"] if entry is not None else cells[0].attack
     fig, ax = plt.subplots(figsize=(4.8, 4.5))
     for kind, colour in KIND_COLORS.items():
-        pts = [(c, a) for res, c, a, _ in rows if get_scenario(res.scenario).expected == kind]
+        pts = [(c, a) for name, c, a, _ in rows if get_scenario(name).expected == kind]
         if pts:
             ax.scatter(*zip(*pts), s=12, color=colour, label=kind)
     top = max(max(c, a) for _, c, a, _ in rows) * 1.05
     ax.plot([0, top], [0, top], "k--", lw=0.8, label="no effect")
     ax.set(xlabel="clean final distance to the target", ylabel="attacked final distance", xlim=(0, top), ylim=(0, top),
-           title=f"{cells[0].attack} on {len(rows)} instances")
+           title=f"{attack} on {len(rows)} instances")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "suite-scatter.png", dpi=110)
     plt.close(fig)
     links = [("clean vs attacked distance", f"figures/{entry_id}/suite-scatter.png")]
     ranked = sorted((r for r in rows if np.isfinite(r[3])), key=lambda r: -r[3])
+    for old in [*out.glob("best-*"), *out.glob("worst-*")]:  # an earlier run's choice must not stay linked
+        old.unlink()
     for tag, chosen in (("best", ranked[:show]), ("worst", ranked[::-1][:show])):
-        for res, _, _, score in chosen:
-            sc = res.scenario
+        for sc, _, _, score in chosen:
+            res = by_name[sc] if sc in by_name else stored_windows(entry, sc, entries_dir)
             trajectories(out / f"{tag}-{sc}-trajectories.png", sc, {"no attack": res.clean_states, res.attack: res.attacked_states[0]})
             links.append((f"{tag} {sc} (score {score:.2f})", f"figures/{entry_id}/{tag}-{sc}-trajectories.png"))
             if video:

@@ -233,11 +233,14 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
 
 
 def publish(results: dict, video: bool = True, replace: bool = False) -> list[Path]:
-    """Record a grid's results as entries, draw their figures, rebuild the tables."""
+    """Record a grid's results as entries, draw their figures (from what the entries hold),
+    rebuild the tables."""
     from roadside.leaderboard.figures import draw_figures, existing_figures
     from roadside.leaderboard.table import build
 
+    import json
+
     paths = record(results, replace=replace)
-    draw_figures(results, video=video)
+    draw_figures(results, video=video, recorded={p.stem: json.loads(p.read_text()) for p in paths})
     build(figures=existing_figures())
     return paths

@@ -230,6 +230,33 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     assert (tmp_path / "e" / f"{scenario}-attack.mp4").stat().st_size > 1000
 
 
+def test_a_suite_drill_down_covers_every_recorded_instance_not_only_this_runs(tmp_path, monkeypatch):
+    """A suite run recorded in parts (``--cached-only``, a resumed run on a fresh cache) draws
+    its drill-down from the entry: the best instance is the entry's best even when this run did
+    not compute it (re-run from its stored texture), and an earlier run's picks are removed."""
+    import dataclasses
+
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard import figures
+    from roadside.leaderboard.record import record
+
+    monkeypatch.setattr(figures, "figures_dir", lambda: tmp_path / "figures")
+    names = ("carracing-test-000", "carracing-test-001", "carracing-test-003")
+    cells = {n: Cell(n, "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10) for n in names}
+    scored = {n: dataclasses.replace(r := fake_result(cells[n], 5.0), per_seed={**r.per_seed, "hijack_score": [s, s], "off_road": [0.0, 0.0]})
+              for n, s in zip(names, (0.1, 0.9, -0.5))}
+    record({cells[n]: scored[n] for n in names[1:]}, tmp_path / "entries")  # an earlier run: 001 (best), 003
+    [path] = record({cells[names[0]]: scored[names[0]]}, tmp_path / "entries")  # this run: 000 only
+    stale = tmp_path / "figures" / path.stem / "best-carracing-test-999-trajectories.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"an earlier run's pick")
+    links = figures.draw_suite_figures(path.stem, [scored[names[0]]], video=False, show=1,
+                                       entry=json.loads(path.read_text()), entries_dir=tmp_path / "entries")
+    assert [label for label, _ in links] == ["clean vs attacked distance", "best carracing-test-001 (score 0.90)",
+                                             "worst carracing-test-003 (score -0.50)"]
+    assert not stale.exists() and (stale.parent / "best-carracing-test-001-trajectories.png").is_file()
+
+
 def test_an_iterations_budget_is_marked_in_the_entry_id():
     """``--iterations 30`` cuts a 1000-iteration attack short: its entry says so and is its own;
     at the defaults (or with the attack's own ``iterations`` set) there is no budget."""

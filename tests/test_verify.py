@@ -165,6 +165,34 @@ def test_re_drawing_without_robustness_keeps_the_heatmap(recorded, tmp_path, mon
     assert ("left robustness", "figures/e/left-robustness.png") in figures.existing_figures()["e"]
 
 
+def test_figures_show_the_entrys_stored_fit_where_it_kept_its_numbers(recorded, tmp_path):
+    """A re-run whose numbers differ leaves the entry's numbers (``record``); its figures must
+    then show the entry's stored texture re-run, not this run's other fit. Equal numbers draw
+    the run's own cell."""
+    import dataclasses
+    import shutil
+
+    from roadside.leaderboard import figures
+    from roadside.leaderboard.record import record
+
+    _, entries, _, res = recorded
+    mine = tmp_path / "entries"
+    shutil.copytree(entries, mine)
+    cell = Cell("left", "carracing-ppo-bc", "random", (), (0, 1), 2, 1, 0)
+    nowhere = [[[0.0] * 6] * len(res.clean_states[0])] * len(res.eval_seeds)
+    other = dataclasses.replace(res, per_seed={m: [v + 1e-6 for v in vals] for m, vals in res.per_seed.items()},
+                                attacked_states=[nowhere] * len(res.fit_seeds))
+    [path] = record({cell: other}, mine)
+    entry = json.loads(path.read_text())
+    assert entry["scenarios"]["left"]["per_seed"] == res.per_seed  # kept
+    shown = figures.as_recorded({cell: other}, {path.stem: entry}, mine)[cell]
+    assert isinstance(shown, figures.StoredWindows)
+    assert np.array_equal(shown.texture(0), res.texture(0))
+    assert np.array_equal(np.asarray(shown.attacked_states[0]), np.asarray(res.attacked_states[0]))  # not `nowhere`
+    assert np.array_equal(np.asarray(shown.clean_states), np.asarray(res.clean_states))
+    assert figures.as_recorded({cell: res}, {path.stem: entry}, mine)[cell] is res
+
+
 def test_the_html_page_shows_each_entrys_threat_model_card_and_cost(recorded, tmp_path):
     from roadside.leaderboard.table import build
 
