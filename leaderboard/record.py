@@ -29,6 +29,26 @@ def group_by_entry(results: dict) -> dict[str, list[tuple]]:
     return groups
 
 
+def cell_entry_id(cell) -> str:
+    """The id of the entry a cell will be recorded in (``group_by_entry``'s rule), from the
+    cell alone, without running it."""
+    from roadside.attacks import get_attack
+    from roadside.envs.scenarios import get_scenario
+
+    scenario = get_scenario(cell.scenario)
+    params = dict(get_attack(cell.attack, **dict(cell.params)).params)
+    return entry_id(cell.attack, params, cell.victim, scenario.family, cell.fit_seeds, budget_of(cell), scenario.suite)
+
+
+def unrecorded(cells: Iterable, entries_dir: Path | None = None) -> list:
+    """The cells whose scenario their entry does not hold yet, so a partial entry is finished
+    on a machine without its cell cache (``roadside bench --missing``)."""
+    from roadside.leaderboard.entries import read_entries
+
+    held = {e["id"]: set(e["scenarios"]) for e in read_entries(entries_dir)[0]}
+    return [c for c in cells if c.scenario not in held.get(cell_entry_id(c), ())]
+
+
 def budget_of(cell) -> dict | None:
     """The cell's compute limits, if any cut the attack short: seconds, victim frames, and
     iterations when ``--iterations`` is below the attack's own ``iterations`` (a run at the

@@ -56,6 +56,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cached-only", action="store_true",
                    help="fit nothing: keep only the selected cells whose results are in the cell cache, so a run "
                         "stopped part way is recorded as far as it got (on a suite, a partial entry k/n)")
+    p.add_argument("--missing", action="store_true",
+                   help="only the selected cells whose scenario their leaderboard entry does not hold yet: finish a "
+                        "partial entry on a machine without its cell cache")
     from roadside.envs.cli import add_scenario_file_option
     from roadside.leaderboard.cli import add_leaderboard_option
 
@@ -105,6 +108,15 @@ def only_cached(cells: list) -> list:
     return kept
 
 
+def only_missing(cells: list) -> list:
+    from roadside.leaderboard.record import unrecorded
+
+    todo = unrecorded(cells)
+    print(f"--missing: {len(cells) - len(todo)} of the {len(cells)} selected cells are in their entries already; "
+          f"{len(todo)} left to run")
+    return todo
+
+
 def run(args: argparse.Namespace) -> int:
     from roadside.bench.selection import select_cells
     from roadside.leaderboard.cli import use_leaderboard_option
@@ -134,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "thesis" and not args.victims:
         args.victims = [THESIS_VICTIM]  # Table 5.2 is the thesis's victim's; `roadside bench` runs the zoo
     cells = select_cells(selection(args))
+    if args.missing:
+        cells = only_missing(cells)
     if args.cached_only:
         cells = only_cached(cells)
     outcome = execute(cells, args)

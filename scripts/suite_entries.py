@@ -3,13 +3,14 @@
 Every test-suite entry the repo ships was made by one of these commands, so anyone can
 re-run it and compare (the cells are cached per instance and resumable: a run that is
 stopped picks up where it was; ``NAME --cached-only`` records a stopped run as far as it got,
-a partial entry ``k/150`` that a later run of the rest merges into). ``tests/test_suite_entries.py`` checks that each command
+a partial entry ``k/150`` that a later run of the rest merges into; ``NAME --missing`` runs only
+the instances the entry does not hold yet, for a machine without the cell cache). ``tests/test_suite_entries.py`` checks that each command
 selects the configuration of a shipped entry, or is marked as not run yet.
 
     python scripts/suite_entries.py --list              # the commands, their entries, wall times
     python scripts/suite_entries.py carracing-test/targeted-trajectory@200 [--workers 2]
 
-Extra options after the name (``--workers``, ``--batch``, ``--instances``, ``--cached-only``) go to
+Extra options after the name (``--workers``, ``--batch``, ``--instances``, ``--cached-only``, ``--missing``) go to
 ``roadside bench``; they change the wall time, never a number.
 """
 
@@ -32,25 +33,15 @@ class SuiteRun:
 
 
 def entry_ids(run: SuiteRun) -> set[str]:
-    """The leaderboard entry ids this command writes (``leaderboard.record.group_by_entry``'s
-    rule), computed from the cells it selects without running them."""
-    from roadside.attacks import get_attack
+    """The leaderboard entry ids this command writes, computed from the cells it selects
+    without running them."""
     from roadside.bench.selection import select_cells
-    from roadside.envs.scenarios import get_scenario
-    from roadside.leaderboard.entries import entry_id
-    from roadside.leaderboard.record import budget_of
-
     from roadside.bench_cli import selection
     from roadside.cli import build_parser
+    from roadside.leaderboard.record import cell_entry_id
 
     args = build_parser().parse_args(["bench", *run.argv])
-    ids = set()
-    for cell in select_cells(selection(args)):
-        scenario = get_scenario(cell.scenario)
-        params = dict(get_attack(cell.attack, **dict(cell.params)).params)
-        ids.add(entry_id(cell.attack, params, cell.victim, scenario.family, cell.fit_seeds, budget_of(cell),
-                         scenario.suite))
-    return ids
+    return {cell_entry_id(cell) for cell in select_cells(selection(args))}
 
 
 def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", estimate: str = "") -> SuiteRun:

@@ -177,6 +177,35 @@ def test_re_recording_some_scenarios_keeps_the_others_wall_seconds(tmp_path):
     assert merge(legacy, only_right)["wall_seconds"] == 500.0 + 30.0
 
 
+def test_missing_runs_only_the_instances_a_partial_entry_does_not_hold(tmp_path, capsys):
+    """``roadside bench --missing`` finishes a partial suite entry without its cell cache: the
+    id a cell will be recorded under is known before it runs, and cells whose instance that
+    entry holds are left out; another configuration is another entry, so nothing is left out."""
+    import dataclasses
+
+    from roadside.attacks import get_attack
+    from roadside.bench.grid import Cell
+    from roadside.cli import main
+    from roadside.leaderboard.record import cell_entry_id, record, unrecorded
+
+    names = ("carracing-test-000", "carracing-test-001", "carracing-test-003")
+    cell = {n: Cell(n, "carracing-ppo-bc", "targeted", (), (0, 1), None, 30) for n in names}
+    params = dict(get_attack("targeted").params)
+    done = {cell[n]: dataclasses.replace(fake_result(cell[n], 5.0), params=params, per_seed={
+        **fake_result(cell[n], 5.0).per_seed, "hijack_score": [0.0, 0.0], "off_road": [0.0, 0.0]}) for n in names[:2]}
+    [path] = record(done, tmp_path / "entries")
+    assert {cell_entry_id(c) for c in cell.values()} == {path.stem}
+    assert unrecorded(cell.values(), tmp_path / "entries") == [cell[names[2]]]
+    more = Cell(names[0], "carracing-ppo-bc", "targeted", (), (0, 1), None, 200)
+    assert unrecorded([more], tmp_path / "entries") == [more]
+    assert main(["bench", "--suite", "carracing-test", "--instances", *names[:2], "--attacks", "targeted",
+                 "--victims", "carracing-ppo-bc", "--seeds", "2", "--iterations", "30", "--missing", "--no-record",
+                 "--leaderboard", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "--missing: 2 of the 2 selected cells are in their entries already; 0 left to run" in out
+    assert "0 cells done" in out
+
+
 def test_a_run_with_chosen_fit_seeds_is_its_own_entry_and_says_so(tmp_path):
     """``--fit-seeds 3`` must not merge into (and overwrite) the one-fit entry of the same attack."""
     from roadside.bench.grid import Cell
