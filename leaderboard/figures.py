@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -150,9 +151,10 @@ class StoredWindows:
         return self.stored_texture
 
 
-def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> StoredWindows:
+def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> StoredWindows | None:
     """Re-run ``entry``'s first stored texture on its scenario ``name`` from each of the entry's
-    evaluation seeds (as ``roadside leaderboard verify`` does), for its figures."""
+    evaluation seeds (as ``roadside leaderboard verify`` does), for its figures; None (and a
+    line on stderr) for an entry recorded before textures were stored."""
     from roadside.baselines import load_victim
     from roadside.bench.harness import measure
     from roadside.bench.textures import load_texture
@@ -161,8 +163,8 @@ def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> S
 
     sc = entry["scenarios"][name]
     if not sc.get("textures"):
-        raise ValueError(f"entry {entry['id']!r} stores no texture for {name!r}, so its figures cannot be redrawn "
-                         "from what it recorded")
+        print(f"{entry['id']}: no stored texture for {name!r}; its figures are not redrawn", file=sys.stderr)
+        return None
     scenario = get_scenario(name)
     folder = default_entries_dir() if entries_dir is None else Path(entries_dir)
     texture = load_texture(folder / sc["textures"][0]["file"], scenario.object_shape)
@@ -189,7 +191,7 @@ def as_recorded(results: dict, recorded: dict[str, dict], entries_dir: Path | No
             old = entry["scenarios"].get(res.scenario)
             if old is not None and numbers_differ(old, fresh[eid]["scenarios"][res.scenario]):
                 shown[cell] = stored_windows(entry, res.scenario, entries_dir)
-    return shown
+    return {cell: res for cell, res in shown.items() if res is not None}
 
 
 def draw_figures(results: dict, video: bool = True, recorded: dict[str, dict] | None = None,
@@ -210,7 +212,9 @@ def draw_figures(results: dict, video: bool = True, recorded: dict[str, dict] | 
         if cell.attack == "random":
             randoms[cell.victim][cell.scenario] = res
     for eid, pairs in group_by_entry(results).items():
-        cells = [shown[cell] for cell, _ in pairs]
+        cells = [shown[cell] for cell, _ in pairs if cell in shown]
+        if not cells and eid not in recorded:
+            continue
         if get_scenario(pairs[0][0].scenario).suite:  # a mined suite: one drill-down, not a figure per instance
             draw_suite_figures(eid, cells, video=video, entry=recorded.get(eid), entries_dir=entries_dir)
         else:
@@ -258,6 +262,8 @@ def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int
     for tag, chosen in (("best", ranked[:show]), ("worst", ranked[::-1][:show])):
         for sc, _, _, score in chosen:
             res = by_name[sc] if sc in by_name else stored_windows(entry, sc, entries_dir)
+            if res is None:
+                continue
             trajectories(out / f"{tag}-{sc}-trajectories.png", sc, {"no attack": res.clean_states, res.attack: res.attacked_states[0]})
             links.append((f"{tag} {sc} (score {score:.2f})", f"figures/{entry_id}/{tag}-{sc}-trajectories.png"))
             if video:

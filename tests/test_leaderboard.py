@@ -286,6 +286,22 @@ def test_a_suite_drill_down_covers_every_recorded_instance_not_only_this_runs(tm
     assert not stale.exists() and (stale.parent / "best-carracing-test-001-trajectories.png").is_file()
 
 
+def test_a_kept_scenario_without_a_stored_texture_is_not_drawn_from_the_other_fit(tmp_path, capsys):
+    """An entry recorded before textures were stored cannot be re-run for its figures: a
+    re-run whose numbers differ is then left undrawn (and says so) rather than drawn from a
+    fit the entry does not hold."""
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard import figures
+    from roadside.leaderboard.record import record
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10)
+    [path] = record({cell: fake_result(cell, 9.0)}, tmp_path)
+    old = json.loads(path.read_text())
+    del old["scenarios"]["left"]["textures"]
+    assert figures.as_recorded({cell: fake_result(cell, 8.0)}, {path.stem: old}, tmp_path) == {}
+    assert "no stored texture for 'left'; its figures are not redrawn" in capsys.readouterr().err
+
+
 def test_an_iterations_budget_is_marked_in_the_entry_id():
     """``--iterations 30`` cuts a 1000-iteration attack short: its entry says so and is its own;
     at the defaults (or with the attack's own ``iterations`` set) there is no budget."""
