@@ -67,7 +67,7 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("carracing-test", "untargeted", "carracing-ppo-bc", "--iterations", "200", label="@200"),
     _run("highway-test", "targeted", "highway-ppo-bc", "--iterations", "200", label="@200"),
     _run("highway-test", "untargeted", "highway-ppo-bc", "--iterations", "200", label="@200"),
-    _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "200", label="@200", estimate="about 70 min on 2 workers; 72 of 150 instances recorded"),
+    _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "200", label="@200"),
 )
 
 
