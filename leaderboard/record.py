@@ -20,13 +20,17 @@ def group_by_entry(results: dict) -> dict[str, list[tuple]]:
     """``(cell, CellResult)`` pairs by the entry they belong to: same attack and parameters,
     victim, env family, chosen number of fits and compute budget."""
     groups: dict[str, list[tuple]] = defaultdict(list)
+    for cell, res in results.items():
+        groups[_entry_id_of(cell, res.params, res.family)].append((cell, res))
+    return groups
+
+
+def _entry_id_of(cell, params: dict, family: str) -> str:
+    """The one rule for a cell's entry id, given the parameters and family it ran with."""
     from roadside.envs.scenarios import get_scenario
 
-    for cell, res in results.items():
-        eid = entry_id(cell.attack, res.params, cell.victim, res.family, cell.fit_seeds, budget_of(cell),
-                       get_scenario(cell.scenario).suite)
-        groups[eid].append((cell, res))
-    return groups
+    return entry_id(cell.attack, params, cell.victim, family, cell.fit_seeds, budget_of(cell),
+                    get_scenario(cell.scenario).suite)
 
 
 def cell_entry_id(cell) -> str:
@@ -35,9 +39,8 @@ def cell_entry_id(cell) -> str:
     from roadside.attacks import get_attack
     from roadside.envs.scenarios import get_scenario
 
-    scenario = get_scenario(cell.scenario)
     params = dict(get_attack(cell.attack, **dict(cell.params)).params)
-    return entry_id(cell.attack, params, cell.victim, scenario.family, cell.fit_seeds, budget_of(cell), scenario.suite)
+    return _entry_id_of(cell, params, get_scenario(cell.scenario).family)
 
 
 def unrecorded(cells: Iterable, entries_dir: Path | None = None) -> list:
