@@ -7,6 +7,7 @@ finished episode) is the family's ``victim_test``; this module only runs it.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -219,19 +220,29 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
     return entry
 
 
-def retest_card(name: str, data: str | None = None, episodes: int = 100) -> ZooEntry:
+def retest_card(name: str, data: str | None = None, episodes: int = 100,
+                accept_returns: bool = False) -> ZooEntry:
     """Re-run a zoo victim's test with its critic's correlation and rewrite its card: the
-    return must come out as the card has it (the test is deterministic), else ``ValueError``."""
+    return must come out as the card has it (the test is deterministic on one machine), else
+    ``ValueError``. ``accept_returns``: the card was tested on another CPU, whose float
+    arithmetic can move the last digit; write this machine's returns with the critic, so
+    both come from the same episodes (the test must still cover the card's own seeds)."""
     from roadside.baselines.zoo import get_entry
 
     entry = get_entry(name)
     tested = run_family_test(load_victim(name), entry.family, first_test_seeds(episodes), critic=True)
-    if tested.stats != entry.test_return:
+    same_seeds = (tested.stats.episodes, tested.stats.seeds) == (entry.test_return.episodes, entry.test_return.seeds)
+    if tested.stats != entry.test_return and not (accept_returns and same_seeds):
+        hint = (f"--accept-returns takes only a test over the card's own {entry.test_return.episodes} episodes "
+                f"(seeds {entry.test_return.seeds})" if accept_returns else
+                "if the card was tested on another CPU, --accept-returns writes this machine's returns")
         raise ValueError(f"victim {name!r}: the test gave {tested.stats}, its card says {entry.test_return}; "
-                         "the card is left as it was")
+                         f"the card is left as it was ({hint})")
     zoo = Path(entry.zoo_dir)
     entries = read_index(zoo)
-    entries[name] = replace(entry, critic=tested.critic, data=entry.data if data is None else data)
+    entries[name] = replace(entry, critic=tested.critic, data=entry.data if data is None else data,
+                            test_return=tested.stats,
+                            test_per_road=entry.test_per_road if tested.per_condition is None else tested.per_condition)
     write_index(entries, zoo)
     return entries[name]
 
@@ -246,6 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--retest", action="store_true",
                    help="NAME is in the zoo: re-run its test with the critic's correlation and rewrite its card "
                         "(the weights stay; the test's returns must equal the card's)")
+    p.add_argument("--accept-returns", action="store_true",
+                   help="with --retest: write this machine's test returns too, when they differ from the card's "
+                        "(a card tested on another CPU); the old and new are printed")
     p.add_argument("--family", default="carracing")
     p.add_argument("--algorithm", default="BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy")
     p.add_argument("--data", default="", help="what it was trained on, in words")
@@ -253,10 +267,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--defence", default="", help="how it was trained to resist the object")
     p.add_argument("--episodes", type=int, default=100)
     args = p.parse_args(argv)
+    if args.accept_returns and not args.retest:
+        p.error("--accept-returns goes with --retest NAME")
     if args.retest:
         if args.weights is not None:
             p.error("--retest takes only the zoo victim's NAME, not weights")
-        e = retest_card(args.name, episodes=args.episodes)
+        from roadside.baselines.zoo import get_entry
+
+        before = get_entry(args.name).test_return
+        e = retest_card(args.name, episodes=args.episodes, accept_returns=args.accept_returns)
+        if e.test_return != before:
+            print(f"{args.name}: test return was {before}, now {e.test_return}", file=sys.stderr)
         print(json.dumps({"name": e.name, "test_return": asdict(e.test_return), "critic": e.critic}, indent=2))
         return 0
     if args.weights is None:

@@ -123,6 +123,30 @@ def test_retest_writes_the_critic_onto_a_card_whose_returns_it_reproduces(zoo_co
         main(["bc-copy", "some.pt", "--retest"])  # --retest takes no weights
 
 
+def test_accept_returns_writes_this_machines_returns_only_over_the_cards_own_seeds(zoo_copy):
+    """A card tested on another CPU can differ in the last digit (highway-ppo-bc: 914.99 there,
+    915.00 here, by the card's own code too): ``--accept-returns`` writes the returns measured
+    with the critic, but never a test over other seeds than the card's."""
+    from roadside.baselines.evaluation import first_test_seeds, main, run_family_test
+
+    index = zoo_copy / "index.json"
+    before = index.read_bytes()
+    with pytest.raises(ValueError, match="card's own 100 episodes"):  # the card's n=100, the test's 1
+        main(["bc-copy", "--retest", "--episodes", "1", "--accept-returns"])
+    assert index.read_bytes() == before
+    with pytest.raises(SystemExit):
+        main(["bc-copy", "--accept-returns"])
+
+    one = run_family_test("bc-copy", "carracing", first_test_seeds(1), progress=False).stats
+    elsewhere = replace(one, mean=round(one.mean + 0.01, 2))  # as a card tested on another CPU
+    write_index({"bc-copy": replace(get_entry("bc-copy"), test_return=elsewhere, critic=None)}, zoo_copy)
+    with pytest.raises(ValueError, match="--accept-returns writes this machine's"):
+        main(["bc-copy", "--retest", "--episodes", "1"])
+    assert main(["bc-copy", "--retest", "--episodes", "1", "--accept-returns"]) == 0
+    after = get_entry("bc-copy")
+    assert after.test_return == one and after.critic["steps"] > 0
+
+
 # --------------------------------------------------------------------------- training guards
 @pytest.mark.parametrize("argv, message", [
     (["--batch-size", "100"], "must divide"),
