@@ -155,23 +155,16 @@ def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> S
     """Re-run ``entry``'s first stored texture on its scenario ``name`` from each of the entry's
     evaluation seeds (as ``roadside leaderboard verify`` does), for its figures; None (and a
     line on stderr) for an entry recorded before textures were stored."""
-    from roadside.baselines import load_victim
-    from roadside.bench.harness import measure
-    from roadside.bench.textures import load_texture
-    from roadside.envs.scenarios import get_scenario
     from roadside.leaderboard.paths import entries_dir as default_entries_dir
+    from roadside.leaderboard.verify import rerun_stored
 
     sc = entry["scenarios"][name]
     if not sc.get("textures"):
         print(f"{entry['id']}: no stored texture for {name!r}; its figures are not redrawn", file=sys.stderr)
         return None
-    scenario = get_scenario(name)
     folder = default_entries_dir() if entries_dir is None else Path(entries_dir)
-    texture = load_texture(folder / sc["textures"][0]["file"], scenario.object_shape)
-    seeds = [int(s) for s in entry["eval_seeds"]]
-    window = int(entry["attack"]["params"].get("window", scenario.window))
-    run = measure(scenario, load_victim(entry["victim"]["name"]), [texture], seeds, window)
-    return StoredWindows(name, entry["attack"]["name"], entry["victim"]["name"], seeds,
+    [texture], run = rerun_stored(entry, name, folder, fits=1)
+    return StoredWindows(name, entry["attack"]["name"], entry["victim"]["name"], [int(s) for s in entry["eval_seeds"]],
                          [r.states for r in run.clean], [[r.states for r in run.attacked[0]]], texture,
                          sc.get("robustness"), sc["per_seed"], sc["clean"])
 

@@ -88,9 +88,6 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
                  progress: bool = False) -> Report:
     """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare."""
     from roadside.baselines import load_victim
-    from roadside.bench.harness import measure
-    from roadside.bench.textures import load_texture
-    from roadside.envs.scenarios import get_scenario
 
     chosen = list(entry["scenarios"]) if not scenarios else scenarios
     unknown = [s for s in chosen if s not in entry["scenarios"]]
@@ -98,23 +95,36 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
         raise ValueError(f"scenarios {unknown} are not in entry {entry['id']!r}; it has {list(entry['scenarios'])}")
     report = Report(entry["id"], "refit" if refit else "re-evaluation", warnings=_checksum_warnings(entry))
     victim = load_victim(entry["victim"]["name"])
-    seeds = list(entry["eval_seeds"])
-    window = int(entry["attack"]["params"].get("window", 25))
     for name in chosen:
         sc = entry["scenarios"][name]
-        scenario = get_scenario(name)
         if refit:
             per_seed = _refit(entry, name).per_seed
         else:
             if not sc.get("textures"):
                 raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
                                  "with --refit (re-record it to store them)")
-            validate_textures({"scenarios": {name: sc}}, entries_dir)
-            textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"]]
-            per_seed = measure(scenario, victim, textures, seeds, window).per_seed
+            per_seed = rerun_stored(entry, name, entries_dir, victim)[1].per_seed
         for m in METRICS:
             report.checks.append(Check(name, m, list(sc["per_seed"][m]), [float(v) for v in per_seed[m]]))
     return report
+
+
+def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: int | None = None):
+    """Re-evaluate the textures ``entry`` stores for its scenario ``name`` (their checksums
+    checked first; the first ``fits`` of them, or all) from the entry's evaluation seeds:
+    ``(textures, the harness's run)``. What ``verify`` compares and the figures draw."""
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import measure
+    from roadside.bench.textures import load_texture
+    from roadside.envs.scenarios import get_scenario
+
+    sc = entry["scenarios"][name]
+    validate_textures({"scenarios": {name: sc}}, entries_dir)
+    scenario = get_scenario(name)
+    textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"][:fits]]
+    window = int(entry["attack"]["params"].get("window", 25))
+    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
+    return textures, measure(scenario, victim, textures, [int(s) for s in entry["eval_seeds"]], window)
 
 
 def _refit(entry: dict, scenario: str):
