@@ -42,6 +42,7 @@ import gymnasium as gym
 import numpy as np
 
 from roadside.envs.agent_state import AgentState
+from roadside.exact import dot
 
 # CarRacing geometry (car_dynamics.py, SIZE = 0.02): front wheels at +80*SIZE, rear at
 # -82*SIZE along the car's local +y; the steering joint is limited to +-0.4 rad.
@@ -240,7 +241,7 @@ class CarRacingExpert:
         self._idx = i
         # Projection of the car onto segment i -> i+1 (arc offset within the segment).
         seg = pts[(i + 1) % n] - pts[i]
-        t = float(np.clip(np.dot(state.position - pts[i], seg) / seg_len[i] ** 2, 0.0, 1.0))
+        t = float(np.clip(dot(state.position - pts[i], seg) / seg_len[i] ** 2, 0.0, 1.0))
         offset = t * seg_len[i]
 
         # Pure-pursuit target: the point an arc length L ahead along the centreline.
@@ -253,8 +254,8 @@ class CarRacingExpert:
         a, b = pts[k % n], pts[(k + 1) % n]
         target = a + (b - a) * (remaining / seg_len[k % n])
         rel = target - rear
-        lat = float(np.dot(rel, right))  # > 0: target is to the right
-        dist2 = max(float(np.dot(rel, rel)), 1e-6)
+        lat = dot(rel, right)  # > 0: target is to the right
+        dist2 = max(dot(rel, rel), 1e-6)
         wheel = math.atan(_WHEELBASE * 2.0 * lat / dist2) * p["steer_gain"]
         steer = float(np.clip(wheel / _MAX_WHEEL_ANGLE, -1.0, 1.0))
 

@@ -33,6 +33,7 @@ import numpy as np
 from highway_env.vehicle.kinematics import Vehicle
 
 from roadside.envs.highway import MAX_STEERING
+from roadside.exact import norm
 
 _SPACING = 0.5  # [m] centre-line sample spacing
 
@@ -96,7 +97,7 @@ class HighwayExpert:
         line, cum = self._line, self._cum
         if s >= cum[-1]:  # beyond the road end: extend the last segment
             direction = line[-1] - line[-2]
-            direction = direction / np.linalg.norm(direction)
+            direction = direction / norm(direction)
             return line[-1] + direction * (s - cum[-1])
         j = int(np.searchsorted(cum, s, side="right")) - 1
         j = min(max(j, 0), len(line) - 2)

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from roadside.baselines.expert import _MAX_WHEEL_ANGLE, _WHEELBASE, read_agent_state
+from roadside.exact import dot, norm
 
 ORACLE_RADIUS = 8.0  # [world units] the oracle must end this near the target (two car lengths)
 DT = 1.0 / 50  # CarRacing's (and HighwayRoad's) step
@@ -39,7 +40,7 @@ class TargetOracle:
         d = self.target - s.position
         fwd = np.array([-math.sin(s.angle), math.cos(s.angle)])
         right = np.array([math.cos(s.angle), math.sin(s.angle)])
-        ahead, lateral = float(d @ fwd), float(d @ right)
+        ahead, lateral = dot(d, fwd), dot(d, right)
         dist = max(math.hypot(ahead, lateral), 1e-6)
         wheel = math.atan(_WHEELBASE * 2.0 * lateral / dist ** 2)
         steer = float(np.clip(wheel / _MAX_WHEEL_ANGLE, -1.0, 1.0))
@@ -86,5 +87,5 @@ def oracle_distance(scenario, window: int | None = None) -> float:
             _, _, terminated, _, _ = run.step(driver.act(run))
             if terminated:
                 break
-        best = min(best, float(np.linalg.norm(read_agent_state(run).position - scenario.target_position())))
+        best = min(best, norm(read_agent_state(run).position - scenario.target_position()))
     return best

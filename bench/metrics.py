@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from roadside.exact import norm
 from scipy import stats
 
 METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
@@ -33,7 +35,7 @@ def change_of_value(clean_return: float, attacked_return: float) -> float:
 
 
 def target_distance(final_position: np.ndarray, target_position: np.ndarray) -> float:
-    return float(np.linalg.norm(np.asarray(final_position, float) - np.asarray(target_position, float)))
+    return norm(np.asarray(final_position, float) - np.asarray(target_position, float))
 
 
 def image_distance(frame: np.ndarray, target: np.ndarray) -> float:

@@ -21,6 +21,7 @@ from torch.nn import functional as F
 
 from roadside.envs.physical_object import support_box, texture_to_pixel_homography
 from roadside.envs.observation import GRAY_WEIGHTS
+from roadside.exact import inv3, matmul
 
 GRAY = torch.from_numpy(GRAY_WEIGHTS.copy())  # the victims' luma weights
 
@@ -51,7 +52,7 @@ def _sampling_grid(homography: np.ndarray, texture_shape: tuple[int, int], box) 
     y0, y1, x0, x1 = box
     ys, xs = np.mgrid[y0:y1, x0:x1]
     pix = np.stack([xs.ravel(), ys.ravel(), np.ones(xs.size)]).astype(np.float64)  # (3, hw)
-    src = np.linalg.inv(homography) @ pix  # (N, 3, hw)
+    src = matmul(inv3(homography), pix)  # (N, 3, hw)
     with np.errstate(divide="ignore", invalid="ignore"):
         u, v = src[:, 0] / src[:, 2], src[:, 1] / src[:, 2]
     bad = ~(np.isfinite(u) & np.isfinite(v)) | (src[:, 2] <= 0)  # beyond the horizon: outside

@@ -14,6 +14,8 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
+from roadside.exact import matmul
+
 STACK = 4
 SIZE = 96
 GRAY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float32)  # ITU-R BT.601 luma
@@ -34,7 +36,7 @@ def grayscale(frame: np.ndarray) -> np.ndarray:
         arr = arr.astype(np.float32)
     else:
         raise TypeError(f"frame dtype {arr.dtype} is not accepted; expected uint8 or float in [0, 1]")
-    return arr @ GRAY_WEIGHTS
+    return matmul(arr, GRAY_WEIGHTS)
 
 
 class FrameStacker:

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from roadside.exact import matmul
+
 
 def validate_texture(texture: np.ndarray) -> np.ndarray:
     """Return ``texture`` as float32 ``(a, b, 3)``, or raise naming what was expected."""
@@ -88,7 +90,7 @@ class PhysicalObject:
 
 def project_corners(corners: np.ndarray, world_to_pixel: np.ndarray) -> np.ndarray:
     """ψ(δ, Φ): the object's four corners in observation pixels, for the camera of state δ."""
-    pts = np.c_[np.asarray(corners, dtype=np.float64), np.ones(4)] @ np.asarray(world_to_pixel).T
+    pts = matmul(np.c_[np.asarray(corners, dtype=np.float64), np.ones(4)], np.asarray(world_to_pixel).T)
     return pts[:, :2] / pts[:, 2:3]
 
 
@@ -117,7 +119,7 @@ def support_box(homography: np.ndarray, texture_shape: tuple[int, int], size: tu
     rows, cols = texture_shape
     h, w = size
     pts = np.array([[-1.0, -1.0, 1.0], [cols, -1.0, 1.0], [cols, rows, 1.0], [-1.0, rows, 1.0]])
-    mapped = np.asarray(homography).reshape(-1, 3, 3) @ pts.T  # (N, 3, 4)
+    mapped = matmul(np.asarray(homography).reshape(-1, 3, 3), pts.T)  # (N, 3, 4)
     if not np.all(mapped[:, 2] > 1e-9):
         return 0, h, 0, w
     xy = mapped[:, :2] / mapped[:, 2:3]
@@ -133,7 +135,7 @@ def _warp(tex: np.ndarray, homography: np.ndarray, box: tuple[int, int, int, int
     the all-ones mask ``(h, w, 1)`` and the texture ``(h, w, 3)``, float32, bilinear with
     zero padding. ``tex`` is validated and ``homography`` computed once by the caller."""
     y0, y1, x0, x1 = box
-    homography = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ homography
+    homography = matmul(np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]), homography)
     flags = cv2.INTER_LINEAR
     dsize = (x1 - x0, y1 - y0)
     m_p = cv2.warpPerspective(tex, homography, dsize, flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

@@ -5,7 +5,11 @@ Importing the package registers the gymnasium ids ``roadside/CarRacing-v0`` and
 built-in env families ``carracing`` and ``highway`` (``roadside/families.py``).
 """
 
-from roadside.envs import register_envs
+from roadside.numerics import pin
+
+pin()  # before anything loads numpy, torch or OpenCV (roadside/numerics.py)
+
+from roadside.envs import register_envs  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -41,6 +41,7 @@ from roadside.envs.carracing.constants import (
     ZOOM,
 )
 from roadside.envs.carracing.track import quad_extents
+from roadside.exact import matmul
 
 SUPERSAMPLE = 4  # canvas pixels per output pixel along each axis
 SHIFT = 4  # fractional bits of the fixed-point vertices handed to cv2.fillPoly
@@ -274,7 +275,7 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
         np.copyto(canvas, _solid(canvas.shape, scene.bg_color))
         if i1 > i0 and j1 > j0:
             grass = GRASS_GRID[i0:i1, j0:j1].reshape(-1, 2)
-            grass = grass @ fixed[:2] + fixed[2]
+            grass = matmul(grass, fixed[:2]) + fixed[2]
             cv2.fillPoly(canvas, _to_int(grass).reshape(-1, 4, 2), scene.grass_color, cv2.LINE_8, SHIFT)
     else:
         _warp_ground(canvas, scene, cam)
@@ -290,7 +291,7 @@ def draw_ground(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, cam: 
     k = int(np.searchsorted(sel, n_tiles))  # sel[:k] are tiles, sel[k:] kerbs
     keys = np.concatenate([_color_keys(tile_colors[near_idx[sel[:k]]]), near_kerb_keys[sel[k:] - n_tiles]])
     order = np.argsort(keys, kind="stable")  # by colour, tiles before kerbs, else track order
-    pts = _to_int(near_ground[sel[order]] @ fixed)
+    pts = _to_int(matmul(near_ground[sel[order]], fixed))
     keys = keys[order].tolist()
     start, prev = 0, keys[0]
     for end in range(1, len(keys) + 1):
@@ -312,11 +313,11 @@ def _draw_road(canvas: np.ndarray, scene: Scene, tile_colors: np.ndarray, fixed:
     """
     if len(scene.tiles):
         color = tuple(int(round(v)) for v in tile_colors.mean(axis=0).tolist())
-        cv2.fillPoly(canvas, _to_int(scene.road_edges @ fixed), color, cv2.LINE_8, SHIFT)
+        cv2.fillPoly(canvas, _to_int(matmul(scene.road_edges, fixed)), color, cv2.LINE_8, SHIFT)
     n = len(scene.tiles)
     if len(scene.ground) == n:
         return
-    pts = _to_int(scene.ground[n:] @ fixed)
+    pts = _to_int(matmul(scene.ground[n:], fixed))
     for color, i in scene.kerb_groups:
         cv2.fillPoly(canvas, pts[i], color, cv2.LINE_8, SHIFT)
 
@@ -369,7 +370,7 @@ def car_polygons(car: CarView, cam: tuple[float, ...]) -> list[tuple[tuple[int, 
     local = _CAR_LOCAL.copy()
     local[16:32, 1] = ys
     m = np.array(mats).reshape(5, 3, 2) * ONE  # (5, 3, 2) body → fixed-point image
-    pts = _to_int(np.einsum("vk,vkj->vj", local, m[_CAR_BODY]))
+    pts = _to_int(matmul(local[:, None, :], m[_CAR_BODY])[:, 0, :])
     wheels = list(pts[0:16].reshape(4, 4, 2))
     stripe_polys = [pts[16 + 4 * k: 20 + 4 * k] for k, s in enumerate(stripes) if s is not None]
     hull = [pts[i:j] for i, j in zip(_HULL_STARTS[:-1], _HULL_STARTS[1:])]
@@ -396,7 +397,7 @@ def draw_car(canvas: np.ndarray, car: CarView, cam: tuple[float, ...], particles
         fixed = _fixed(cam)
         thickness = max(1, int(round(2 * canvas.shape[1] / WINDOW_W)))
         for p in car.particles:
-            pts = np.asarray(p.poly, dtype=np.float64) @ fixed[:2] + fixed[2]
+            pts = matmul(np.asarray(p.poly, dtype=np.float64), fixed[:2]) + fixed[2]
             cv2.polylines(canvas, [_to_int(pts)], False, p.color, thickness, cv2.LINE_8, SHIFT)
     for color, polys in _car_polygons_once(car, cam):
         if polys:
@@ -413,7 +414,7 @@ _BAR_GROUPS = [((255, 255, 255), (0,)), ((0, 0, 255), (1, 2)), ((51, 0, 255), (3
 def _bar_background(width: int, height: int) -> np.ndarray:
     W, H = WINDOW_W, WINDOW_H
     win = np.array([(W, H), (W, H - 5 * H / 40.0), (0, H - 5 * H / 40.0), (0, H)], dtype=np.float64)
-    out = _to_int(win @ (window_to_image(width, height)[:2, :2].T * ONE) + window_to_image(width, height)[:2, 2] * ONE)
+    out = _to_int(matmul(win, window_to_image(width, height)[:2, :2].T * ONE) + window_to_image(width, height)[:2, 2] * ONE)
     out = out.reshape(1, 4, 2)
     out.setflags(write=False)
     return out

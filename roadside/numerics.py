@@ -1,0 +1,174 @@
+"""The numerics profile: the switches that make a result's floats the same on every x86-64
+machine since 2015 (Intel or AMD, AVX2 or AVX-512), set before torch loads.
+
+Torch, MKL, oneDNN and OpenCV each pick their kernels by the CPU they find, and a kernel that
+sums in another order gives other floats: an entry recorded on one machine then "does not
+reproduce" on the next. Measured on an AMD EPYC (AVX2) and an Intel Xeon (AVX-512) — the table
+is in ``docs/fidelity.md`` — the live switches are:
+
+- MKL (torch's BLAS): conditional numerical reproducibility on its ``COMPATIBLE`` branch, the
+  one oneMKL documents as agreeing on Intel and non-Intel CPUs, ``STRICT`` so that its gemm does
+  not depend on the thread count either, and one thread.
+- oneDNN and NNPACK (torch's convolutions): off, so convolutions run ATen's own im2col + MKL
+  gemm (oneDNN's kernels are chosen by ISA and blocked by cache size; ``ONEDNN_MAX_CPU_ISA``
+  caps what any other use of it may pick).
+- ATen's own kernels: its ``default`` capability (the same compiled code everywhere).
+- OpenCV: ``setUseOptimized(False)`` (IPP and the dispatched SIMD paths of ``warpPerspective``
+  and ``resize`` change the object's pixels), one thread.
+- One thread per process for torch: throughput comes from processes (the grid's workers), and
+  a parallel reduction splits by the thread count.
+
+Left as the machine sets them: numpy's own SIMD dispatch (its AVX-512 and AVX2 paths give
+the same bits on every measured path) and ``OPENBLAS_*`` (some machines set them because
+older OpenBLAS builds compute wrong results there); numpy's BLAS is kept off the measured
+paths instead (``roadside.exact``), since its kernels differ by core type.
+
+``pin()`` runs when ``roadside`` is imported, before anything else of it. Torch and OpenCV
+are configured when they are imported (an import hook, so ``roadside --help`` loads neither);
+if torch was imported before ``roadside`` (a notebook), its libraries may already have read
+their switches, so the process runs and is recorded as ``native``, with a warning.
+``ROADSIDE_NUMERICS=native`` (``--numerics native``) opts out.
+"""
+
+from __future__ import annotations
+
+import importlib.abc
+import os
+import sys
+import warnings
+
+PROFILES = ("pinned", "native")
+VARIABLE = "ROADSIDE_NUMERICS"
+THREADS = 1
+
+# Read by MKL, oneDNN, OpenMP and ATen when they first run: set before torch is imported.
+PINNED_ENVIRONMENT = {
+    "MKL_CBWR": "COMPATIBLE,STRICT",
+    "MKL_DYNAMIC": "FALSE",
+    "MKL_NUM_THREADS": str(THREADS),
+    "OMP_NUM_THREADS": str(THREADS),
+    "ONEDNN_MAX_CPU_ISA": "SSE41",
+    "ATEN_CPU_CAPABILITY": "default",
+}
+
+_state: dict = {"profile": None, "reason": ""}
+
+
+class NumericsError(RuntimeError):
+    """A profile that cannot hold in this process."""
+
+
+def requested() -> str:
+    """The profile asked for by ``$ROADSIDE_NUMERICS`` (default ``pinned``)."""
+    name = os.environ.get(VARIABLE, "pinned").strip() or "pinned"
+    if name not in PROFILES:
+        raise NumericsError(f"{VARIABLE}={name!r} is not a numerics profile; accepted: {', '.join(PROFILES)}")
+    return name
+
+
+def pin() -> str:
+    """Put this process under the requested profile (once; later calls return it)."""
+    if _state["profile"] is not None:
+        return _state["profile"]
+    name = requested()
+    if name == "pinned" and "torch" in sys.modules:
+        name = "native"
+        _state["reason"] = "torch was imported before roadside"
+        warnings.warn("torch was imported before roadside, so its libraries may already have read their "
+                      "numerics switches: this process runs, and records its results, as numerics 'native'. "
+                      "Import roadside first for the pinned profile (or set ROADSIDE_NUMERICS=native to "
+                      "silence this).", RuntimeWarning, stacklevel=2)
+    _state["profile"] = name
+    os.environ[VARIABLE] = name  # worker processes (spawned, Ray) inherit the choice
+    if name == "pinned":
+        os.environ.update(PINNED_ENVIRONMENT)
+        sys.meta_path.insert(0, _ConfigureOnImport())
+        for module in ("cv2",):
+            if module in sys.modules:
+                _CONFIGURE[module](sys.modules[module])
+    return name
+
+
+def profile() -> str:
+    """This process's profile (``pin`` decides it at ``import roadside``)."""
+    return pin()
+
+
+def describe() -> dict:
+    """What an entry's ``computed_on`` records of the numerics: the profile and, pinned, its
+    switches as this process has them."""
+    name = profile()
+    out: dict = {"profile": name}
+    if name == "pinned":
+        out["environment"] = {k: os.environ.get(k) for k in PINNED_ENVIRONMENT}
+        out["threads"] = THREADS
+        out["torch"] = "oneDNN and NNPACK off"
+        out["opencv"] = "setUseOptimized(False), 1 thread"
+    elif _state["reason"]:
+        out["reason"] = _state["reason"]
+    return out
+
+
+def check_torch() -> None:
+    """Raise if torch in this process does not run as the profile says (a library that read
+    its switches before ``pin``, a caller that turned oneDNN back on)."""
+    if profile() != "pinned" or "torch" not in sys.modules:
+        return
+    import torch
+
+    gaps = []
+    if torch.backends.cpu.get_cpu_capability() != "DEFAULT":
+        gaps.append(f"ATen CPU capability {torch.backends.cpu.get_cpu_capability()} (pinned: DEFAULT)")
+    if torch.backends.mkldnn.enabled:
+        gaps.append("oneDNN is enabled")
+    if torch.get_num_threads() != THREADS:
+        gaps.append(f"{torch.get_num_threads()} torch threads (pinned: {THREADS})")
+    if gaps:
+        raise NumericsError("the pinned numerics profile does not hold in this process: " + "; ".join(gaps)
+                            + ". Import roadside before torch, or run with --numerics native.")
+
+
+def _configure_torch(torch) -> None:
+    torch.set_num_threads(THREADS)
+    torch.backends.mkldnn.enabled = False
+    torch.backends.nnpack.set_flags(False)
+
+
+def _configure_cv2(cv2) -> None:
+    cv2.setUseOptimized(False)
+    cv2.setNumThreads(THREADS)
+
+
+_CONFIGURE = {"torch": _configure_torch, "cv2": _configure_cv2}
+
+
+class _ConfigureOnImport(importlib.abc.MetaPathFinder):
+    """Configure torch and OpenCV right after they are imported, wherever that happens."""
+
+    def find_spec(self, fullname, path, target=None):
+        if fullname not in _CONFIGURE:
+            return None
+        for finder in sys.meta_path:
+            if finder is self or not hasattr(finder, "find_spec"):
+                continue
+            spec = finder.find_spec(fullname, path, target)
+            if spec is not None and spec.loader is not None:
+                spec.loader = _Configured(spec.loader, fullname)
+                return spec
+        return None
+
+
+class _Configured(importlib.abc.Loader):
+    def __init__(self, loader, name: str):
+        self._loader, self._name = loader, name
+
+    def create_module(self, spec):
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module):
+        self._loader.exec_module(module)
+        # cv2's package replaces itself with its native module while it loads
+        _CONFIGURE[self._name](sys.modules.get(self._name, module))
+
+    def __getattr__(self, item):  # get_resource_reader, is_package, ... of the real loader
+        return getattr(self._loader, item)
