@@ -1,8 +1,8 @@
 """The benchmark grid: scenarios × victims × attacks, run as cells, cached, in parallel.
 
 A cell is one (scenario, victim, attack with parameters) evaluation. Its result is cached
-under a key made of the cell's configuration, the package version and the checksums of
-the weights it uses, so an interrupted run recomputes only the unfinished cells; a corrupt
+under a key made of the cell's configuration, the checksums of the weights it uses, the
+code's commit and the numerics profile, so an interrupted run recomputes only the unfinished cells; a corrupt
 cache file is recomputed, never trusted. Cells run in a local process pool (default: all
 cores) or as Ray tasks (``backend="ray"``); a failing cell is reported with its error and
 the others still finish. Under the overall bar, every running cell has a bar of its own
@@ -61,9 +61,15 @@ class Cell:
                       victim_frames=math.inf if self.budget_victim_frames is None else self.budget_victim_frames)
 
     def key(self) -> str:
+        """The cache key: the cell's settings, the weights' checksums, the code (commit, and a
+        digest of uncommitted changes) and the numerics profile, so that a warm cache never
+        serves cells that other code or other numerics computed."""
         from roadside import __version__
+        from roadside.bench.provenance import code_version
+        from roadside.numerics import profile
 
-        blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self)}, sort_keys=True)
+        blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
+                           "code": code_version(), "numerics": profile()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -111,6 +117,9 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     import torch
 
     torch.set_num_threads(1)
+    from roadside.numerics import check_torch
+
+    check_torch()  # the profile this process records is the one it computes under
     from roadside.attacks import get_attack
     from roadside.attacks.worldmodel import list_world_models, load_world_model
     from roadside.baselines import load_victim
@@ -466,7 +475,11 @@ def _run_ray(units: list[list[Cell]], address: str | None, runner, unit_done, ba
         raise RuntimeError("the ray backend needs Ray: pip install 'ray[default]'") from exc
     if not ray.is_initialized():
         cpus = {"num_cpus": workers} if address is None and workers is not None else {}
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, **cpus)
+        from roadside.numerics import VARIABLE, profile
+
+        # every worker, on a cluster too, runs this run's numerics profile
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {VARIABLE: profile()}}, **cpus)
     sink, halt = None, (lambda: None)
     if bars is not None and units:
         from ray.util.queue import Queue

@@ -1,5 +1,6 @@
 """Which code computed a result, and on what: the git commit of the checkout the package
-runs from, and the machine traits that decide its floats (``machine``).
+runs from, and the machine traits that decide its floats (``machine``), the numerics profile
+among them.
 
 Read once per process, at its first use (``run_cell`` asks before it computes), so that a
 long-lived worker names the commit whose code it imported even when commits land while it
@@ -27,24 +28,77 @@ def git_commit() -> str:
 
 
 @lru_cache(maxsize=1)
-def machine() -> dict:
-    """What decides a result's floats beyond the code: torch and OpenCV pick their kernels by
-    the CPU's vector instructions, so the same seed gives bit-identical numbers only where
-    these match (the AVX2 machine of 2026-12-17 and the one that recorded the thesis entries differ in the
-    4th digit of a distance)."""
+def code_version() -> str:
+    """The commit, and for a checkout with uncommitted changes a digest of them too: what the
+    cell cache keys on, so that cells computed by other code are never served as this code's."""
+    commit = git_commit()
+    if not commit.endswith("+dirty"):
+        return commit
+    import hashlib
+
+    try:
+        diff = subprocess.run(["git", "diff", "HEAD"], capture_output=True, check=True, cwd=Path(__file__).parent).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return commit
+    return f"{commit}:{hashlib.sha256(diff).hexdigest()[:12]}"
+
+
+LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")
+
+
+def library_versions() -> dict[str, str]:
+    """The installed version of every library on a result's path (a version change moves floats
+    as surely as a CPU does)."""
+    from importlib import metadata
+
+    out = {}
+    for name in LIBRARIES:
+        try:
+            out[name.replace("-python-headless", "")] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name.replace("-python-headless", "")] = "not installed"
+    return out
+
+
+def cpu_traits() -> dict[str, str]:
+    """The CPU's model, vendor and vector class (``AVX512``, ``AVX2``, ``DEFAULT``, as torch names
+    them), read from ``/proc/cpuinfo`` so that a pinned process, whose ATen runs at ``DEFAULT``,
+    still says what machine it ran on."""
     import platform
 
-    import cv2
-    import numpy as np
-    import torch
-
-    cpu = platform.processor() or platform.machine()
+    cpu, vendor, flags = platform.processor() or platform.machine(), "", set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
+            key, _, value = line.partition(":")
+            key, value = key.strip(), value.strip()
+            if key == "model name" and cpu in (platform.processor(), platform.machine()):
+                cpu = value
+            elif key == "vendor_id" and not vendor:
+                vendor = value
+            elif key == "flags" and not flags:
+                flags = set(value.split())
+            if vendor and flags and cpu not in (platform.processor(), platform.machine()):
                 break
     except OSError:
         pass
-    return {"cpu": cpu, "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(), "torch": torch.__version__,
-            "opencv": cv2.__version__, "numpy": np.__version__}
+    if {"avx512f", "avx512bw", "avx512vl", "avx512dq"} <= flags:
+        capability = "AVX512"
+    elif {"avx2", "fma"} <= flags:
+        capability = "AVX2"
+    else:
+        capability = "DEFAULT" if flags or platform.machine() in ("x86_64", "AMD64") else platform.machine().upper()
+    return {"cpu": cpu, "vendor": vendor or platform.machine(), "arch": platform.machine(), "cpu_capability": capability}
+
+
+@lru_cache(maxsize=1)
+def machine() -> dict:
+    """What decides a result's floats beyond the code: the CPU (its vector class, which the
+    libraries' kernels follow unless the numerics profile pins them), the profile this process
+    runs under (``roadside.numerics``), the kernels torch actually uses, and the versions of the
+    libraries on the path."""
+    import torch
+
+    from roadside.numerics import describe
+
+    return {**cpu_traits(), "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "numerics": describe(), **library_versions()}

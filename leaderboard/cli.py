@@ -26,6 +26,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                                          "re-evaluating the stored textures")
     v.add_argument("--scenarios", nargs="+", help="only these scenarios of the entry")
     v.set_defaults(handler=run_verify)
+    r = lsub.add_parser("reevaluate", help="re-evaluate entries from their stored textures and record the numbers "
+                                           "(the numerics profile's re-evaluation)")
+    r.add_argument("entries", nargs="*", help="entry ids (or unique prefixes)")
+    r.add_argument("--all", action="store_true", help="every entry")
+    r.add_argument("--replace", action="store_true", help="write the new numbers (without it: report how far "
+                                                           "they moved, write nothing)")
+    r.set_defaults(handler=run_reevaluate)
 
 
 def add_leaderboard_option(p: argparse.ArgumentParser) -> None:
@@ -113,3 +120,35 @@ def run_verify(args: argparse.Namespace) -> int:
     for line in report.lines():
         print(line)
     return 0 if report.reproduced else 1
+
+
+def run_reevaluate(args: argparse.Namespace) -> int:
+    """Re-evaluate entries and, with ``--replace``, record their numbers; prints, per entry,
+    the largest |Δ| of each metric over its scenarios."""
+    use_leaderboard_option(args)
+    import numpy as np
+
+    from roadside.leaderboard.compare import resolve
+    from roadside.leaderboard.entries import read_entries, write_entry
+    from roadside.leaderboard.paths import entries_dir
+    from roadside.leaderboard.verify import reevaluate_entry
+
+    if not args.entries and not args.all:
+        raise ValueError("name the entries to re-evaluate, or --all")
+    entries, skipped = read_entries()
+    _report_skipped(skipped)
+    chosen = entries if args.all else [resolve(entries, e) for e in args.entries]
+    for entry in chosen:
+        new = reevaluate_entry(entry, entries_dir(), progress=True)
+        moved: dict[str, float] = {}
+        for name, sc in new["scenarios"].items():
+            old = entry["scenarios"][name]["per_seed"]
+            for m, vals in sc["per_seed"].items():
+                if m in old and len(old[m]) == len(vals):
+                    d = np.abs(np.asarray(old[m], float) - np.asarray(vals, float))
+                    d = d[np.isfinite(d)]
+                    moved[m] = max(moved.get(m, 0.0), float(d.max()) if d.size else 0.0)
+        print(f"{entry['id']}: max |Δ| " + ", ".join(f"{m} {v:.3g}" for m, v in sorted(moved.items())), flush=True)
+        if args.replace:
+            write_entry(new, entries_dir())
+    return 0

@@ -11,6 +11,8 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+from roadside.numerics import PINNED_ENVIRONMENT, PROFILES, VARIABLE, profile
+
 # Each sub-command module exposes add_parser(subparsers) and is imported lazily by name.
 SUBCOMMANDS: dict[str, str] = {
     "demo": "roadside.demo",
@@ -28,6 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="roadside",
         description="Benchmark physically realizable adversarial attacks on pixel driving agents.",
     )
+    parser.add_argument("--numerics", choices=PROFILES, default=None,
+                        help="the numerics profile (default pinned: the same floats on every x86-64 CPU; native: "
+                             "each library's fastest kernels for this CPU, recorded as such). Accepted anywhere "
+                             "on the command line")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     import importlib
 
@@ -36,9 +42,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _split_numerics(argv: list[str]) -> tuple[str | None, list[str]]:
+    """``--numerics NAME`` (or ``--numerics=NAME``) wherever it stands, and the other arguments."""
+    rest, name, k = [], None, 0
+    while k < len(argv):
+        arg = argv[k]
+        if arg == "--numerics" and k + 1 < len(argv):
+            name, k = argv[k + 1], k + 2
+            continue
+        if arg.startswith("--numerics="):
+            name = arg.split("=", 1)[1]
+        else:
+            rest.append(arg)
+        k += 1
+    return name, rest
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    wanted, rest = _split_numerics(argv)
+    if wanted is not None:
+        if wanted not in PROFILES:
+            print(f"roadside: error: --numerics {wanted!r} is not a profile; accepted: {', '.join(PROFILES)}",
+                  file=sys.stderr)
+            return 2
+        if wanted != profile():  # the libraries read their switches at load: a fresh process
+            import os
+            import subprocess
+
+            env = {**os.environ, VARIABLE: wanted}
+            for k in PINNED_ENVIRONMENT if wanted == "native" else ():
+                env.pop(k, None)
+            return subprocess.run([sys.executable, "-m", "roadside", *rest], env=env).returncode
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)
     if handler is None:
         parser.print_help()
