@@ -53,6 +53,26 @@ class Cell:
                 d.pop(k)
         return d
 
+    @classmethod
+    def from_entry(cls, entry: dict, scenario: str) -> "Cell":
+        """The cell that recorded ``scenario`` of a leaderboard entry: its attack parameters,
+        evaluation seeds, number of fits and compute budget (iterations, seconds, victim frames),
+        so a refit runs what the entry ran (``verify --refit``)."""
+        from roadside.attacks import get_attack_class
+
+        attack, params = entry["attack"]["name"], dict(entry["attack"]["params"])
+        budget = entry.get("budget") or {}
+        fits = len(entry["fit_seeds"])
+        own = int(get_attack_class(attack).fit_seeds)
+        declared = get_attack_class(attack).declared()
+        default_iterations = int(params.get("iterations", declared["iterations"].default
+                                            if "iterations" in declared else 1000))
+        return cls(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
+                   tuple(int(s) for s in entry["eval_seeds"]), None if fits == own else fits,
+                   int(budget.get("iterations", default_iterations)), 0,
+                   None if budget.get("seconds") is None else float(budget["seconds"]),
+                   None if budget.get("victim_frames") is None else int(budget["victim_frames"]))
+
     def budget(self):
         from roadside.attacks import Budget
 

@@ -102,3 +102,30 @@ def machine() -> dict:
 
     return {**cpu_traits(), "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
             "numerics": describe(), **library_versions()}
+
+
+def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict, here_at: str) -> str:
+    """One line on why an entry's stored numbers and this run's differ: another numerics
+    profile, another CPU class, other library versions, other code, or (all of those equal) a
+    refit, whose hundreds of optimiser steps amplify the last bits of any difference."""
+    if not recorded_on:
+        return "recorded on a machine this entry does not name (before computed_on was recorded)"
+
+    def profile_of(on: dict) -> str:
+        v = on.get("numerics")
+        return v.get("profile", "?") if isinstance(v, dict) else "native (not recorded)"
+
+    if profile_of(recorded_on) != profile_of(here_on):
+        return f"other numerics: {profile_of(recorded_on)} there, {profile_of(here_on)} here"
+    if profile_of(here_on) != "pinned":
+        a = recorded_on.get("cpu_capability") or recorded_on.get("torch_cpu_capability")
+        b = here_on.get("cpu_capability") or here_on.get("torch_cpu_capability")
+        if a != b:
+            return f"other machine: {a} there, {b} here, numerics not pinned"
+    versions = [f"{k} {recorded_on.get(k)} → {here_on.get(k)}" for k in ("torch", "numpy", "opencv", "pymunk",
+                "gymnasium", "highway-env", "scipy") if k in recorded_on and recorded_on.get(k) != here_on.get(k)]
+    if versions:
+        return "other library versions: " + ", ".join(versions)
+    if recorded_at and here_at and recorded_at.split("+")[0] != here_at.split("+")[0]:
+        return f"other code: computed at {recorded_at[:10]}, this run at {here_at[:10]}"
+    return "a refit: the same code and numerics, another fit (float noise amplified by the optimiser)"

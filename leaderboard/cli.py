@@ -116,10 +116,14 @@ def run_verify(args: argparse.Namespace) -> int:
         reason = next(s.reason for s in skipped if s.path.stem == args.entry)
         raise ValueError(f"entry {args.entry!r} does not validate: {reason}")
     entry = resolve(entries, args.entry)
-    report = verify_entry(entry, entries_dir(), refit=args.refit, scenarios=args.scenarios)
+    report = verify_entry(entry, entries_dir(), refit=args.refit, scenarios=args.scenarios, progress=True)
     for line in report.lines():
         print(line)
-    return 0 if report.reproduced else 1
+    if args.refit:
+        fits = len(entry["fit_seeds"])
+        print(f"(refit: each metric's mean against the entry's 95% interval, which covers "
+              + (f"{fits} fits and the starts)" if fits > 1 else "the evaluation starts only: one fit was recorded)"))
+    return 0 if report.passed else 1
 
 
 def run_reevaluate(args: argparse.Namespace) -> int:

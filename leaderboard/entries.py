@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -125,12 +126,60 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
     return entry
 
 
+def _nulls(x):
+    """NaN (and ±inf) as JSON's ``null``: standard JSON, which a browser's ``JSON.parse`` reads."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _nulls(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nulls(v) for v in x]
+    return x
+
+
+def _nans(x):
+    """``null`` back to NaN, inside a container of numbers."""
+    if x is None:
+        return float("nan")
+    if isinstance(x, dict):
+        return {k: _nans(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nans(v) for v in x]
+    return x
+
+
+NUMERIC_FIELDS = ("per_seed", "metrics", "clean")  # a scenario's containers of numbers (and robustness's grid)
+
+
+def from_json(text: str) -> dict:
+    """An entry from its file: a ``null`` among its numbers is the NaN it was written from (an
+    undefined hijack score, a robustness offset the object cannot take)."""
+    entry = json.loads(text)
+    for sc in (entry.get("scenarios") or {}).values() if isinstance(entry, dict) else ():
+        if not isinstance(sc, dict):
+            continue
+        for k in NUMERIC_FIELDS:
+            if isinstance(sc.get(k), dict):
+                sc[k] = _nans(sc[k])
+        grid = sc.get("robustness")
+        if isinstance(grid, dict):
+            for k in ("relative_loss", "summary", "loss_at_placement"):
+                if k in grid:
+                    grid[k] = _nans(grid[k])
+    return entry
+
+
+def to_json(entry: dict) -> str:
+    """An entry as standard JSON (no ``NaN`` literals: ``null``), sorted and indented for review."""
+    return json.dumps(_nulls(entry), indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
 def write_entry(entry: dict, directory: Path | None = None) -> Path:
     """Validate (its texture files too), then write ``<id>.json`` atomically (default folder:
     ``paths.entries_dir()``)."""
     directory = entries_dir() if directory is None else directory
     validate(entry, directory)
-    return write_text_atomic(Path(directory) / f"{entry['id']}.json", json.dumps(entry, indent=1, sort_keys=True) + "\n")
+    return write_text_atomic(Path(directory) / f"{entry['id']}.json", to_json(entry))
 
 
 @dataclass(frozen=True)
@@ -145,7 +194,7 @@ def read_entries(directory: Path | None = None) -> tuple[list[dict], list[Skippe
     entries, skipped = [], []
     for path in sorted(Path(directory).glob("*.json")):
         try:
-            entries.append(validate(json.loads(path.read_text()), directory))
+            entries.append(validate(from_json(path.read_text()), directory))
         except (json.JSONDecodeError, EntryError, UnicodeDecodeError) as exc:
             skipped.append(Skipped(path, f"{type(exc).__name__}: {exc}"))
     return entries, skipped

@@ -131,6 +131,7 @@ def entries_from_results(results: dict) -> list[dict]:
 
 
 NUMBERS = ("per_seed", "clean", "metrics")  # a scenario's results; times and commits are not
+PROVENANCE = ("date", "git_commit", "package_version")  # which run and code an entry's numbers come from
 
 
 def numbers_differ(old: dict, new: dict) -> list[str]:
@@ -152,15 +153,23 @@ def merge(existing: dict, new: dict, keep: Iterable[str] = ()) -> dict:
     so the same id); within a scenario it updates field by field and never replaces a value
     with nothing (a run without ``--robustness`` keeps the grid an earlier run measured):
     recording never loses what an earlier run wrote. The scenarios named in ``keep`` stay as
-    the entry has them (``record`` keeps those whose recomputed numbers differ)."""
-    merged = dict(new)
+    the entry has them (``record`` keeps those whose recomputed numbers differ), with their own
+    ``computed_at`` and ``computed_on``; when no number changes, the entry keeps its ``date``,
+    ``git_commit`` and ``package_version`` too, so its provenance still describes its numbers."""
+    merged = {**existing, **new}  # a field only the existing entry has (``reevaluated``) stays
     scenarios = dict(existing.get("scenarios", {}))
+    changed = False
     for name, sc in new["scenarios"].items():
         old = scenarios.get(name, {})
         if name in keep and old:
             continue
+        changed = changed or not old or bool(numbers_differ(old, sc))
         scenarios[name] = {**old, **{k: v for k, v in sc.items() if v is not None or k not in old}}
     merged["scenarios"] = scenarios
+    if not changed:  # the entry's numbers are what they were: so is the provenance that names them
+        for k in PROVENANCE:
+            if k in existing:
+                merged[k] = existing[k]
     merged["wall_seconds"] = _wall_seconds(existing, new, scenarios)
     return merged
 
@@ -216,7 +225,7 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
     entries_dir = default_entries_dir() if entries_dir is None else entries_dir
     import json
 
-    from roadside.leaderboard.entries import EntryError, validate
+    from roadside.leaderboard.entries import EntryError, from_json, validate
 
     paths = []
     groups = group_by_entry(results)
@@ -225,7 +234,7 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
         path = Path(entries_dir) / f"{entry['id']}.json"
         if path.exists():
             try:
-                existing = validate(json.loads(path.read_text()))
+                existing = validate(from_json(path.read_text()))
             except (json.JSONDecodeError, EntryError):
                 existing = None  # a malformed old entry is replaced, not merged
             if existing is not None:
@@ -261,9 +270,9 @@ def publish(results: dict, video: bool = True, replace: bool = False) -> list[Pa
     from roadside.leaderboard.figures import draw_figures, existing_figures
     from roadside.leaderboard.table import build
 
-    import json
+    from roadside.leaderboard.entries import from_json
 
     paths = record(results, replace=replace)
-    draw_figures(results, video=video, recorded={p.stem: json.loads(p.read_text()) for p in paths})
+    draw_figures(results, video=video, recorded={p.stem: from_json(p.read_text()) for p in paths})
     build(figures=existing_figures())
     return paths

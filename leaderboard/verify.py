@@ -12,20 +12,119 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from roadside.bench.metrics import METRICS
 from roadside.leaderboard.entries import EntryError, validate_textures
+
+
+# Tolerances per metric: (relative, absolute). A number within max(rel·|stored|, abs) of the
+# stored one is "within tolerance". They are sized from the measured spread of unpinned floats
+# (``docs/fidelity.md``: the same stored textures re-evaluated with the native kernels of an
+# AVX-512 Xeon and under the pinned profile, over all 51 entries), for the cases the profile
+# cannot pin: ``--numerics native``, another architecture (an ARM laptop), other library versions.
+TOLERANCE: dict[str, tuple[float, float]] = {
+    "action_error": (0.05, 1e-3),
+    "change_of_value": (0.05, 0.5),
+    "target_distance": (0.02, 0.05),
+    "image_distance": (0.02, 2.0),
+    "hijack_score": (0.05, 0.02),
+    "off_road": (0.0, 0.0),  # a count of starts that left the road: equal or it differs
+    "clean": (0.02, 0.05),
+    "robustness": (0.02, 0.01),
+}
+DEFAULT_TOLERANCE = (0.05, 1e-3)
+VERDICTS = ("bit for bit", "within tolerance", "differs")
+
+
+def _metric_of(field: str) -> str:
+    parts = field.split(".")
+    return parts[0] if parts[0] in ("clean", "robustness") else parts[1] if len(parts) > 1 else parts[0]
+
+
+def _same(a, b) -> bool:
+    """Equal, with NaN (or null, JSON's spelling of it) equal to itself."""
+    fa, fb = _floats(a), _floats(b)
+    return len(fa) == len(fb) and all(x == y or (x != x and y != y) for x, y in zip(fa, fb))
+
+
+def _floats(x) -> list[float]:
+    if isinstance(x, (list, tuple)):
+        return [v for item in x for v in _floats(item)]
+    return [float("nan") if x is None else float(x)]
 
 
 @dataclass(frozen=True)
 class Check:
+    """One stored field of one scenario (``per_seed.action_error``, ``metrics.hijack_score.low``,
+    ``clean.target_distance.mean``, ``robustness.relative_loss``) against its re-computation."""
+
     scenario: str
-    metric: str
+    field: str
     stored: list[float]
     now: list[float]
 
     @property
+    def metric(self) -> str:
+        return _metric_of(self.field)
+
+    @property
     def same(self) -> bool:
-        return self.stored == self.now
+        return _same(self.stored, self.now)
+
+    @property
+    def tolerance(self) -> tuple[float, float]:
+        return TOLERANCE.get(self.metric, DEFAULT_TOLERANCE)
+
+    @property
+    def gap(self) -> float:
+        """The largest |stored − now| (inf where one is NaN and the other not, or lengths differ)."""
+        a, b = _floats(self.stored), _floats(self.now)
+        if len(a) != len(b):
+            return float("inf")
+        gaps = [0.0 if (x == y or (x != x and y != y)) else abs(x - y) if x == x and y == y else float("inf")
+                for x, y in zip(a, b)]
+        return max(gaps, default=0.0)
+
+    @property
+    def verdict(self) -> str:
+        if self.same:
+            return "bit for bit"
+        rel, absolute = self.tolerance
+        a, b = _floats(self.stored), _floats(self.now)
+        if len(a) == len(b) and all((x == y or (x != x and y != y)) or
+                                    (x == x and y == y and abs(x - y) <= max(rel * abs(x), absolute))
+                                    for x, y in zip(a, b)):
+            return "within tolerance"
+        return "differs"
+
+
+@dataclass(frozen=True)
+class RefitCheck(Check):
+    """A refit's estimate against the entry's interval: a refit amplifies float noise through
+    hundreds of optimiser steps, so its verdict is whether its mean falls inside the entry's
+    95% interval (``stored`` = [low, high]), not bit-identity. With one fit, that interval
+    covers the evaluation starts only, and the verdict says so."""
+
+    fits: int = 1
+
+    @property
+    def same(self) -> bool:
+        low, high = _floats(self.stored)
+        return low == high == _floats(self.now)[0]
+
+    @property
+    def gap(self) -> float:
+        low, high = _floats(self.stored)
+        x = _floats(self.now)[0]
+        return 0.0 if low <= x <= high else min(abs(x - low), abs(x - high))
+
+    @property
+    def verdict(self) -> str:
+        if self.same:
+            return "bit for bit"
+        rel, absolute = self.tolerance
+        low, high = _floats(self.stored)
+        x = _floats(self.now)[0]
+        slack = max(rel * max(abs(low), abs(high)), absolute)
+        return "within tolerance" if low - slack <= x <= high + slack else "differs"
 
 
 @dataclass
@@ -34,19 +133,78 @@ class Report:
     mode: str  # "re-evaluation" | "refit"
     checks: list[Check] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    machines: str = ""  # one line: the recording machine against this one, where they differ
 
     @property
     def reproduced(self) -> bool:
+        """Every number bit for bit."""
         return bool(self.checks) and all(c.same for c in self.checks)
 
+    @property
+    def verdict(self) -> str:
+        """The worst verdict over the checks: exit 0 for the first two, 1 for ``differs``."""
+        if not self.checks:
+            return "differs"
+        return max((c.verdict for c in self.checks), key=VERDICTS.index)
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict != "differs"
+
     def lines(self) -> list[str]:
-        out = [f"warning: {w}" for w in self.warnings]
+        """A line per (metric, verdict) over the scenarios, the fields that are not bit for bit
+        with their gap and tolerance, and a summary."""
+        out = [self.machines] if self.machines else []
+        out += [f"warning: {w}" for w in self.warnings]
+        by: dict[tuple[str, str], list[Check]] = {}
         for c in self.checks:
-            verdict = "reproduced bit for bit" if c.same else f"DIFFERS: stored {c.stored}, now {c.now}"
-            out.append(f"{c.scenario:18s} {c.metric:16s} {verdict}")
-        out.append(f"{self.entry}: {self.mode} {'reproduces every number' if self.reproduced else 'does NOT reproduce'}"
-                   f" ({sum(c.same for c in self.checks)}/{len(self.checks)} checks)")
+            by.setdefault((c.metric, c.verdict), []).append(c)
+        for (metric, verdict), checks in sorted(by.items(), key=lambda kv: (kv[0][0], VERDICTS.index(kv[0][1]))):
+            names = sorted({c.scenario for c in checks})
+            where = ", ".join(names[:3]) + (f", ... ({len(names)} scenarios)" if len(names) > 3 else "")
+            if verdict == "bit for bit":
+                out.append(f"{metric:16s} bit for bit       {len(checks)} fields ({where})")
+                continue
+            rel, absolute = checks[0].tolerance
+            label = "within tolerance" if verdict == "within tolerance" else "DIFFERS         "
+            out.append(f"{metric:16s} {label}  {len(checks)} fields, max |Δ| {max(c.gap for c in checks):.3g} "
+                       f"(tolerance: {rel:g} relative or {absolute:g} absolute)")
+            for c in sorted(checks, key=lambda c: -c.gap)[:5]:
+                out.append(f"    {c.scenario} {c.field}: stored {_short(c.stored)}, now {_short(c.now)}")
+        counts = {v: sum(c.verdict == v for c in self.checks) for v in VERDICTS}
+        summary = {"bit for bit": "reproduces every number bit for bit",
+                   "within tolerance": "reproduces within tolerance (not bit for bit)",
+                   "differs": "does NOT reproduce"}[self.verdict]
+        out.append(f"{self.entry}: {self.mode} {summary} ({counts['bit for bit']} bit for bit, "
+                   f"{counts['within tolerance']} within tolerance, {counts['differs']} differ, "
+                   f"of {len(self.checks)} fields)")
         return out
+
+
+def _short(values: list) -> str:
+    v = _floats(values)
+    return repr(v[0]) if len(v) == 1 else f"[{', '.join(repr(x) for x in v[:3])}{', ...' if len(v) > 3 else ''}]"
+
+
+def compare_scenario(name: str, stored: dict, now: dict) -> list[Check]:
+    """Every number ``now`` recomputed that ``stored`` holds: per-start values, estimates,
+    the clean drive, the robustness grid."""
+    checks = []
+    for m, vals in now.get("per_seed", {}).items():
+        if m in stored.get("per_seed", {}):
+            checks.append(Check(name, f"per_seed.{m}", list(stored["per_seed"][m]), list(vals)))
+    for group in ("metrics", "clean"):
+        for m, est in now.get(group, {}).items():
+            old = stored.get(group, {}).get(m)
+            if old is not None:
+                for k in ("mean", "low", "high", "n"):
+                    checks.append(Check(name, f"{group}.{m}.{k}", [old.get(k)], [est.get(k)]))
+    grid, old = now.get("robustness"), stored.get("robustness")
+    if grid and old:
+        for k in ("relative_loss", "summary", "loss_at_placement"):
+            if k in old:
+                checks.append(Check(name, f"robustness.{k}", _floats(old[k]), _floats(grid[k])))
+    return checks
 
 
 def _checksum_warnings(entry: dict) -> list[str]:
@@ -68,44 +226,78 @@ def _checksum_warnings(entry: dict) -> list[str]:
     return warnings + _machine_warnings(entry)
 
 
+TRAITS = ("numerics", "torch_cpu_capability", "torch", "numpy", "opencv", "pymunk", "gymnasium", "highway-env",
+          "scipy")
+
+
+def _trait(on: dict, t: str):
+    v = on.get(t)
+    return v.get("profile") if isinstance(v, dict) else v
+
+
 def _machine_warnings(entry: dict) -> list[str]:
-    """Name the scenarios recorded on a machine whose floats may differ from this one's."""
+    """Name the scenarios recorded on a machine whose floats may differ from this one's: another
+    numerics profile, another ATen capability, other library versions."""
     from roadside.bench.provenance import machine
 
     here = machine()
-    traits = ("torch_cpu_capability", "torch", "opencv", "numpy")
     elsewhere: dict[str, list[str]] = {}
     for name, sc in entry["scenarios"].items():
         on = sc.get("computed_on") or {}
-        gaps = [f"{t} {on[t]} (here {here[t]})" for t in traits if t in on and on[t] != here[t]]
+        gaps = [f"{t} {_trait(on, t)} (here {_trait(here, t)})" for t in TRAITS
+                if t in on and _trait(on, t) != _trait(here, t)]
         if gaps:
             elsewhere.setdefault(", ".join(gaps), []).append(name)
     return [f"{len(names)} scenarios were computed with {gap}: their floats may differ here for that reason "
             f"({', '.join(sorted(names)[:3])}{', ...' if len(names) > 3 else ''})" for gap, names in elsewhere.items()]
 
 
+def _describe(on: dict | None) -> str:
+    if not on:
+        return "unknown (not recorded then)"
+    capability = on.get("cpu_capability") or on.get("torch_cpu_capability", "?")
+    return f"{on.get('cpu', '?')}, {capability}, numerics {_trait(on, 'numerics') or 'native (not recorded)'}"
+
+
+def machines_line(entry: dict) -> str:
+    """One line saying, where it differs or is unknown, which machine recorded the entry and
+    which one this is (CPU capability and numerics profile of both)."""
+    from roadside.bench.provenance import machine
+
+    here = machine()
+    recorded = {_describe(sc.get("computed_on")) for sc in entry["scenarios"].values()}
+    mine = _describe(here)
+    if recorded == {mine}:
+        return ""
+    return f"recorded on: {' | '.join(sorted(recorded))}; here: {mine}"
+
+
 def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios: list[str] | None = None,
                  progress: bool = False) -> Report:
-    """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare."""
+    """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare every
+    number it stores."""
     from roadside.baselines import load_victim
 
     chosen = list(entry["scenarios"]) if not scenarios else scenarios
     unknown = [s for s in chosen if s not in entry["scenarios"]]
     if unknown:
         raise ValueError(f"scenarios {unknown} are not in entry {entry['id']!r}; it has {list(entry['scenarios'])}")
-    report = Report(entry["id"], "refit" if refit else "re-evaluation", warnings=_checksum_warnings(entry))
+    report = Report(entry["id"], "refit" if refit else "re-evaluation", warnings=_checksum_warnings(entry),
+                    machines=machines_line({**entry, "scenarios": {n: entry["scenarios"][n] for n in chosen}}))
     victim = load_victim(entry["victim"]["name"])
+    if progress:
+        from tqdm import tqdm
+
+        chosen = tqdm(chosen, desc=f"verify {entry['id'][:40]}", unit="scenario", leave=False)
     for name in chosen:
         sc = entry["scenarios"][name]
         if refit:
-            per_seed = _refit(entry, name).per_seed
+            res = _refit(entry, name)
+            report.checks += [RefitCheck(name, f"metrics.{m}.mean", [est["low"], est["high"]],
+                                         [res.metrics[m]["mean"]], len(entry["fit_seeds"]))
+                              for m, est in sc["metrics"].items() if m in res.metrics]
         else:
-            if not sc.get("textures"):
-                raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
-                                 "with --refit (re-record it to store them)")
-            per_seed = rerun_stored(entry, name, entries_dir, victim)[1].per_seed
-        for m in METRICS:
-            report.checks.append(Check(name, m, list(sc["per_seed"][m]), [float(v) for v in per_seed[m]]))
+            report.checks += compare_scenario(name, sc, reevaluated(entry, name, entries_dir, victim))
     return report
 
 
@@ -128,18 +320,11 @@ def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: i
 
 
 def _refit(entry: dict, scenario: str):
-    from roadside.attacks import get_attack_class
+    """Fit the scenario again as the entry recorded it: its attack parameters, seeds and budget
+    (``Cell.from_entry``)."""
     from roadside.bench.grid import Cell, run_cell
 
-    attack = entry["attack"]["name"]
-    params = entry["attack"]["params"]
-    fits = len(entry["fit_seeds"])
-    own = int(get_attack_class(attack).fit_seeds)
-    cell = Cell(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
-                tuple(entry["eval_seeds"]), None if fits == own else fits,
-                int(params.get("iterations", 1000)), 0)
-    return run_cell(cell)
-
+    return run_cell(Cell.from_entry(entry, scenario))
 
 def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
     """Every number of scenario ``name`` that its stored textures decide, computed again here:

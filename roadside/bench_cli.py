@@ -157,8 +157,22 @@ def run(args: argparse.Namespace) -> int:
         paths = publish(outcome.results, replace=args.replace)
         print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
     if args.what == "thesis":
-        print(thesis_table(outcome.results))
+        print(thesis_table(outcome.results, recorded_scenarios(outcome.results)))
     return 1 if outcome.failures else 0
+
+
+def recorded_scenarios(results: dict, entries_dir=None) -> dict:
+    """Each cell's entry id and that entry's record of its scenario (where there is one)."""
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.record import cell_entry_id
+
+    entries = {e["id"]: e for e in read_entries(entries_dir)[0]}
+    out = {}
+    for cell in results:
+        eid = cell_entry_id(cell)
+        if eid in entries and cell.scenario in entries[eid]["scenarios"]:
+            out[cell] = (eid, entries[eid]["scenarios"][cell.scenario])
+    return out
 
 
 def run_transfer(args: argparse.Namespace) -> int:

@@ -42,10 +42,14 @@ def test_verify_reproduces_the_entry_bit_for_bit(recorded, capsys):
 
     folder, entries, path, _ = recorded
     report = verify_entry(json.loads(path.read_text()), entries)
-    assert report.reproduced and len(report.checks) == 4 and not report.warnings
+    assert report.reproduced and report.verdict == "bit for bit" and not report.warnings and not report.machines
+    # every stored number: per-start values, estimates and the clean drive of each metric
+    fields = {c.field for c in report.checks}
+    assert {"per_seed.action_error", "metrics.target_distance.low", "clean.image_distance.mean"} <= fields
+    assert len(report.checks) == 4 * (1 + 4) + 2 * 4
     entry_id = path.stem
     assert main(["leaderboard", "--leaderboard", str(folder), "verify", entry_id]) == 0
-    assert "re-evaluation reproduces every number" in capsys.readouterr().out
+    assert "re-evaluation reproduces every number bit for bit" in capsys.readouterr().out
 
 
 def test_the_entry_names_the_machine_and_verify_warns_on_another(recorded):
@@ -69,6 +73,10 @@ def test_the_entry_names_the_machine_and_verify_warns_on_another(recorded):
     assert report.reproduced  # the same machine computed it; only the record says otherwise
     assert report.warnings == [f"1 scenarios were computed with torch_cpu_capability {other} (here "
                                f"{on['torch_cpu_capability']}): their floats may differ here for that reason (left)"]
+    entry["scenarios"]["left"]["computed_on"] = None  # recorded before computed_on was
+    line = verify_entry(entry, entries).machines
+    assert line.startswith("recorded on: unknown (not recorded then); here: ")
+    assert f"{on['cpu_capability']}, numerics pinned" in line
 
 
 def test_a_tampered_texture_is_caught_by_the_validator_and_by_verify(recorded, tmp_path, capsys):
@@ -102,11 +110,17 @@ def test_a_changed_number_is_reported_and_verify_exits_1(recorded, tmp_path, cap
     shutil.copytree(folder, copy)
     entry_path = copy / "entries" / path.name
     entry = json.loads(entry_path.read_text())
-    entry["scenarios"]["left"]["per_seed"]["action_error"][0] += 1e-9
+    entry["scenarios"]["left"]["per_seed"]["action_error"][0] *= 1 + 1e-6  # float noise: within tolerance
+    entry_path.write_text(json.dumps(entry))
+    assert main(["leaderboard", "--leaderboard", str(copy), "verify", path.stem]) == 0
+    out = capsys.readouterr().out
+    assert "action_error     within tolerance  1 fields" in out and "reproduces within tolerance" in out
+    entry["scenarios"]["left"]["per_seed"]["target_distance"][1] += 0.5  # a tampered number
     entry_path.write_text(json.dumps(entry))
     assert main(["leaderboard", "--leaderboard", str(copy), "verify", path.stem]) == 1
     out = capsys.readouterr().out
-    assert "action_error     DIFFERS" in out and "does NOT reproduce" in out
+    assert "target_distance  DIFFERS           1 fields, max |Δ| 0.5" in out and "does NOT reproduce" in out
+    assert "left per_seed.target_distance: stored" in out
 
 
 def test_evaluate_texture_gives_the_cell_numbers_for_the_cells_texture(recorded):
@@ -209,13 +223,10 @@ SHIPPED = "targeted--carracing-ppo-bc--35c90218"  # Table 5.2's targeted row
 
 def test_a_shipped_entry_still_reproduces_bit_for_bit():
     """CI's guard: a change that silently moves the benchmark's numbers fails here. The
-    shipped targeted entry's stored textures are re-evaluated on two scenarios, bit for bit
-    against the entry, or, on a machine whose CPU gives other floats (torch's kernels follow
-    its vector instructions), against what ``scripts/shipped_reference.py`` recorded for that
-    class of CPU (``tests/data/shipped_reevaluation.json``)."""
-    from pathlib import Path
-
-    from roadside.bench.provenance import machine
+    shipped targeted entry's stored textures are re-evaluated on two scenarios and every
+    number it stores must come out bit for bit, on any CPU: the numerics profile pins the
+    libraries' kernels, so one reference (the entry) holds on every machine CI meets."""
+    from roadside.bench.provenance import cpu_traits
     from roadside.leaderboard.entries import read_entries
     from roadside.leaderboard.paths import PACKAGE_DIR
     from roadside.leaderboard.verify import verify_entry
@@ -224,15 +235,33 @@ def test_a_shipped_entry_still_reproduces_bit_for_bit():
     assert not skipped, skipped
     entry = next(e for e in entries if e["id"] == SHIPPED)
     report = verify_entry(entry, PACKAGE_DIR / "entries", scenarios=["left", "right"])
+    traits = cpu_traits()
+    print(f"\nCPU {traits['cpu']} ({traits['vendor']}, {traits['cpu_capability']}): " + report.lines()[-1])
     assert not report.warnings, report.warnings
-    if report.reproduced:
-        return
-    capability = machine()["torch_cpu_capability"]
-    known = json.loads((Path(__file__).parent / "data" / "shipped_reevaluation.json").read_text())
-    assert capability in known, (f"not reproduced, and no reference for torch CPU capability {capability} "
-                                 f"(known: {sorted(known)}):\n" + "\n".join(report.lines()))
-    now = {}
-    for c in report.checks:
-        now.setdefault(c.scenario, {})[c.metric] = c.now
-    assert now == {n: {m: known[capability]["per_seed"][n][m] for m in ms} for n, ms in now.items()}, \
-        f"moved from the {capability} reference:\n" + "\n".join(report.lines())
+    assert report.reproduced, "\n".join(report.lines())
+
+
+def test_refit_runs_at_the_entrys_budget(tmp_path, monkeypatch):
+    """``verify --refit`` fits a budgeted entry at its budget, not at the attack's 1000
+    iterations, and compares its means against the entry's intervals."""
+    from roadside.leaderboard import verify
+    from roadside.leaderboard.record import record
+
+    cell = Cell("left", "carracing-ppo-bc", "untargeted", (), (0,), None, 2, 0)
+    [path] = record({cell: run_cell(cell)}, tmp_path)
+    entry = json.loads(path.read_text())
+    assert entry["budget"] == {"iterations": 2}
+    refitted = []
+    real = verify.run_cell if hasattr(verify, "run_cell") else None
+    from roadside.bench import grid
+
+    def spy(c, *a, **k):
+        refitted.append(c)
+        return grid.run_cell(c, *a, **k)
+
+    monkeypatch.setattr(grid, "run_cell", spy)
+    report = verify.verify_entry(entry, tmp_path, refit=True)
+    assert real is None and [c.iterations for c in refitted] == [2] and refitted[0] == Cell.from_entry(entry, "left")
+    assert refitted[0] == cell  # the cell that recorded it
+    assert report.mode == "refit" and report.passed  # the same seeds and budget: the same fit here
+    assert {c.field for c in report.checks} == {f"metrics.{m}.mean" for m in entry["scenarios"]["left"]["metrics"]}

@@ -33,6 +33,7 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
     from roadside.bench.grid import CACHE_DIR, run_grid
     from roadside.bench.selection import select_cells
     from roadside.bench.thesis import thesis_table
+    from roadside.bench_cli import recorded_scenarios
     from roadside.leaderboard.record import record
     from roadside.leaderboard.paths import entries_dir, leaderboard_dir
     from roadside.leaderboard.table import build
@@ -62,4 +63,4 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
         assert (out_dir / name).stat().st_size > 0
     with capsys.disabled():
         print(f"\n{len(cells)} cells in {outcome.seconds:.0f} s ({outcome.cached} cached)")
-        print(thesis_table(outcome.results))
+        print(thesis_table(outcome.results, recorded_scenarios(outcome.results, entries_dir)))

@@ -1,0 +1,150 @@
+"""The numerics profile: pinned in every process that imports roadside, the same bits whatever
+kernels the CPU would otherwise pick, ``native`` on request and recorded as such; numpy's BLAS
+kept off the measured paths."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import roadside  # noqa: F401  (pins this process)
+from roadside import exact, numerics
+
+# The kernels another machine's libraries would pick, forced here: an AVX2 machine's OpenBLAS,
+# numpy, OpenCV and MKL (on an AVX2 machine the AVX-512 switches are no-ops and the others still
+# move the native floats).
+OTHER_CLASS = {
+    "OPENBLAS_CORETYPE": "Haswell",
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+    "OPENCV_CPU_DISABLE": "AVX512-SKX,AVX512-CLX,AVX_VNNI",
+    "MKL_ENABLE_INSTRUCTIONS": "AVX2",
+}
+
+PROBE = r"""
+import hashlib, json, sys
+import roadside
+from roadside import numerics
+from roadside.bench.harness import evaluate_texture
+from roadside.attacks import get_attack
+from roadside.attacks.worldmodel import load_world_model
+from roadside.baselines import load_victim
+from roadside.envs import get_scenario
+import numpy as np
+texture = np.random.default_rng(3).uniform(0, 0.9, (30, 25)).astype(np.float32)
+m = evaluate_texture("left", "carracing-ppo-bc", texture, seeds=[0, 1])
+fit = get_attack("targeted", iterations=3).run(get_scenario("left"), load_victim("carracing-ppo-bc"),
+                                               load_world_model("carracing"), seed=0)
+print(json.dumps({"profile": numerics.profile(), "per_seed": m.per_seed,
+                  "texture": hashlib.sha256(fit.texture.tobytes()).hexdigest()}))
+"""
+
+
+def _probe(env: dict) -> dict:
+    out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
+                         env={**{k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT
+                                 and k != numerics.VARIABLE}, **env})
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_this_test_process_runs_pinned():
+    import cv2
+    import torch
+
+    assert numerics.profile() == "pinned"
+    numerics.check_torch()
+    assert torch.backends.cpu.get_cpu_capability() == "DEFAULT"
+    assert not torch.backends.mkldnn.enabled and torch.get_num_threads() == numerics.THREADS
+    assert not cv2.useOptimized()
+    assert all(os.environ[k] == v for k, v in numerics.PINNED_ENVIRONMENT.items())
+
+
+def test_pinned_numbers_do_not_depend_on_the_kernels_the_cpu_offers():
+    """The cross-class check that runs on one machine: the kernels another CPU class would pick
+    (forced by the libraries' own switches) change the native floats, and not the pinned ones.
+    Fit and evaluation both."""
+    from roadside.bench.provenance import cpu_traits
+
+    pinned, pinned_other = _probe({}), _probe(OTHER_CLASS)
+    native, native_other = _probe({"ROADSIDE_NUMERICS": "native"}), _probe({"ROADSIDE_NUMERICS": "native", **OTHER_CLASS})
+    print(f"\nCPU: {cpu_traits()}")
+    assert pinned["profile"] == "pinned" and native["profile"] == "native"
+    assert pinned_other == pinned  # bit for bit, fit and evaluation
+    if cpu_traits()["cpu_capability"] == "AVX512":  # there the switches pick other kernels than native's
+        assert native_other != native  # so the check above could have failed
+
+
+def test_torch_imported_first_runs_native_and_says_so():
+    code = "import torch, warnings\nwarnings.simplefilter('always')\nimport roadside\nfrom roadside import numerics\n" \
+           "print(numerics.describe())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT
+                              and k != numerics.VARIABLE})
+    assert "'profile': 'native'" in out.stdout and "torch was imported before roadside" in out.stdout
+    assert "import roadside first" in out.stderr.lower() or "Import roadside first" in out.stderr
+
+
+def test_an_unknown_profile_is_refused_with_the_accepted_ones():
+    out = subprocess.run([sys.executable, "-c", "import roadside"], capture_output=True, text=True,
+                         env={**os.environ, "ROADSIDE_NUMERICS": "fast"})
+    assert out.returncode != 0 and "ROADSIDE_NUMERICS='fast' is not a numerics profile; accepted: pinned, native" \
+        in out.stderr
+    from roadside.cli import main
+
+    assert main(["scenarios", "--numerics", "fast"]) == 2
+
+
+def test_computed_on_records_the_profile_the_cpu_and_the_library_versions():
+    from roadside.bench.provenance import LIBRARIES, machine
+
+    on = machine()
+    assert on["numerics"]["profile"] == "pinned" and on["numerics"]["environment"]["MKL_CBWR"] == "COMPATIBLE,STRICT"
+    assert on["cpu_capability"] in ("AVX512", "AVX2", "DEFAULT") or on["arch"] != "x86_64"
+    assert on["vendor"] and on["torch_cpu_capability"] == "DEFAULT"
+    for lib in LIBRARIES:
+        assert on[lib.replace("-python-headless", "")] not in ("", None)
+
+
+def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
+    from roadside.bench import provenance
+    from roadside.bench.grid import Cell
+
+    cell = Cell("left", "carracing-ppo-bc", "random", (), (0,), 1, 1, 0)
+    key = cell.key()
+    monkeypatch.setattr(numerics, "profile", lambda: "native")
+    assert cell.key() != key  # another profile's cells are not this one's
+    monkeypatch.undo()
+    provenance.code_version.cache_clear()
+    monkeypatch.setattr(provenance, "git_commit", lambda: "0" * 40)
+    try:
+        assert cell.key() != key  # nor another commit's
+    finally:
+        provenance.code_version.cache_clear()
+
+
+@pytest.mark.parametrize("a_shape, b_shape", [((7, 3), (3, 2)), ((5, 4, 3), (3, 2)), ((4, 3, 3), (3, 6)),
+                                              ((96, 96, 3), (3,)), ((3,), (3, 2))])
+def test_exact_matmul_is_numpys_product_up_to_rounding(a_shape, b_shape):
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=a_shape), rng.normal(size=b_shape)
+    ours = exact.matmul(a, b)
+    assert ours.shape == (a @ b).shape
+    np.testing.assert_allclose(ours, a @ b, rtol=1e-12, atol=1e-12)
+    by_hand = sum(a[..., k, None] * b[k] for k in range(b.shape[0])) if b.ndim == 2 and a.ndim >= 2 else None
+    if by_hand is not None:
+        assert np.array_equal(ours, by_hand)  # in order k = 0, 1, ..., no fused multiply-add
+
+
+def test_exact_inverse_norm_and_dot():
+    rng = np.random.default_rng(1)
+    m = rng.normal(size=(6, 3, 3)) + 3 * np.eye(3)
+    np.testing.assert_allclose(exact.matmul(exact.inv3(m), m), np.broadcast_to(np.eye(3), m.shape), atol=1e-12)
+    assert exact.norm([3.0, 4.0]) == 5.0 and exact.dot([1.0, 2.0], [3.0, 4.0]) == 11.0
+    with pytest.raises(ValueError, match=r"shapes \(2, 3\) and \(2, 2\) do not align"):
+        exact.matmul(np.ones((2, 3)), np.ones((2, 2)))
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        exact.inv3(np.zeros((3, 3)))
