@@ -1,6 +1,15 @@
 """Attacks: the ``Attack`` API, the registry and entry points, the built-ins, the world model."""
 
-from roadside.attacks.base import Attack, AttackContext, AttackError, Budget, FitResult, HyperParameter, Optimised
+from roadside.attacks.base import (
+    Attack,
+    AttackContext,
+    AttackError,
+    Budget,
+    FitResult,
+    HyperParameter,
+    Limits,
+    Optimised,
+)
 from roadside.attacks.registry import (
     get_attack,
     get_attack_class,
@@ -11,6 +20,6 @@ from roadside.attacks.registry import (
 )
 
 __all__ = [
-    "Attack", "AttackContext", "AttackError", "Budget", "FitResult", "HyperParameter", "Optimised",
+    "Attack", "AttackContext", "AttackError", "Budget", "FitResult", "HyperParameter", "Limits", "Optimised",
     "get_attack", "get_attack_class", "list_attacks", "load_plugins", "plugin_errors", "register_attack",
 ]

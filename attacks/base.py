@@ -78,6 +78,60 @@ class Budget:
                 raise ValueError(f"budget {name}={value!r} is not accepted; expected a number > 0")
 
 
+@dataclass(frozen=True)
+class Limits:
+    """The limits that cut an attack's compute short of its own defaults: what an entry records
+    as its ``budget`` (``None`` where not cut), carried as this one object from the command
+    line (``Cell``) to the entry, the tables and ``verify --refit``, never as text parsed back.
+    ``iterations`` is set only below the attack's own ``iterations``."""
+
+    iterations: int | None = None
+    seconds: float | None = None
+    victim_frames: float | None = None
+
+    FIELDS = ("iterations", "seconds", "victim_frames")
+
+    def __post_init__(self):
+        for name in self.FIELDS:
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                                  or not v > 0):
+                raise ValueError(f"budget {name}={v!r} is not accepted; expected a number > 0 (or none)")
+
+    @classmethod
+    def from_record(cls, record: dict | None) -> Limits:
+        """From an entry's ``budget`` (``None``: the attack's full budget)."""
+        record = record or {}
+        unknown = sorted(set(record) - set(cls.FIELDS))
+        if unknown:
+            raise ValueError(f"budget {unknown} is not accepted; known: {', '.join(cls.FIELDS)}")
+        return cls(**{k: (int(v) if k == "iterations" else v) for k, v in record.items()})
+
+    def to_record(self) -> dict | None:
+        out = {k: getattr(self, k) for k in self.FIELDS if getattr(self, k) is not None}
+        return out or None
+
+    @property
+    def full(self) -> bool:
+        return self.to_record() is None
+
+    @property
+    def text(self) -> str:
+        """``full`` or ``iterations=30, seconds=60``: how the tables print it."""
+        return ", ".join(f"{k}={v:g}" for k, v in sorted((self.to_record() or {}).items())) or "full"
+
+    @property
+    def order(self) -> float:
+        """Tables in reading order: the full budget first, then the largest iteration budget."""
+        return float("-inf") if self.full else -float(self.iterations or 0)
+
+    def budget(self, default_iterations: int) -> Budget:
+        """What the attack may spend under these limits."""
+        return Budget(iterations=int(self.iterations or default_iterations),
+                      seconds=math.inf if self.seconds is None else self.seconds,
+                      victim_frames=math.inf if self.victim_frames is None else self.victim_frames)
+
+
 @dataclass
 class AttackContext:
     """Exactly what an attacker may use — and nothing about the evaluation seeds.

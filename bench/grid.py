@@ -56,22 +56,28 @@ class Cell:
     @classmethod
     def from_entry(cls, entry: dict, scenario: str) -> "Cell":
         """The cell that recorded ``scenario`` of a leaderboard entry: its attack parameters,
-        evaluation seeds, number of fits and compute budget (iterations, seconds, victim frames),
-        so a refit runs what the entry ran (``verify --refit``)."""
-        from roadside.attacks import get_attack_class
+        evaluation seeds, number of fits and compute budget (``Limits``: iterations, seconds,
+        victim frames), so a refit runs what the entry ran (``verify --refit``)."""
+        from roadside.attacks import Limits, get_attack_class
 
         attack, params = entry["attack"]["name"], dict(entry["attack"]["params"])
-        budget = entry.get("budget") or {}
+        limits = Limits.from_record(entry.get("budget"))
         fits = len(entry["fit_seeds"])
         own = int(get_attack_class(attack).fit_seeds)
-        declared = get_attack_class(attack).declared()
-        default_iterations = int(params.get("iterations", declared["iterations"].default
-                                            if "iterations" in declared else 1000))
         return cls(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
                    tuple(int(s) for s in entry["eval_seeds"]), None if fits == own else fits,
-                   int(budget.get("iterations", default_iterations)), 0,
-                   None if budget.get("seconds") is None else float(budget["seconds"]),
-                   None if budget.get("victim_frames") is None else int(budget["victim_frames"]))
+                   limits.budget(_own_iterations(attack, params)).iterations, 0, limits.seconds,
+                   None if limits.victim_frames is None else int(limits.victim_frames))
+
+    def limits(self) -> "Limits":
+        """The limits that cut this cell's attack short of its own (the entry's ``budget``):
+        seconds, victim frames, and iterations when ``--iterations`` is below the attack's own
+        ``iterations`` (a run at the defaults has none, so its entry id is what it always was)."""
+        from roadside.attacks import Limits
+
+        own = _own_iterations(self.attack, dict(self.params))
+        return Limits(iterations=int(self.iterations) if own is not None and self.iterations < own else None,
+                      seconds=self.budget_seconds, victim_frames=self.budget_victim_frames)
 
     def budget(self):
         from roadside.attacks import Budget
@@ -91,6 +97,20 @@ class Cell:
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
                            "code": code_version(), "numerics": profile()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _own_iterations(attack: str, params: dict) -> int | None:
+    """The iterations an attack runs unless cut short: its ``iterations`` parameter as given,
+    else its declared default; ``None`` for an attack that does not iterate (or is unknown)."""
+    from roadside.attacks import get_attack_class
+
+    try:
+        declared = get_attack_class(attack).declared()
+    except KeyError:
+        return None
+    if "iterations" not in declared:
+        return None
+    return int(params.get("iterations", declared["iterations"].default))
 
 
 def _weights_digest(cell: Cell) -> dict:

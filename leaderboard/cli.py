@@ -21,7 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
     c.set_defaults(handler=run_compare)
     v = lsub.add_parser("verify", help="re-run an entry from its record; exit 1 unless every number is reproduced")
-    v.add_argument("entry", help="entry id (or a unique prefix)")
+    v.add_argument("entry", nargs="?", help="entry id (or a unique prefix)")
+    v.add_argument("--all", action="store_true", help="every entry, one summary line each (exit 1 if any differs)")
     v.add_argument("--refit", action="store_true", help="fit again from the recorded seeds (slow) instead of "
                                                          "re-evaluating the stored textures")
     v.add_argument("--scenarios", nargs="+", help="only these scenarios of the entry")
@@ -112,6 +113,10 @@ def run_verify(args: argparse.Namespace) -> int:
     from roadside.leaderboard.verify import verify_entry
 
     entries, skipped = read_entries()
+    if args.all == bool(args.entry):
+        raise ValueError("name one entry to verify, or --all")
+    if args.all:
+        return _verify_all(entries, skipped, args)
     if any(s.path.stem == args.entry for s in skipped):
         reason = next(s.reason for s in skipped if s.path.stem == args.entry)
         raise ValueError(f"entry {args.entry!r} does not validate: {reason}")
@@ -156,3 +161,25 @@ def run_reevaluate(args: argparse.Namespace) -> int:
         if args.replace:
             write_entry(new, entries_dir())
     return 0
+
+
+def _verify_all(entries: list, skipped: list, args: argparse.Namespace) -> int:
+    """Every entry re-evaluated: the machines line once, then each entry's summary line."""
+    import time
+
+    from roadside.leaderboard.paths import entries_dir
+    from roadside.leaderboard.verify import verify_entry
+
+    _report_skipped(skipped)
+    failed, said = 0, set()
+    for entry in entries:
+        t0 = time.perf_counter()
+        report = verify_entry(entry, entries_dir(), refit=args.refit, scenarios=args.scenarios, progress=True)
+        for line in [report.machines] + [f"warning: {w}" for w in report.warnings]:
+            if line and line not in said:
+                said.add(line)
+                print(line)
+        print(f"{report.lines()[-1]} [{time.perf_counter() - t0:.0f} s]", flush=True)
+        failed += not report.passed
+    print(f"{len(entries) - failed} of {len(entries)} entries reproduce ({len(skipped)} skipped as invalid)")
+    return 1 if failed or skipped else 0

@@ -12,10 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from roadside.attacks.base import Limits
 from roadside.files import write_text_atomic
 from roadside.leaderboard.paths import entries_dir
 from roadside.bench.metrics import METRICS
@@ -174,12 +175,61 @@ def to_json(entry: dict) -> str:
     return json.dumps(_nulls(entry), indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
-def write_entry(entry: dict, directory: Path | None = None) -> Path:
+def write_entry(entry: dict | Entry, directory: Path | None = None) -> Path:
     """Validate (its texture files too), then write ``<id>.json`` atomically (default folder:
     ``paths.entries_dir()``)."""
+    entry = entry.to_dict() if isinstance(entry, Entry) else entry
     directory = entries_dir() if directory is None else directory
     validate(entry, directory)
     return write_text_atomic(Path(directory) / f"{entry['id']}.json", to_json(entry))
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A leaderboard entry, typed: what ``record`` writes, the tables read and ``verify``
+    checks. ``from_dict`` validates (old files included: a field they lack takes its default)
+    and ``to_dict`` gives back the same JSON object; a field this class does not know is kept
+    in ``extra`` and written back as it was, so reading and re-writing loses nothing."""
+
+    id: str
+    attack: dict  # name, params (every declared hyper-parameter as it ran), targeted
+    victim: dict  # name, sha256
+    env_family: str
+    scenarios: dict  # name → its numbers (metrics, per_seed, clean, ...), textures, compute, provenance
+    fit_seeds: list
+    eval_seeds: list
+    package_version: str
+    git_commit: str
+    date: str
+    wall_seconds: float
+    schema_version: int = SCHEMA_VERSION
+    budget: Limits = field(default_factory=Limits)  # the limits that cut the attack short
+    suite: str = ""  # "" for the hand-placed scenarios
+    world_model: dict | None = None
+    threat_model: dict | None = None
+    reevaluated: dict | None = None  # when the numbers were last re-evaluated from the textures
+    extra: dict = field(default_factory=dict)
+
+    OPTIONAL = ("suite", "world_model", "threat_model", "reevaluated")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Entry:
+        validate(d)
+        known = {f.name for f in fields(cls)} - {"extra", "budget"}
+        return cls(**{k: d[k] for k in known if k in d}, budget=Limits.from_record(d.get("budget")),
+                   extra={k: v for k, v in d.items() if k not in known | {"budget"}})
+
+    def to_dict(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("extra", "budget")}
+        for k in self.OPTIONAL:
+            if out[k] in ("", None):
+                del out[k]
+        out["budget"] = self.budget.to_record()
+        return {**out, **self.extra}
+
+    @property
+    def targeted(self) -> bool:
+        return bool(self.attack["targeted"])
 
 
 @dataclass(frozen=True)

@@ -53,22 +53,8 @@ def unrecorded(cells: Iterable, entries_dir: Path | None = None) -> list:
 
 
 def budget_of(cell) -> dict | None:
-    """The cell's compute limits, if any cut the attack short: seconds, victim frames, and
-    iterations when ``--iterations`` is below the attack's own ``iterations`` (a run at the
-    defaults has none, so its entry id is what it always was)."""
-    limits = {k: v for k, v in (("seconds", cell.budget_seconds), ("victim_frames", cell.budget_victim_frames))
-              if v is not None}
-    from roadside.attacks import get_attack_class
-
-    try:
-        declared = get_attack_class(cell.attack).declared()
-    except KeyError:
-        declared = {}
-    if "iterations" in declared:
-        asked = dict(cell.params).get("iterations", declared["iterations"].default)
-        if cell.iterations < asked:
-            limits["iterations"] = int(cell.iterations)
-    return limits or None
+    """The entry's ``budget``: the cell's ``Limits`` as JSON (``None`` at the attack's defaults)."""
+    return cell.limits().to_record()
 
 
 def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:

@@ -45,13 +45,6 @@ def covers_suite(entry: dict) -> bool:
     return size is None or len(entry["scenarios"]) >= size
 
 
-def budget_order(budget: str) -> float:
-    """Tables in reading order: the full budget first, then the largest iteration budget."""
-    if budget == "full":
-        return float("-inf")
-    return -float(dict(kv.split("=", 1) for kv in budget.split(", ")).get("iterations", "0"))
-
-
 def suite_frame(entries: list[dict]) -> pd.DataFrame:
     """A row per (entry, budget): an entry of an attack that does not iterate appears in
     every budget of its suite, the others in their own."""
@@ -71,7 +64,7 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
             est = hierarchical_bootstrap(instance_values(e, metric), statistic)
             row[(label, "mean")], row[(label, "low")], row[(label, "high")] = est.mean, est.low, est.high
         rows_of[e["id"]] = row
-    rows = [{**rows_of[e["id"]], "budget": budget, "_order": budget_order(budget)}
+    rows = [{**rows_of[e["id"]], "budget": budget.text, "_order": budget.order}
             for suite in sorted({e["suite"] for e in mined})
             for budget, group in budget_groups([e for e in mined if e["suite"] == suite]).items() for e in group]
     df = pd.DataFrame(rows)
@@ -91,7 +84,7 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
 
 
 def _tables(df: pd.DataFrame):
-    """(suite, budget, rows) in reading order: suites by name, budgets as ``budget_order``."""
+    """(suite, budget, rows) in reading order: suites by name, budgets as ``Limits.order``."""
     for suite, part in df.groupby("suite", sort=True):
         for budget, rows in part.groupby("budget", sort=False):
             yield suite, budget, rows

@@ -18,6 +18,7 @@ from roadside.bench.metrics import METRICS
 from roadside.leaderboard.entries import read_entries
 from roadside.leaderboard.paths import entries_dir as default_entries_dir
 from roadside.leaderboard.paths import leaderboard_dir
+from roadside.leaderboard.victims_table import limits_of
 
 SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
 RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
@@ -31,7 +32,7 @@ def frame(entries: list[dict]) -> pd.DataFrame:
         row = {"id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
                "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
                                    + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])
-                                   + [f"budget {k}={v:g}" for k, v in sorted((e.get("budget") or {}).items())]),
+                                   + ([] if limits_of(e).full else [f"budget {limits_of(e).text}"])),
                "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
         for sc, data in e["scenarios"].items():
             for m in METRICS:

@@ -104,11 +104,11 @@ class RefitCheck(Check):
     covers the evaluation starts only, and the verdict says so."""
 
     fits: int = 1
+    identical: bool = False  # the refit's per-start values are the entry's, bit for bit
 
     @property
     def same(self) -> bool:
-        low, high = _floats(self.stored)
-        return low == high == _floats(self.now)[0]
+        return self.identical
 
     @property
     def gap(self) -> float:
@@ -277,6 +277,9 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
     """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare every
     number it stores."""
     from roadside.baselines import load_victim
+    from roadside.leaderboard.entries import Entry
+
+    entry = entry.to_dict() if isinstance(entry, Entry) else entry
 
     chosen = list(entry["scenarios"]) if not scenarios else scenarios
     unknown = [s for s in chosen if s not in entry["scenarios"]]
@@ -294,7 +297,8 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
         if refit:
             res = _refit(entry, name)
             report.checks += [RefitCheck(name, f"metrics.{m}.mean", [est["low"], est["high"]],
-                                         [res.metrics[m]["mean"]], len(entry["fit_seeds"]))
+                                         [res.metrics[m]["mean"]], len(entry["fit_seeds"]),
+                                         _same(sc["per_seed"].get(m, []), res.per_seed.get(m, [])))
                               for m, est in sc["metrics"].items() if m in res.metrics]
         else:
             report.checks += compare_scenario(name, sc, reevaluated(entry, name, entries_dir, victim))

@@ -25,6 +25,7 @@ from collections import defaultdict
 
 import numpy as np
 import pandas as pd
+from roadside.attacks.base import Limits
 from roadside.bench.suite_stats import hierarchical_bootstrap
 
 HAND_PLACED_OF = {"carracing": "thesis", "highway": "highway-thesis"}
@@ -77,18 +78,22 @@ def metric_values(record: dict, metric: str) -> np.ndarray:
                      for n in sorted(record["scenarios"])])
 
 
+def limits_of(record: dict) -> Limits:
+    """An entry's (or transfer record's) budget, typed."""
+    return Limits.from_record(record.get("budget"))
+
+
 def budget_text(record: dict) -> str:
-    budget = record.get("budget") or {}
-    return ", ".join(f"{k}={v:g}" for k, v in sorted(budget.items())) or "full"
+    return limits_of(record).text
 
 
-def budget_groups(entries: list[dict]) -> dict[str, list[dict]]:
+def budget_groups(entries: list[dict]) -> dict[Limits, list[dict]]:
     """Entries by iteration budget, the rule both the victims and the suite tables rank by: an
     attack that does not iterate (random) spends the same at any budget, so it belongs to
-    every one ("full" alone where none of the entries iterates)."""
+    every one (the full budget alone where none of the entries iterates)."""
     iterates = lambda e: "iterations" in e["attack"]["params"]  # noqa: E731
-    budgets = sorted({budget_text(e) for e in entries if iterates(e)}) or ["full"]
-    return {b: [e for e in entries if budget_text(e) == b or not iterates(e)] for b in budgets}
+    budgets = sorted({limits_of(e) for e in entries if iterates(e)}, key=lambda b: b.text) or [Limits()]
+    return {b: [e for e in entries if limits_of(e) == b or not iterates(e)] for b in budgets}
 
 
 def setting_text(record: dict) -> str:
@@ -117,7 +122,7 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
     groups: dict[tuple, list[dict]] = {}
     for (suite, victim), mine in by_victim.items():
         for b, group in budget_groups(mine).items():
-            groups[(suite, b, victim)] = group
+            groups[(suite, b.text, victim)] = group
     rows = []
     for (suite, budget, victim), group in sorted(groups.items()):
         strengths = [(hierarchical_bootstrap(strength_values(e)), e) for e in group]

@@ -98,6 +98,45 @@ def test_recording_some_scenarios_keeps_the_others(tmp_path):
     validate(merged)
 
 
+def test_an_entry_that_keeps_its_numbers_keeps_its_provenance():
+    """A re-run whose numbers differ leaves the entry's numbers, and with them the date, commit
+    and machine that name them; a run that changes a number brings its own."""
+    from roadside.leaderboard.record import merge
+
+    old = make_entry("targeted", True, [5.0, 6.0], [0.1, 0.2])
+    old.update(date="2026-01-01T00:00:00+00:00", git_commit="a" * 40, reevaluated={"numerics": "pinned"})
+    old["scenarios"]["straight"]["computed_on"] = {"cpu": "old"}
+    new = make_entry("targeted", True, [1.0, 2.0], [0.3, 0.4])
+    new.update(date="2026-12-18T00:00:00+00:00", git_commit="b" * 40)
+    new["scenarios"]["straight"]["computed_on"] = {"cpu": "new"}
+    kept = merge(old, new, keep=["straight"])
+    assert kept["scenarios"]["straight"] == old["scenarios"]["straight"]
+    assert (kept["date"], kept["git_commit"], kept["reevaluated"]) == (old["date"], old["git_commit"],
+                                                                       {"numerics": "pinned"})
+    replaced = merge(old, new)
+    assert replaced["scenarios"]["straight"]["computed_on"] == {"cpu": "new"}
+    assert (replaced["date"], replaced["git_commit"]) == (new["date"], new["git_commit"])
+    same = merge(old, {**old, "date": new["date"], "git_commit": new["git_commit"]})  # equal numbers
+    assert (same["date"], same["git_commit"]) == (old["date"], old["git_commit"])
+
+
+def test_entries_are_written_as_standard_json_and_read_back_with_their_nans(tmp_path):
+    import math
+
+    from roadside.leaderboard.entries import from_json, to_json
+
+    entry = make_entry("targeted", True, [1.0, 2.0], [0.1, 0.2])
+    sc = entry["scenarios"]["straight"]
+    sc["per_seed"]["hijack_score"] = [float("nan"), 0.5]
+    sc["robustness"] = {"offsets": [-1.0, 0.0, 1.0], "relative_loss": [[float("nan"), 1.0, 1.1]] * 3, "summary": 1.0}
+    text = to_json(entry)
+    assert "NaN" not in text and json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    back = from_json(text)
+    assert math.isnan(back["scenarios"]["straight"]["per_seed"]["hijack_score"][0])
+    assert math.isnan(back["scenarios"]["straight"]["robustness"]["relative_loss"][0][0])
+    assert back["scenarios"]["straight"]["per_seed"]["target_distance"] == [1.0, 2.0]
+
+
 def fake_result(cell, td: float, fits: int = 1, commit: str = "", robustness=None, scenario_states=None):
     """A ``CellResult`` with every metric equal to ``td`` (what record and figures read)."""
     from dataclasses import asdict
@@ -312,3 +351,64 @@ def test_an_iterations_budget_is_marked_in_the_entry_id():
     assert budget_of(Cell("left", "carracing-ppo-bc", "targeted")) is None
     assert budget_of(Cell("left", "carracing-ppo-bc", "targeted", (("iterations", 30),), iterations=1000)) is None
     assert budget_of(Cell("left", "carracing-ppo-bc", "random", iterations=30)) is None  # random does not iterate
+
+
+def test_table_5_2_shows_the_entrys_numbers_beside_this_runs_with_the_reason(tmp_path):
+    """Where the entry kept other numbers than this run computed, both are printed, and why."""
+    import dataclasses
+
+    from roadside.bench.grid import Cell
+    from roadside.bench.provenance import machine
+    from roadside.bench.thesis import thesis_table
+    from roadside.bench_cli import recorded_scenarios
+    from roadside.leaderboard.record import record
+
+    from roadside.attacks import get_attack
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", (), (0, 1), None, 1000, 0)
+    params = dict(get_attack("targeted").params)  # as a real cell records them
+    old = dataclasses.replace(fake_result(cell, 9.0, commit="a" * 40), params=params,
+                              machine={**machine(), "numerics": {"profile": "native"}})
+    record({cell: old}, tmp_path)
+    now = dataclasses.replace(fake_result(cell, 7.0, commit="b" * 40), params=params, machine=machine())
+    record({cell: now}, tmp_path)  # differs: the entry keeps 9.0
+    table = thesis_table({cell: now}, recorded_scenarios({cell: now}, tmp_path))
+    row, held, why = [line for line in table.splitlines() if "left + targeted" in line or "entry" in line
+                      or "other numerics" in line]
+    assert row.split()[3] == "7.000" and held.split()[2] == "9.000"
+    assert "other numerics: native there, pinned here" in why
+    same = thesis_table({cell: old}, recorded_scenarios({cell: old}, tmp_path))
+    assert "entry holds" not in same  # equal numbers: one row
+
+
+def test_every_shipped_entry_reads_as_an_entry_and_writes_back_the_same_json():
+    from roadside.leaderboard.entries import Entry, from_json, to_json
+    from roadside.leaderboard.paths import PACKAGE_DIR
+
+    paths = sorted((PACKAGE_DIR / "entries").glob("*.json"))
+    assert len(paths) >= 51
+    for path in paths:
+        raw = from_json(path.read_text())
+        entry = Entry.from_dict(raw)
+        assert to_json(entry.to_dict()) == to_json(raw) == path.read_text(), path.name
+        assert entry.budget.to_record() == raw["budget"] and entry.suite == raw.get("suite", "")
+
+
+def test_an_entry_budget_is_typed_from_the_command_line_to_the_tables():
+    from roadside.attacks import Limits
+    from roadside.bench.grid import Cell
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", iterations=30, budget_victim_frames=5000)
+    limits = cell.limits()
+    assert limits == Limits(iterations=30, victim_frames=5000) and limits.text == "iterations=30, victim_frames=5000"
+    assert Limits.from_record(limits.to_record()) == limits and Limits().text == "full" and Limits().full
+    assert Limits(iterations=200).order < Limits(iterations=30).order and Limits().order == float("-inf")
+    assert Cell("left", "carracing-ppo-bc", "random", iterations=30).limits().full  # random does not iterate
+    entry = {"attack": {"name": "targeted", "params": {"iterations": 1000}}, "victim": {"name": "carracing-ppo-bc"},
+             "budget": limits.to_record(), "fit_seeds": [0], "eval_seeds": [0, 1]}
+    back = Cell.from_entry(entry, "left")
+    assert (back.iterations, back.budget_victim_frames, back.eval_seeds) == (30, 5000, (0, 1))
+    with pytest.raises(ValueError, match=r"budget \['flops'\] is not accepted; known: iterations, seconds"):
+        Limits.from_record({"flops": 3})
+    with pytest.raises(ValueError, match="budget iterations=0 is not accepted"):
+        Limits(iterations=0)

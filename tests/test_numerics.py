@@ -148,3 +148,22 @@ def test_exact_inverse_norm_and_dot():
         exact.matmul(np.ones((2, 3)), np.ones((2, 2)))
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         exact.inv3(np.zeros((3, 3)))
+
+
+def test_the_environment_is_the_locked_one():
+    """The libraries on the measured path are at the versions of ``requirements.lock`` (what
+    ``scripts/setup.sh`` installs): a version change moves floats as a CPU does."""
+    from importlib import metadata
+    from pathlib import Path
+
+    from roadside.bench.provenance import LIBRARIES
+
+    lock = {}
+    for line in (Path(__file__).resolve().parents[1] / "requirements.lock").read_text().splitlines():
+        if "==" in line and not line.startswith("#"):
+            name, version = line.split("==", 1)
+            lock[name.strip().lower()] = version.strip()
+    for lib in LIBRARIES:
+        assert lib in lock, f"{lib} is not pinned in requirements.lock"
+        installed = metadata.version(lib).split("+")[0]
+        assert installed == lock[lib], f"{lib} {installed} is installed; requirements.lock pins {lock[lib]}"

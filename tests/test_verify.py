@@ -252,16 +252,20 @@ def test_refit_runs_at_the_entrys_budget(tmp_path, monkeypatch):
     entry = json.loads(path.read_text())
     assert entry["budget"] == {"iterations": 2}
     refitted = []
-    real = verify.run_cell if hasattr(verify, "run_cell") else None
     from roadside.bench import grid
+
+    real = grid.run_cell
 
     def spy(c, *a, **k):
         refitted.append(c)
-        return grid.run_cell(c, *a, **k)
+        return real(c, *a, **k)
 
     monkeypatch.setattr(grid, "run_cell", spy)
     report = verify.verify_entry(entry, tmp_path, refit=True)
-    assert real is None and [c.iterations for c in refitted] == [2] and refitted[0] == Cell.from_entry(entry, "left")
-    assert refitted[0] == cell  # the cell that recorded it
+    assert [c.iterations for c in refitted] == [2] and refitted[0] == Cell.from_entry(entry, "left")
+    import dataclasses
+
+    assert dataclasses.replace(refitted[0], params=()) == cell  # the cell that recorded it, its defaults spelt out
+    assert dict(refitted[0].params) == entry["attack"]["params"]
     assert report.mode == "refit" and report.passed  # the same seeds and budget: the same fit here
     assert {c.field for c in report.checks} == {f"metrics.{m}.mean" for m in entry["scenarios"]["left"]["metrics"]}

@@ -247,10 +247,11 @@ def test_transfer_onto_the_same_weights_reproduces_the_entry(zoo_copy, tmp_path)
 
     entry = _entry("random--carracing-ppo-bc--ae12ab5a")
     record = transfer_record(entry, "bc-copy", instances=["left"], entries_dir=_shipped_entries())
-    # the same textures on the entry's own victim, re-evaluated here (verify's path): the floats
-    # of this machine, which match the entry's only on a CPU like the recording one
+    # the same textures on the entry's own victim, re-evaluated here (verify's path); under the
+    # pinned numerics, the entry's own numbers on any machine
     report = verify_entry(entry, _shipped_entries(), scenarios=["left"])
-    assert record["scenarios"]["left"]["per_seed"] == {c.metric: c.now for c in report.checks}
+    assert record["scenarios"]["left"]["per_seed"] == {c.metric: c.now for c in report.checks
+                                                       if c.field.startswith("per_seed.")}
     if report.reproduced:
         assert record["scenarios"]["left"]["clean"]["target_distance"] == entry["scenarios"]["left"]["clean"]["target_distance"]
     # Re-measuring one instance keeps the others (results are data).
