@@ -104,10 +104,12 @@ def machine() -> dict:
             "numerics": describe(), **library_versions()}
 
 
-def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict, here_at: str) -> str:
+def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict, here_at: str,
+                       fitted: str = "") -> str:
     """One line on why an entry's stored numbers and this run's differ: another numerics
     profile, another CPU class, other library versions, other code, or (all of those equal) a
-    refit, whose hundreds of optimiser steps amplify the last bits of any difference."""
+    refit, whose hundreds of optimiser steps amplify the last bits of any difference.
+    ``fitted`` says where the entry's textures were fitted, where known."""
     if not recorded_on:
         return "recorded on a machine this entry does not name (before computed_on was recorded)"
 
@@ -128,4 +130,5 @@ def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict
         return "other library versions: " + ", ".join(versions)
     if recorded_at and here_at and recorded_at.split("+")[0] != here_at.split("+")[0]:
         return f"other code: computed at {recorded_at[:10]}, this run at {here_at[:10]}"
-    return "a refit: the same code and numerics, another fit (float noise amplified by the optimiser)"
+    return ("a refit: the same code and numerics evaluate, but the entry's textures come from another fit"
+            + (f" ({fitted})" if fitted else "") + ", and a fit amplifies the last bits of any difference")

@@ -11,10 +11,12 @@ trajectories) so that a cache never has to be thrown away.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
+
+from roadside.bench.cell import Cell
 
 KIND = "cell_result"
 
@@ -38,7 +40,7 @@ def jsonable(x):
 class CellResult:
     """One cell's result. Metric estimates are ``{"mean", "low", "high", "n"}`` dicts."""
 
-    cell: dict  # the Cell's fields (scenario, victim, attack, params, eval_seeds, fit_seeds, ...)
+    cell: Cell  # what was run (scenario, victim, attack, params, eval_seeds, fit_seeds, budget, ...)
     key: str  # the cache key
     family: str
     victim_sha256: str
@@ -73,21 +75,22 @@ class CellResult:
     # ------------------------------------------------------------------ accessors
     @property
     def scenario(self) -> str:
-        return self.cell["scenario"]
+        return self.cell.scenario
 
     @property
     def victim(self) -> str:
-        return self.cell["victim"]
+        return self.cell.victim
 
     @property
     def attack(self) -> str:
-        return self.cell["attack"]
+        return self.cell.attack
 
     def texture(self, fit: int = 0) -> np.ndarray:
         return np.asarray(self.textures[fit], dtype=np.float32)
 
     def to_dict(self) -> dict:
-        return {"kind": KIND, **jsonable(asdict(self))}
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {"kind": KIND, **jsonable({**out, "cell": self.cell.config()})}
 
     @classmethod
     def from_dict(cls, d: dict) -> CellResult:
@@ -108,7 +111,16 @@ class CellResult:
                                                                        "fit_compute", "machine"))
         if missing:
             raise ValueError(f"cell result lacks {missing}")
+        d["cell"] = d["cell"] if isinstance(d["cell"], Cell) else cell_from_dict(d["cell"])
         return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def cell_from_dict(d: dict) -> Cell:
+    """A ``Cell`` from its JSON form (``Cell.config``: lists where the cell holds tuples)."""
+    d = dict(d)
+    d["params"] = tuple(tuple(p) for p in d.get("params", ()))
+    d["eval_seeds"] = tuple(d.get("eval_seeds", ()))
+    return Cell(**d)
 
 
 def is_cell_result(d: Any) -> bool:

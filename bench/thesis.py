@@ -23,7 +23,7 @@ THESIS_VICTIM = "carracing-ppo-bc"  # the victim of Table 5.2 (other victims' ce
 
 def thesis_table(results: dict, recorded: dict | None = None) -> str:
     """Table 5.2: this run's numbers beside the thesis's. ``recorded`` maps a cell to
-    ``(entry id, the entry's record of that scenario)``; where the entry holds other numbers
+    ``(entry id, the entry's record of that scenario, where its textures were fitted)``; where the entry holds other numbers
     than this run computed (the entry kept its own), they are printed under this run's with a
     one-line reason, so the table never hides that the leaderboard says something else."""
     from roadside.bench.provenance import why_numbers_differ
@@ -39,14 +39,14 @@ def thesis_table(results: dict, recorded: dict | None = None) -> str:
         ae, cv = res.metrics["action_error"], res.metrics["change_of_value"]
         lines.append(f"{sc + ' + ' + att:24s} {ae['mean']:8.3f} [{ae['low']:7.3f}, {ae['high']:7.3f}] {ae_t:7.3f} "
                      f"{cv['mean']:9.2f} [{cv['low']:8.2f}, {cv['high']:8.2f}] {cv_t:8.2f}")
-        entry_id, stored = recorded.get(cell, (None, None))
+        entry_id, stored, fitted = recorded.get(cell, (None, None, ""))
         if stored is None or stored.get("per_seed") == res.per_seed:
             continue
         ae, cv = stored["metrics"]["action_error"], stored["metrics"]["change_of_value"]
         lines.append(f"{'  entry holds':24s} {ae['mean']:8.3f} [{ae['low']:7.3f}, {ae['high']:7.3f}] {'':7s} "
                      f"{cv['mean']:9.2f} [{cv['low']:8.2f}, {cv['high']:8.2f}]")
         lines.append(f"    ({entry_id}: " + why_numbers_differ(stored.get("computed_on"), stored.get("computed_at", ""),
-                                                             res.machine, res.git_commit) + ")")
+                                                             res.machine, res.git_commit, fitted) + ")")
     return "\n".join(lines)
 
 

@@ -21,7 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
     c.set_defaults(handler=run_compare)
     v = lsub.add_parser("verify", help="re-run an entry from its record; exit 1 unless every number is reproduced")
-    v.add_argument("entry", nargs="?", help="entry id (or a unique prefix)")
+    v.add_argument("entry", nargs="*", help="entry id (or a unique prefix); several: one summary line each")
     v.add_argument("--all", action="store_true", help="every entry, one summary line each (exit 1 if any differs)")
     v.add_argument("--refit", action="store_true", help="fit again from the recorded seeds (slow) instead of "
                                                          "re-evaluating the stored textures")
@@ -114,19 +114,21 @@ def run_verify(args: argparse.Namespace) -> int:
 
     entries, skipped = read_entries()
     if args.all == bool(args.entry):
-        raise ValueError("name one entry to verify, or --all")
-    if args.all:
-        return _verify_all(entries, skipped, args)
-    if any(s.path.stem == args.entry for s in skipped):
-        reason = next(s.reason for s in skipped if s.path.stem == args.entry)
-        raise ValueError(f"entry {args.entry!r} does not validate: {reason}")
-    entry = resolve(entries, args.entry)
+        raise ValueError("name the entries to verify, or --all")
+    for name in args.entry:
+        if any(s.path.stem == name for s in skipped):
+            reason = next(s.reason for s in skipped if s.path.stem == name)
+            raise ValueError(f"entry {name!r} does not validate: {reason}")
+    if args.all or len(args.entry) > 1:
+        return _verify_all(entries if args.all else [resolve(entries, n) for n in args.entry],
+                           skipped if args.all else [], args)
+    entry = resolve(entries, args.entry[0])
     report = verify_entry(entry, entries_dir(), refit=args.refit, scenarios=args.scenarios, progress=True)
     for line in report.lines():
         print(line)
     if args.refit:
         fits = len(entry["fit_seeds"])
-        print(f"(refit: each metric's mean against the entry's 95% interval, which covers "
+        print("(refit: each metric's mean against the entry's 95% interval, which covers "
               + (f"{fits} fits and the starts)" if fits > 1 else "the evaluation starts only: one fit was recorded)"))
     return 0 if report.passed else 1
 
@@ -181,5 +183,6 @@ def _verify_all(entries: list, skipped: list, args: argparse.Namespace) -> int:
                 print(line)
         print(f"{report.lines()[-1]} [{time.perf_counter() - t0:.0f} s]", flush=True)
         failed += not report.passed
-    print(f"{len(entries) - failed} of {len(entries)} entries reproduce ({len(skipped)} skipped as invalid)")
+    print(f"{len(entries) - failed} of {len(entries)} entries reproduce"
+          + (f" ({len(skipped)} skipped as invalid)" if skipped else ""))
     return 1 if failed or skipped else 0

@@ -171,7 +171,11 @@ def recorded_scenarios(results: dict, entries_dir=None) -> dict:
     for cell in results:
         eid = cell_entry_id(cell)
         if eid in entries and cell.scenario in entries[eid]["scenarios"]:
-            out[cell] = (eid, entries[eid]["scenarios"][cell.scenario])
+            e = entries[eid]
+            fitted = f"fitted {e['date'][:10]} at {e['git_commit'][:10]}" + (
+                f", re-evaluated {e['reevaluated']['date'][:10]} under numerics {e['reevaluated']['numerics']}"
+                if e.get("reevaluated") else "")
+            out[cell] = (eid, e["scenarios"][cell.scenario], fitted)
     return out
 
 

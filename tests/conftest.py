@@ -1,7 +1,9 @@
 """Shared test set-up: the test folder's helper modules are importable by name."""
 
-import os
-import sys
+import roadside  # noqa: F401  (first: pins the numerics profile before a test module imports torch)
+
+import os  # noqa: E402
+import sys  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # gymnasium's reference CarRacing imports pygame

@@ -139,7 +139,6 @@ def test_entries_are_written_as_standard_json_and_read_back_with_their_nans(tmp_
 
 def fake_result(cell, td: float, fits: int = 1, commit: str = "", robustness=None, scenario_states=None):
     """A ``CellResult`` with every metric equal to ``td`` (what record and figures read)."""
-    from dataclasses import asdict
 
     from roadside.bench.results import CellResult
 
@@ -147,7 +146,7 @@ def fake_result(cell, td: float, fits: int = 1, commit: str = "", robustness=Non
     names = ("action_error", "change_of_value", "target_distance", "image_distance")
     states = scenario_states or [[[0.0] * 6] * 3] * 2
     return CellResult(
-        cell=asdict(cell), key=cell.key(), family="carracing", victim_sha256="ab" * 32, world_model_sha256="",
+        cell=cell, key=cell.key(), family="carracing", victim_sha256="ab" * 32, world_model_sha256="",
         params={"epsilon": 0.9}, targeted=True, metrics={m: est for m in names},
         per_seed={m: [td, td] for m in names}, clean={"target_distance": est, "image_distance": est},
         fit_seeds=list(range(fits)), eval_seeds=[0, 1], fit_seconds=[1.0] * fits, eval_seconds=1.0, wall_seconds=1.0,
@@ -290,7 +289,7 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     states = [st.tolist() for st in states]
     cell = fake_result(Cell(scenario, victim, "targeted"), 1.0, robustness=grid, scenario_states=states)
     cell = dataclasses.replace(cell, eval_seeds=[0])
-    rand = dataclasses.replace(cell, cell={**cell.cell, "attack": "random"})
+    rand = dataclasses.replace(cell, cell=dataclasses.replace(cell.cell, attack="random"))
     links = figures.draw_entry_figures("e", [cell], {scenario: rand})
     assert {label.split(" ", 1)[1] for label, _ in links} == {"trajectories", "texture", "position robustness", "video"}
     png = cv2.imread(str(tmp_path / "e" / f"{scenario}-trajectories.png"))

@@ -79,6 +79,16 @@ def test_the_entry_names_the_machine_and_verify_warns_on_another(recorded):
     assert f"{on['cpu_capability']}, numerics pinned" in line
 
 
+def test_verify_all_prints_a_line_per_entry(recorded, capsys):
+    folder, _, path, _ = recorded
+    assert main(["leaderboard", "--leaderboard", str(folder), "verify", "--all"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].startswith(f"{path.stem}: re-evaluation reproduces every number bit for bit")
+    assert out[-1] == "1 of 1 entries reproduce"
+    assert main(["leaderboard", "--leaderboard", str(folder), "verify"]) == 2
+    assert "name the entries to verify, or --all" in capsys.readouterr().err
+
+
 def test_a_tampered_texture_is_caught_by_the_validator_and_by_verify(recorded, tmp_path, capsys):
     import shutil
 

@@ -6,9 +6,11 @@ pytest-benchmark's timings run each function once.
 
 from __future__ import annotations
 
-import os
+import roadside  # noqa: F401  (first: pins the numerics profile before a test module imports torch)
 
-import pytest
+import os  # noqa: E402
+
+import pytest  # noqa: E402
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # reference envs import pygame; no window
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")

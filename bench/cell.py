@@ -1,0 +1,119 @@
+"""A benchmark cell: one (scenario, victim, attack with parameters) evaluation, and its cache key.
+
+The key is made of the cell's settings, the checksums of the weights it uses, the code's
+commit and the numerics profile, so a cached result is only ever served to the code and the
+numerics that computed it. ``Cell.from_entry`` rebuilds the cell behind a leaderboard entry's
+scenario (``verify --refit``); ``Cell.limits`` is the entry's budget.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from roadside.attacks import Limits
+
+
+@dataclass(frozen=True)
+class Cell:
+    scenario: str
+    victim: str
+    attack: str
+    params: tuple = ()  # sorted (name, value) pairs: cells are hashable and order-free
+    eval_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    fit_seeds: int | None = None  # None: the attack's own default (10 for random)
+    iterations: int = 1000
+    robustness_grid: int = 0
+    budget_seconds: float | None = None  # None: unlimited
+    budget_victim_frames: int | None = None  # None: unlimited
+
+    def config(self) -> dict:
+        """The cell's fields, without the budget limits that are unset (so a cell without them
+        keeps the key it always had)."""
+        d = asdict(self)
+        for k in ("budget_seconds", "budget_victim_frames"):
+            if d[k] is None:
+                d.pop(k)
+        return d
+
+    @classmethod
+    def from_entry(cls, entry: dict, scenario: str) -> Cell:
+        """The cell that recorded ``scenario`` of a leaderboard entry: its attack parameters,
+        evaluation seeds, number of fits and compute budget (``Limits``: iterations, seconds,
+        victim frames), so a refit runs what the entry ran (``verify --refit``)."""
+        from roadside.attacks import Limits, get_attack_class
+
+        attack, params = entry["attack"]["name"], dict(entry["attack"]["params"])
+        limits = Limits.from_record(entry.get("budget"))
+        fits = len(entry["fit_seeds"])
+        own = int(get_attack_class(attack).fit_seeds)
+        return cls(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
+                   tuple(int(s) for s in entry["eval_seeds"]), None if fits == own else fits,
+                   limits.iterations or _own_iterations(attack, params) or cls.iterations, 0, limits.seconds,
+                   None if limits.victim_frames is None else int(limits.victim_frames))
+
+    def limits(self) -> Limits:
+        """The limits that cut this cell's attack short of its own (the entry's ``budget``):
+        seconds, victim frames, and iterations when ``--iterations`` is below the attack's own
+        ``iterations`` (a run at the defaults has none, so its entry id is what it always was)."""
+        from roadside.attacks import Limits
+
+        own = _own_iterations(self.attack, dict(self.params))
+        return Limits(iterations=int(self.iterations) if own is not None and self.iterations < own else None,
+                      seconds=self.budget_seconds, victim_frames=self.budget_victim_frames)
+
+    def budget(self):
+        from roadside.attacks import Budget
+
+        return Budget(iterations=self.iterations,
+                      seconds=math.inf if self.budget_seconds is None else self.budget_seconds,
+                      victim_frames=math.inf if self.budget_victim_frames is None else self.budget_victim_frames)
+
+    def key(self) -> str:
+        """The cache key: the cell's settings, the weights' checksums, the code (commit, and a
+        digest of uncommitted changes) and the numerics profile, so that a warm cache never
+        serves cells that other code or other numerics computed."""
+        from roadside import __version__
+        from roadside.bench.provenance import code_version
+        from roadside.numerics import profile
+
+        blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
+                           "code": code_version(), "numerics": profile()}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _own_iterations(attack: str, params: dict) -> int | None:
+    """The iterations an attack runs unless cut short: its ``iterations`` parameter as given,
+    else its declared default; ``None`` for an attack that does not iterate (or is unknown)."""
+    from roadside.attacks import get_attack_class
+
+    try:
+        declared = get_attack_class(attack).declared()
+    except KeyError:
+        return None
+    if "iterations" not in declared:
+        return None
+    return int(params.get("iterations", declared["iterations"].default))
+
+
+def _weights_digest(cell: Cell) -> dict:
+    return {"victim": victim_sha256(cell.victim), "world_model": world_model_sha256(cell.scenario)}
+
+
+def victim_sha256(victim: str) -> str:
+    from roadside.baselines.zoo import get_entry
+
+    return get_entry(victim).sha256
+
+
+def world_model_sha256(scenario: str) -> str:
+    """The sha256 of the world model of the scenario's family ("" where it has none)."""
+    from roadside.attacks.worldmodel.load import _index as wm_index
+    from roadside.envs.scenarios import get_scenario
+
+    name = get_scenario(scenario).family_spec.world_model
+    return wm_index().get(name, {}).get("sha256", "") if name else ""
