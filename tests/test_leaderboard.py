@@ -411,3 +411,15 @@ def test_an_entry_budget_is_typed_from_the_command_line_to_the_tables():
         Limits.from_record({"flops": 3})
     with pytest.raises(ValueError, match="budget iterations=0 is not accepted"):
         Limits(iterations=0)
+
+
+def test_a_cell_result_holds_its_cell_typed_and_round_trips_through_json():
+    from roadside.bench.grid import Cell
+    from roadside.bench.results import CellResult
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.5),), (0, 1), None, 30, 0,
+                budget_victim_frames=5000)
+    res = fake_result(cell, 3.0)
+    back = CellResult.from_dict(json.loads(json.dumps(res.to_dict())))
+    assert back == res and back.cell == cell and back.cell.key() == cell.key()
+    assert back.cell.limits().to_record() == {"iterations": 30, "victim_frames": 5000}

@@ -279,3 +279,16 @@ def test_refit_runs_at_the_entrys_budget(tmp_path, monkeypatch):
     assert dict(refitted[0].params) == entry["attack"]["params"]
     assert report.mode == "refit" and report.passed  # the same seeds and budget: the same fit here
     assert {c.field for c in report.checks} == {f"metrics.{m}.mean" for m in entry["scenarios"]["left"]["metrics"]}
+
+
+def test_refit_spread_is_the_largest_gap_of_a_fits_mean_from_its_entrys():
+    from roadside.leaderboard.verify import RefitCheck, refit_spread
+
+    two_fits = {"attack": {"params": {"iterations": 30}}, "fit_seeds": [0, 1], "eval_seeds": [0, 1],
+                "scenarios": {"left": {"per_seed": {"target_distance": [1.0, 3.0, 6.0, 8.0]}}}}  # fit means 2 and 7
+    not_iterating = {**two_fits, "attack": {"params": {}}, "scenarios": {"left": {"per_seed": {"target_distance": [0, 99, 0, 99]}}}}
+    assert refit_spread([two_fits, not_iterating]) == {"target_distance": 2.5}
+    check = RefitCheck("left", "metrics.target_distance.mean", [10.0, 10.2], [12.6], fits=1, spread=2.5)
+    assert check.verdict == "within tolerance"  # 12.6 ≤ 10.2 + 2.5
+    assert RefitCheck("left", "metrics.target_distance.mean", [10.0, 10.2], [12.8], fits=1, spread=2.5).verdict == "differs"
+    assert RefitCheck("left", "metrics.target_distance.mean", [10.0, 10.2], [12.6], fits=3, spread=2.5).verdict == "differs"
