@@ -17,9 +17,12 @@ from roadside.leaderboard.entries import EntryError, validate_textures
 
 # Tolerances per metric: (relative, absolute). A number within max(rel·|stored|, abs) of the
 # stored one is "within tolerance". They are sized from the measured spread of unpinned floats
-# (``docs/fidelity.md``: the same stored textures re-evaluated with the native kernels of an
-# AVX-512 Xeon and under the pinned profile, over all 51 entries), for the cases the profile
-# cannot pin: ``--numerics native``, another architecture (an ARM laptop), other library versions.
+# (``docs/fidelity.md``: all 51 shipped entries' textures re-evaluated with the native kernels
+# of two machines and under the pinned profile, 16,260 starts): each covers the 99th percentile
+# of the per-start gaps of its metric, so float noise passes and the closed loop's rare jumps to
+# another trajectory (the last 1 %: up to 1.1 units of target distance) do not. They are for the
+# cases the profile cannot pin: ``--numerics native``, another architecture (an ARM laptop),
+# other library versions.
 TOLERANCE: dict[str, tuple[float, float]] = {
     "action_error": (0.05, 1e-3),
     "change_of_value": (0.05, 0.5),
@@ -105,6 +108,7 @@ class RefitCheck(Check):
 
     fits: int = 1
     identical: bool = False  # the refit's per-start values are the entry's, bit for bit
+    spread: float = 0.0  # one-fit entries: how far a fit's mean lies from its entry's (measured)
 
     @property
     def same(self) -> bool:
@@ -123,8 +127,29 @@ class RefitCheck(Check):
         rel, absolute = self.tolerance
         low, high = _floats(self.stored)
         x = _floats(self.now)[0]
-        slack = max(rel * max(abs(low), abs(high)), absolute)
+        slack = max(rel * max(abs(low), abs(high)), absolute, self.spread if self.fits == 1 else 0.0)
         return "within tolerance" if low - slack <= x <= high + slack else "differs"
+
+
+def refit_spread(entries: list[dict]) -> dict[str, float]:
+    """How far one fit's mean lies from the mean over its entry's fits, per metric: the largest
+    such gap over every scenario of the shipped entries that hold several fits of an iterating
+    attack. A one-fit entry's interval covers its starts only; a refit of it is compared with
+    this measured spread instead (``verify --refit``)."""
+    out: dict[str, float] = {}
+    for e in entries:
+        fits = len(e["fit_seeds"])
+        if fits < 2 or "iterations" not in e["attack"]["params"]:
+            continue
+        for sc in e["scenarios"].values():
+            for m, vals in sc["per_seed"].items():
+                n = len(e["eval_seeds"])  # per_seed is fit-major: fit k's starts are [k·n, (k+1)·n)
+                per_fit = [_floats(vals)[k * n:(k + 1) * n] for k in range(fits)]
+                means = [sum(v) / len(v) for v in per_fit if v and all(x == x for x in v)]
+                if len(means) == fits:
+                    centre = sum(means) / fits
+                    out[m] = max(out.get(m, 0.0), max(abs(x - centre) for x in means))
+    return out
 
 
 @dataclass
@@ -288,6 +313,15 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
     report = Report(entry["id"], "refit" if refit else "re-evaluation", warnings=_checksum_warnings(entry),
                     machines=machines_line({**entry, "scenarios": {n: entry["scenarios"][n] for n in chosen}}))
     victim = load_victim(entry["victim"]["name"])
+    spread: dict[str, float] = {}
+    if refit and len(entry["fit_seeds"]) == 1:
+        from roadside.leaderboard.entries import read_entries
+        from roadside.leaderboard.paths import PACKAGE_DIR
+
+        spread = refit_spread(read_entries(PACKAGE_DIR / "entries")[0])
+        report.warnings.append("one fit recorded: its interval covers the evaluation starts only, so the refit is "
+                               "also allowed the spread of one fit's mean measured on the shipped entries with "
+                               "several fits (" + ", ".join(f"{m} ±{v:.3g}" for m, v in sorted(spread.items())) + ")")
     if progress:
         from tqdm import tqdm
 
@@ -298,7 +332,8 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
             res = _refit(entry, name)
             report.checks += [RefitCheck(name, f"metrics.{m}.mean", [est["low"], est["high"]],
                                          [res.metrics[m]["mean"]], len(entry["fit_seeds"]),
-                                         _same(sc["per_seed"].get(m, []), res.per_seed.get(m, [])))
+                                         _same(sc["per_seed"].get(m, []), res.per_seed.get(m, [])),
+                                         spread.get(m, 0.0))
                               for m, est in sc["metrics"].items() if m in res.metrics]
         else:
             report.checks += compare_scenario(name, sc, reevaluated(entry, name, entries_dir, victim))
