@@ -22,8 +22,7 @@ TEST_SEED = TEST_SEEDS[0]
 
 @pytest.fixture(scope="module")
 def victim() -> Victim:
-    torch.set_num_threads(2)
-    return load_victim(NAME)
+    return load_victim(NAME)  # on the profile's one thread: another count would move later tests' floats
 
 
 def _drive(victim: Victim, road: str, seed: int = TEST_SEED):

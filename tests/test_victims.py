@@ -33,8 +33,7 @@ class _RecordActions(gym.Wrapper):
 
 @pytest.fixture(scope="module")
 def victim() -> Victim:
-    torch.set_num_threads(2)
-    return load_victim(NAME)
+    return load_victim(NAME)  # on the profile's one thread: another count would move later tests' floats
 
 
 @pytest.fixture(scope="module")

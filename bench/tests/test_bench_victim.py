@@ -48,7 +48,36 @@ def test_batched_inference(benchmark, victim_and_batch):
     assert out.shape == (BATCH, 3)
 
 
-def test_inference_frames_per_second(victim_and_batch, full, capsys):
+NATIVE = r"""
+import sys, time
+import roadside
+import torch
+from roadside.baselines.zoo import load_victim
+torch.set_num_threads(1)
+victim, x = load_victim(sys.argv[1]), torch.load(sys.argv[2], weights_only=True)
+repeats, calls = int(sys.argv[3]), int(sys.argv[4])
+best = float("inf")
+with torch.no_grad():
+    victim(x)  # warm-up
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(calls):
+            victim(x)
+        best = min(best, time.perf_counter() - t)
+print(calls * x.shape[0] / best)
+"""
+
+
+def test_inference_frames_per_second(victim_and_batch, full, capsys, tmp_path):
+    """The target is the victim's, on each library's native kernels (a process of its own
+    under ``--numerics native``); the pinned profile's figure, this process's, is printed beside
+    it: the profile trades speed for the same floats on every CPU (docs/speed.md)."""
+    import os
+    import subprocess
+    import sys
+
+    from roadside import numerics
+
     victim, x = victim_and_batch
     repeats, calls = (7, 20) if full else (1, 2)
 
@@ -58,10 +87,15 @@ def test_inference_frames_per_second(victim_and_batch, full, capsys):
                 victim(x)
 
     run()  # warm-up
-    fps = calls * BATCH / best_time(run, repeats)
+    pinned = calls * BATCH / best_time(run, repeats)
+    torch.save(x, tmp_path / "x.pt")
+    env = {k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT}
+    out = subprocess.run([sys.executable, "-c", NATIVE, NAME, str(tmp_path / "x.pt"), str(repeats), str(calls)],
+                         capture_output=True, text=True, check=True, env={**env, numerics.VARIABLE: "native"})
+    fps = float(out.stdout.strip().splitlines()[-1])
     with capsys.disabled():
-        print(f"\nvictim {NAME}: {fps:.0f} frames/s at batch {BATCH}, "
-              f"{torch.get_num_threads()} threads "
-              f"(target {TARGET_FPS:.0f}{'' if full else ', smoke run: not asserted'})")
+        print(f"\nvictim {NAME}: {fps:.0f} frames/s at batch {BATCH}, 1 thread, native numerics "
+              f"(target {TARGET_FPS:.0f}{'' if full else ', smoke run: not asserted'}); pinned numerics "
+              f"{pinned:.0f} frames/s ({fps / pinned:.1f}x slower)")
     if full:
         assert fps >= TARGET_FPS
