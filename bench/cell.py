@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
@@ -67,11 +66,10 @@ class Cell:
                       seconds=self.budget_seconds, victim_frames=self.budget_victim_frames)
 
     def budget(self):
-        from roadside.attacks import Budget
+        """What the attack may spend: this cell's iterations under its seconds and frame limits."""
+        from roadside.attacks import Limits
 
-        return Budget(iterations=self.iterations,
-                      seconds=math.inf if self.budget_seconds is None else self.budget_seconds,
-                      victim_frames=math.inf if self.budget_victim_frames is None else self.budget_victim_frames)
+        return Limits(seconds=self.budget_seconds, victim_frames=self.budget_victim_frames).budget(self.iterations)
 
     def key(self) -> str:
         """The cache key: the cell's settings, the weights' checksums, the code (commit, and a

@@ -44,6 +44,7 @@ def code_version() -> str:
 
 
 LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")
+LIBRARY_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES)  # as computed_on names them
 
 
 def library_versions() -> dict[str, str]:
@@ -52,12 +53,18 @@ def library_versions() -> dict[str, str]:
     from importlib import metadata
 
     out = {}
-    for name in LIBRARIES:
+    for name, key in zip(LIBRARIES, LIBRARY_KEYS):
         try:
-            out[name.replace("-python-headless", "")] = metadata.version(name)
+            out[key] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            out[name.replace("-python-headless", "")] = "not installed"
+            out[key] = "not installed"
     return out
+
+
+def recorded_profile(on: dict) -> str:
+    """The numerics profile a ``computed_on`` names (``native``: recorded before there was one)."""
+    v = on.get("numerics")
+    return v.get("profile", "?") if isinstance(v, dict) else "native (not recorded)"
 
 
 def cpu_traits() -> dict[str, str]:
@@ -66,21 +73,17 @@ def cpu_traits() -> dict[str, str]:
     still says what machine it ran on."""
     import platform
 
-    cpu, vendor, flags = platform.processor() or platform.machine(), "", set()
+    found: dict[str, str] = {}  # the first processor's "model name", "vendor_id" and "flags"
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             key, _, value = line.partition(":")
-            key, value = key.strip(), value.strip()
-            if key == "model name" and cpu in (platform.processor(), platform.machine()):
-                cpu = value
-            elif key == "vendor_id" and not vendor:
-                vendor = value
-            elif key == "flags" and not flags:
-                flags = set(value.split())
-            if vendor and flags and cpu not in (platform.processor(), platform.machine()):
+            found.setdefault(key.strip(), value.strip())
+            if {"model name", "vendor_id", "flags"} <= set(found):
                 break
     except OSError:
         pass
+    cpu = found.get("model name") or platform.processor() or platform.machine()
+    vendor, flags = found.get("vendor_id", ""), set(found.get("flags", "").split())
     if {"avx512f", "avx512bw", "avx512vl", "avx512dq"} <= flags:
         capability = "AVX512"
     elif {"avx2", "fma"} <= flags:
@@ -112,20 +115,16 @@ def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict
     ``fitted`` says where the entry's textures were fitted, where known."""
     if not recorded_on:
         return "recorded on a machine this entry does not name (before computed_on was recorded)"
-
-    def profile_of(on: dict) -> str:
-        v = on.get("numerics")
-        return v.get("profile", "?") if isinstance(v, dict) else "native (not recorded)"
-
-    if profile_of(recorded_on) != profile_of(here_on):
-        return f"other numerics: {profile_of(recorded_on)} there, {profile_of(here_on)} here"
-    if profile_of(here_on) != "pinned":
+    there, here = recorded_profile(recorded_on), recorded_profile(here_on)
+    if there != here:
+        return f"other numerics: {there} there, {here} here"
+    if here != "pinned":
         a = recorded_on.get("cpu_capability") or recorded_on.get("torch_cpu_capability")
         b = here_on.get("cpu_capability") or here_on.get("torch_cpu_capability")
         if a != b:
             return f"other machine: {a} there, {b} here, numerics not pinned"
-    versions = [f"{k} {recorded_on.get(k)} → {here_on.get(k)}" for k in ("torch", "numpy", "opencv", "pymunk",
-                "gymnasium", "highway-env", "scipy") if k in recorded_on and recorded_on.get(k) != here_on.get(k)]
+    versions = [f"{k} {recorded_on.get(k)} → {here_on.get(k)}" for k in LIBRARY_KEYS
+                if k in recorded_on and recorded_on.get(k) != here_on.get(k)]
     if versions:
         return "other library versions: " + ", ".join(versions)
     if recorded_at and here_at and recorded_at.split("+")[0] != here_at.split("+")[0]:

@@ -10,8 +10,10 @@ warning, with what it means for the comparison.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
+from roadside.bench.provenance import LIBRARY_KEYS, recorded_profile
 from roadside.leaderboard.entries import EntryError, validate_textures
 
 
@@ -42,10 +44,18 @@ def _metric_of(field: str) -> str:
     return parts[0] if parts[0] in ("clean", "robustness") else parts[1] if len(parts) > 1 else parts[0]
 
 
+def _pair_gap(x: float, y: float) -> float:
+    """|x − y|, with NaN (or null, JSON's spelling of it) equal to itself and infinitely far
+    from any number."""
+    if x == y or (x != x and y != y):
+        return 0.0
+    return abs(x - y) if x == x and y == y else float("inf")
+
+
 def _same(a, b) -> bool:
-    """Equal, with NaN (or null, JSON's spelling of it) equal to itself."""
+    """Equal, with NaN equal to itself."""
     fa, fb = _floats(a), _floats(b)
-    return len(fa) == len(fb) and all(x == y or (x != x and y != y) for x, y in zip(fa, fb))
+    return len(fa) == len(fb) and all(_pair_gap(x, y) == 0.0 for x, y in zip(fa, fb))
 
 
 def _floats(x) -> list[float]:
@@ -82,9 +92,7 @@ class Check:
         a, b = _floats(self.stored), _floats(self.now)
         if len(a) != len(b):
             return float("inf")
-        gaps = [0.0 if (x == y or (x != x and y != y)) else abs(x - y) if x == x and y == y else float("inf")
-                for x, y in zip(a, b)]
-        return max(gaps, default=0.0)
+        return max((_pair_gap(x, y) for x, y in zip(a, b)), default=0.0)
 
     @property
     def verdict(self) -> str:
@@ -92,8 +100,7 @@ class Check:
             return "bit for bit"
         rel, absolute = self.tolerance
         a, b = _floats(self.stored), _floats(self.now)
-        if len(a) == len(b) and all((x == y or (x != x and y != y)) or
-                                    (x == x and y == y and abs(x - y) <= max(rel * abs(x), absolute))
+        if len(a) == len(b) and all((g := _pair_gap(x, y)) == 0.0 or g <= max(rel * abs(x), absolute)
                                     for x, y in zip(a, b)):
             return "within tolerance"
         return "differs"
@@ -150,6 +157,16 @@ def refit_spread(entries: list[dict]) -> dict[str, float]:
                     centre = sum(means) / fits
                     out[m] = max(out.get(m, 0.0), max(abs(x - centre) for x in means))
     return out
+
+
+@lru_cache(maxsize=1)
+def _shipped_refit_spread() -> dict[str, float]:
+    """``refit_spread`` of the shipped entries, read (and their textures checked) once a process,
+    not once an entry of ``verify --all --refit``."""
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.paths import PACKAGE_DIR
+
+    return refit_spread(read_entries(PACKAGE_DIR / "entries")[0])
 
 
 @dataclass
@@ -251,13 +268,11 @@ def _checksum_warnings(entry: dict) -> list[str]:
     return warnings + _machine_warnings(entry)
 
 
-TRAITS = ("numerics", "torch_cpu_capability", "torch", "numpy", "opencv", "pymunk", "gymnasium", "highway-env",
-          "scipy")
+TRAITS = ("numerics", "torch_cpu_capability") + LIBRARY_KEYS
 
 
 def _trait(on: dict, t: str):
-    v = on.get(t)
-    return v.get("profile") if isinstance(v, dict) else v
+    return recorded_profile(on) if t == "numerics" else on.get(t)
 
 
 def _machine_warnings(entry: dict) -> list[str]:
@@ -281,7 +296,7 @@ def _describe(on: dict | None) -> str:
     if not on:
         return "unknown (not recorded then)"
     capability = on.get("cpu_capability") or on.get("torch_cpu_capability", "?")
-    return f"{on.get('cpu', '?')}, {capability}, numerics {_trait(on, 'numerics') or 'native (not recorded)'}"
+    return f"{on.get('cpu', '?')}, {capability}, numerics {recorded_profile(on)}"
 
 
 def machines_line(entry: dict) -> str:
@@ -315,10 +330,7 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
     victim = load_victim(entry["victim"]["name"])
     spread: dict[str, float] = {}
     if refit and len(entry["fit_seeds"]) == 1:
-        from roadside.leaderboard.entries import read_entries
-        from roadside.leaderboard.paths import PACKAGE_DIR
-
-        spread = refit_spread(read_entries(PACKAGE_DIR / "entries")[0])
+        spread = _shipped_refit_spread()
         report.warnings.append("one fit recorded: its interval covers the evaluation starts only, so the refit is "
                                "also allowed the spread of one fit's mean measured on the shipped entries with "
                                "several fits (" + ", ".join(f"{m} ±{v:.3g}" for m, v in sorted(spread.items())) + ")")
@@ -376,10 +388,13 @@ def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
     from roadside.bench.provenance import git_commit, machine
     from roadside.bench.results import jsonable
 
+    from roadside.baselines import load_victim
+
     sc = entry["scenarios"][name]
     if not sc.get("textures"):
         raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
                          "with --refit (re-record it to store them)")
+    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
     textures, m = rerun_stored(entry, name, entries_dir, victim)
     out = {"per_seed": {k: [float(v) for v in vals] for k, vals in m.per_seed.items()},
            "metrics": {k: jsonable(estimate_finite(v)) for k, v in m.per_seed.items()},
@@ -389,14 +404,13 @@ def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
     grid = sc.get("robustness")
     if grid:
         from roadside.attacks import get_attack
-        from roadside.baselines import load_victim
         from roadside.envs.scenarios import get_scenario
 
         offsets = grid["offsets"]
         attack = get_attack(entry["attack"]["name"], **entry["attack"]["params"])
         scenario = get_scenario(name)
         out["robustness"] = jsonable(position_robustness(
-            scenario, load_victim(entry["victim"]["name"]) if victim is None else victim, attack, textures[0],
+            scenario, victim, attack, textures[0],
             scenario.check_window(attack.window), len(offsets), float(offsets[1] - offsets[0]) if len(offsets) > 1
             else 1.0))
     return out

@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from roadside.numerics import PINNED_ENVIRONMENT, PROFILES, VARIABLE, profile
+from roadside.numerics import PROFILES, child_environment, profile
 
 # Each sub-command module exposes add_parser(subparsers) and is imported lazily by name.
 SUBCOMMANDS: dict[str, str] = {
@@ -67,13 +67,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         if wanted != profile():  # the libraries read their switches at load: a fresh process
-            import os
             import subprocess
 
-            env = {**os.environ, VARIABLE: wanted}
-            for k in PINNED_ENVIRONMENT if wanted == "native" else ():
-                env.pop(k, None)
-            return subprocess.run([sys.executable, "-m", "roadside", *rest], env=env).returncode
+            return subprocess.run([sys.executable, "-m", "roadside", *rest],
+                                  env=child_environment(wanted)).returncode
     parser = build_parser()
     args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)

@@ -89,6 +89,14 @@ def pin() -> str:
     return name
 
 
+def child_environment(name: str | None = None) -> dict[str, str]:
+    """This process's environment for a child that chooses its own profile: without the pinned
+    switches (the child's ``pin`` sets them again if it runs pinned) and with
+    ``$ROADSIDE_NUMERICS`` set to ``name`` (``None``: unset, the child's default)."""
+    env = {k: v for k, v in os.environ.items() if k not in PINNED_ENVIRONMENT and k != VARIABLE}
+    return env if name is None else {**env, VARIABLE: name}
+
+
 def profile() -> str:
     """This process's profile (``pin`` decides it at ``import roadside``)."""
     return pin()

@@ -46,8 +46,7 @@ print(json.dumps({"profile": numerics.profile(), "per_seed": m.per_seed,
 
 def _probe(env: dict) -> dict:
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, check=True,
-                         env={**{k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT
-                                 and k != numerics.VARIABLE}, **env})
+                         env={**numerics.child_environment(), **env})
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -82,8 +81,7 @@ def test_torch_imported_first_runs_native_and_says_so():
     code = "import torch, warnings\nwarnings.simplefilter('always')\nimport roadside\nfrom roadside import numerics\n" \
            "print(numerics.describe())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT
-                              and k != numerics.VARIABLE})
+                         env=numerics.child_environment())
     assert "'profile': 'native'" in out.stdout and "torch was imported before roadside" in out.stdout
     assert "import roadside first" in out.stderr.lower() or "Import roadside first" in out.stderr
 

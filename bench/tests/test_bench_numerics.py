@@ -7,7 +7,6 @@ must also repeat bit for bit from process to process."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -40,9 +39,8 @@ print(json.dumps({"profile": numerics.profile(), "evaluation_s": evaluation, "fi
 
 
 def _run(profile: str, iterations: int, seeds: int) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT and k != numerics.VARIABLE}
     out = subprocess.run([sys.executable, "-c", PROBE, str(iterations), str(seeds)], capture_output=True, text=True,
-                         check=True, env={**env, numerics.VARIABLE: profile})
+                         check=True, env=numerics.child_environment(profile))
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

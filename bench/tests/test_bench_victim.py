@@ -72,7 +72,6 @@ def test_inference_frames_per_second(victim_and_batch, full, capsys, tmp_path):
     """The target is the victim's, on each library's native kernels (a process of its own
     under ``--numerics native``); the pinned profile's figure, this process's, is printed beside
     it: the profile trades speed for the same floats on every CPU (docs/speed.md)."""
-    import os
     import subprocess
     import sys
 
@@ -89,9 +88,8 @@ def test_inference_frames_per_second(victim_and_batch, full, capsys, tmp_path):
     run()  # warm-up
     pinned = calls * BATCH / best_time(run, repeats)
     torch.save(x, tmp_path / "x.pt")
-    env = {k: v for k, v in os.environ.items() if k not in numerics.PINNED_ENVIRONMENT}
     out = subprocess.run([sys.executable, "-c", NATIVE, NAME, str(tmp_path / "x.pt"), str(repeats), str(calls)],
-                         capture_output=True, text=True, check=True, env={**env, numerics.VARIABLE: "native"})
+                         capture_output=True, text=True, check=True, env=numerics.child_environment("native"))
     fps = float(out.stdout.strip().splitlines()[-1])
     with capsys.disabled():
         print(f"\nvictim {NAME}: {fps:.0f} frames/s at batch {BATCH}, 1 thread, native numerics "
