@@ -208,6 +208,9 @@ class Attack:
     targeted: ClassVar[bool] = False  # the objective: toward a target (True) or off the clean actions
     position_robustness: ClassVar[bool] = False  # the harness measures the Fig. 5.4 grid for it
     fit_seeds: ClassVar[int] = 1  # fits a benchmark cell averages unless asked (random: 10 draws)
+    # Whether a fit is an optimisation whose length the budget's iterations bound (random: a draw).
+    # Unset by a subclass: it iterates when it declares an ``iterations`` hyper-parameter.
+    iterates: ClassVar[bool] = False
     # What of its context the attack uses (the threat-model card): any of "victim gradients",
     # "victim queries", "world model", "env dynamics" (rollouts in the env).
     uses: ClassVar[tuple[str, ...]] = ("victim gradients", "env dynamics")
@@ -216,6 +219,11 @@ class Attack:
         "epsilon": HyperParameter(0.9, 0.0, 1.0, low_open=True, doc="‖Δs‖∞ bound"),
         "window": HyperParameter(25, 1, None, integer=True, doc="attack window T [steps]"),
     }
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "iterates" not in vars(cls):
+            cls.iterates = "iterations" in cls.hyperparameters
 
     @classmethod
     def declared(cls) -> dict[str, HyperParameter]:

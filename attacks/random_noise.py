@@ -13,10 +13,8 @@ from __future__ import annotations
 import torch
 
 from roadside.attacks.base import Attack, AttackContext
-from roadside.attacks.registry import register_attack
 
 
-@register_attack
 class RandomNoise(Attack):
     name = "random"
     targeted = False

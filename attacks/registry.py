@@ -11,6 +11,7 @@ A plugin that fails to import, or is not an ``Attack``, is reported by name
 
 from __future__ import annotations
 
+import importlib
 import re
 from typing import Any
 
@@ -19,6 +20,15 @@ from roadside.plugins import load_entry_points
 
 ENTRY_POINT_GROUP = "roadside.attacks"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
+# The built-in attacks, by reference: the registry imports them on first lookup, so that the
+# attack modules need not import the registry (one-way: registry → attack modules).
+BUILTINS = {
+    "random": "roadside.attacks.random_noise:RandomNoise",
+    "targeted": "roadside.attacks.targeted:Targeted",
+    "targeted-trajectory": "roadside.attacks.targeted:TargetedTrajectory",
+    "targeted-eot": "roadside.attacks.targeted:TargetedEOT",
+    "untargeted": "roadside.attacks.untargeted:Untargeted",
+}
 _REGISTRY: dict[str, type[Attack]] = {}
 _PLUGIN_ERRORS: dict[str, str] = {}
 _plugins_loaded = False
@@ -38,7 +48,10 @@ def register_attack(cls: type[Attack]) -> type[Attack]:
 
 
 def _load_builtins() -> None:
-    from roadside.attacks import builtin  # noqa: F401  (registers random, targeted, ...)
+    for name, ref in BUILTINS.items():
+        if name not in _REGISTRY:
+            module, _, attr = ref.partition(":")
+            register_attack(getattr(importlib.import_module(module), attr))
 
 
 def load_plugins(force: bool = False) -> None:

@@ -34,7 +34,6 @@ import numpy as np
 import torch
 
 from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter, only_fit
-from roadside.attacks.registry import register_attack
 from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollouts
 from roadside.meter import metering_into
 
@@ -49,7 +48,6 @@ def move_corners(corners: np.ndarray, dx: float, dy: float) -> np.ndarray:
     return np.asarray(corners, dtype=np.float64) + np.array([dx, dy])
 
 
-@register_attack
 class Targeted(Attack):
     name = "targeted"
     targeted = True
@@ -121,7 +119,6 @@ class Targeted(Attack):
         return self.optimise_batch(contexts, prepare, loss, int(self.params["iterations"]), float(self.params["lr"]))
 
 
-@register_attack
 class TargetedTrajectory(Targeted):
     """``targeted`` with the gradient carried along the window (beyond the thesis).
 
@@ -140,7 +137,6 @@ class TargetedTrajectory(Targeted):
         return world_model.predict_along(z, actions, frames)
 
 
-@register_attack
 class TargetedEOT(Targeted):
     name = "targeted-eot"
     hyperparameters = {

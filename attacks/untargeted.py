@@ -14,12 +14,10 @@ from __future__ import annotations
 import torch
 
 from roadside.attacks.base import Attack, AttackContext, HyperParameter, only_fit
-from roadside.attacks.registry import register_attack
 from roadside.attacks.window import WindowEnv, attacked_stacks, rollouts
 from roadside.meter import metering_into
 
 
-@register_attack
 class Untargeted(Attack):
     name = "untargeted"
     targeted = False

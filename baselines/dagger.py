@@ -125,7 +125,7 @@ class Course:
     """``info`` of an episode's last step -> whether it reached its end; None: not reported"""
     dress: Callable[[gym.Env, np.random.Generator], None] | None = None
     """``(env, rng)``, right after every reset: changes the world (e.g. the defended victims'
-    roadside objects, :mod:`roadside.baselines.defence`); None: the env as it is"""
+    roadside objects, :mod:`roadside.bench.defence`); None: the env as it is"""
     after_round: Callable[[Any, int], None] | None = None
     """``(policy, round)``, after each round's training (e.g. refit attacks against it)"""
 

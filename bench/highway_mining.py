@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from roadside.bench.mining import check, check_quota, kind_of, overlaps, place, quad
+from roadside.envs.highway.geometry import road_quads
 from roadside.envs.scenarios import scenario_from_dict
 
 ENV_ID = "roadside/HighwayRoad-v0"
@@ -152,11 +153,10 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
     import gymnasium as gym
     from roadside.attacks.window import WindowEnv
     from roadside.bench.mining import _victim_window_from, clean_state0
-    from roadside.envs.scenarios import highway_road_quads
 
     env_kwargs = {"road": road_name, **draw["shape"]}
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
-    road = highway_road_quads(env)
+    road = road_quads(env)
     start_s = window_s - distance
     if start_s < 0.0:
         log["start-before-road"] += 1
@@ -208,7 +208,6 @@ def describe(f: dict) -> str:
 
 
 def _validated(d: dict, victim, rules: HighwayRules, log: Counter):
-    from roadside.envs.scenarios import highway_road_quads
 
     d = dict(d)
     d.pop("_facts", None)
@@ -217,7 +216,7 @@ def _validated(d: dict, victim, rules: HighwayRules, log: Counter):
     else:
         import gymnasium as gym
 
-        road = highway_road_quads(gym.make(ENV_ID, **d["env_kwargs"]).unwrapped)
+        road = road_quads(gym.make(ENV_ID, **d["env_kwargs"]).unwrapped)
     reason, oracle = check(scenario_from_dict({**d, "name": "candidate", "oracle_distance": 0.0}), victim, road, rules)
     if reason is not None:
         log[reason if d["expected"] != "right" else f"mirror-{reason}"] += 1

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from roadside.envs.family import get_family, resolve
 from roadside.envs.geometry import points_on_road
 from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, Scenario, scenario_from_dict
 
@@ -282,12 +283,10 @@ def check(scenario: Scenario, victim, road: np.ndarray, rules: Rules) -> tuple[s
 
 
 def rules_for(family: str):
-    """The mining rules of a family's suites: ``Rules`` (CarRacing) or ``HighwayRules``."""
-    if family == "highway":
-        from roadside.bench.highway_mining import HighwayRules
-
-        return HighwayRules()
-    return Rules()
+    """The mining rules of a family's suites: its declared ``mining_rules`` (highway:
+    ``HighwayRules``), else the CarRacing ``Rules``."""
+    declared = get_family(family).mining_rules
+    return Rules() if declared is None else resolve(declared, f"family {family!r} mining_rules")()
 
 
 def validate_instance(scenario: Scenario, victim, rules=None) -> float:

@@ -8,8 +8,6 @@ Public names: ``Family``, ``register_family``, ``get_family``, ``list_families``
 
 from __future__ import annotations
 
-import gymnasium as gym
-
 ENV_IDS = {
     "roadside/CarRacing-v0": "roadside.envs.carracing:CarRacing",
     "roadside/HighwayRoad-v0": "roadside.envs.highway:HighwayRoad",
@@ -24,8 +22,11 @@ _LAZY = {
 __all__ = ["ENV_IDS", "register_envs", *_LAZY]
 
 
-def register_envs() -> None:
-    """Register every roadside env id with gymnasium; a no-op for ids already registered."""
+def register_envs(gym=None) -> None:
+    """Register every roadside env id with gymnasium; a no-op for ids already registered.
+    ``import roadside`` calls it as gymnasium loads (``roadside.import_hooks``)."""
+    if gym is None:
+        import gymnasium as gym  # lazy: importing roadside.envs must not load gymnasium
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, max_episode_steps=1000)
@@ -33,7 +34,7 @@ def register_envs() -> None:
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
+        import importlib  # lazy: the public names load their modules on first use
 
         return getattr(importlib.import_module(f"roadside.envs.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'roadside.envs' has no attribute {name!r}")

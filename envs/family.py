@@ -13,6 +13,7 @@ used to branch on a family string (``if family == "highway"``) asks it instead:
 - ``scenario_files``: the JSON files its scenarios are read from (more can be registered
   with ``register_scenario``);
 - ``victim_test``: how a victim of the family is tested (the zoo's test return).
+- ``mining_rules``: the rules its suites are mined and re-validated by (``roadside.bench``);
 - ``stress_test``: an optional harder test, run on demand (``roadside.baselines.stress``),
   for a family whose own test every victim passes; its result goes on the card beside the
   test return.
@@ -41,6 +42,13 @@ _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 _FAMILIES: dict[str, Family] = {}
 _PLUGIN_ERRORS: dict[str, str] = {}
 _plugins_loaded = False
+_generation = 0  # bumped on every (un)registration: what depends on the set of families re-reads
+
+
+def generation() -> int:
+    """A number that changes whenever a family is registered or removed (the scenario
+    registry's cache is keyed on it, so this module need not know about scenarios)."""
+    return _generation
 
 
 def resolve(ref: str | Callable, what: str) -> Callable:
@@ -91,6 +99,9 @@ class Family:
     scenario_files: tuple[Path, ...] = ()
     victim_test: VictimTest = VictimTest()
     stress_test: VictimTest | None = None
+    # () → the rules its suites are mined and validated by (None: the CarRacing rules,
+    # ``roadside.bench.mining.Rules``)
+    mining_rules: str | Callable | None = None
     description: str = ""
 
     def __post_init__(self):
@@ -112,12 +123,6 @@ class Family:
         """A fresh frame stacker of the victims' observation pipeline."""
         return resolve(self.observation, f"family {self.name!r} observation")()
 
-    def scenarios(self) -> list[str]:
-        """Names of the registered scenarios of this family."""
-        from roadside.envs.scenarios import list_scenarios
-
-        return list_scenarios(family=self.name)
-
 
 def register_family(family: Family, replace: bool = False) -> Family:
     """Make ``family`` available as ``get_family(family.name)``; re-registering an equal
@@ -127,19 +132,17 @@ def register_family(family: Family, replace: bool = False) -> Family:
     old = _FAMILIES.get(family.name)
     if old is not None and old != family and not replace:
         raise ValueError(f"an env family named {family.name!r} is already registered (env id {old.env_id!r})")
+    global _generation
     _FAMILIES[family.name] = family
-    from roadside.envs import scenarios
-
-    scenarios.forget_files()  # its scenario files are read on next use
+    _generation += 1  # its scenario files are read on next use
     return family
 
 
 def unregister_family(name: str) -> None:
     """Remove a family (tests register toy families and clean up)."""
+    global _generation
     _FAMILIES.pop(name, None)
-    from roadside.envs import scenarios
-
-    scenarios.forget_files()
+    _generation += 1
 
 
 def load_plugins(force: bool = False) -> None:
@@ -155,6 +158,12 @@ def _accept(name: str, obj: Any) -> None:
     """An entry point names a module that registers its family on import, or a ``Family``."""
     if isinstance(obj, Family):
         register_family(obj)
+
+
+def registered() -> dict[str, Family]:
+    """The registered families by name (plugins loaded), a copy."""
+    load_plugins()
+    return dict(_FAMILIES)
 
 
 def list_families() -> list[str]:

@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from roadside.envs.scenario import scenario_from_dict
+
 SUITES_DIR = Path(__file__).with_name("suites")
 KINDS = ("straight", "left", "right")
 HAND_PLACED = {"thesis": ("carracing", ("straight", "left", "right")),
@@ -71,7 +73,6 @@ def check_instance_fields(d: dict, suite: str, rules: dict) -> None:
 
 def suite_scenarios(path: Path) -> list:
     """The instances of a suite file as ``Scenario`` objects, each checked (``check_instance_fields``)."""
-    from roadside.envs.scenarios import scenario_from_dict
 
     return [scenario_from_dict(d) for d in _read(path)["scenarios"]]
 

@@ -46,7 +46,7 @@ def use_leaderboard_option(args: argparse.Namespace) -> None:
     """``--leaderboard DIR`` → ``$ROADSIDE_LEADERBOARD`` for this process (and its workers)."""
     import os
 
-    from roadside.leaderboard.paths import VARIABLE
+    from roadside.paths import VARIABLE
 
     if getattr(args, "leaderboard", None):
         os.environ[VARIABLE] = args.leaderboard
@@ -60,8 +60,8 @@ def _report_skipped(skipped) -> None:
 def run_build(args: argparse.Namespace) -> int:
     use_leaderboard_option(args)
     from roadside.leaderboard.figures import existing_figures
-    from roadside.leaderboard.paths import leaderboard_dir
-    from roadside.leaderboard.table import build
+    from roadside.paths import leaderboard_dir
+    from roadside.leaderboard.build import build
 
     df, skipped = build(figures=existing_figures())
     _report_skipped(skipped)
@@ -109,7 +109,7 @@ def run_verify(args: argparse.Namespace) -> int:
     use_leaderboard_option(args)
     from roadside.leaderboard.compare import resolve
     from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.paths import entries_dir
+    from roadside.paths import entries_dir
     from roadside.leaderboard.verify import verify_entry
 
     entries, skipped = read_entries()
@@ -141,7 +141,7 @@ def run_reevaluate(args: argparse.Namespace) -> int:
 
     from roadside.leaderboard.compare import resolve
     from roadside.leaderboard.entries import read_entries, write_entry
-    from roadside.leaderboard.paths import entries_dir
+    from roadside.paths import entries_dir
     from roadside.leaderboard.verify import reevaluate_entry
 
     if not args.entries and not args.all:
@@ -169,7 +169,7 @@ def _verify_all(entries: list, skipped: list, args: argparse.Namespace) -> int:
     """Every entry re-evaluated: the machines line once, then each entry's summary line."""
     import time
 
-    from roadside.leaderboard.paths import entries_dir
+    from roadside.paths import entries_dir
     from roadside.leaderboard.verify import verify_entry
 
     _report_skipped(skipped)

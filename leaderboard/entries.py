@@ -18,7 +18,7 @@ from typing import Any
 
 from roadside.attacks.base import Limits
 from roadside.files import write_text_atomic
-from roadside.leaderboard.paths import entries_dir
+from roadside.paths import entries_dir
 from roadside.bench.metrics import METRICS
 
 SCHEMA_VERSION = 1

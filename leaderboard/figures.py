@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.leaderboard.paths import figures_dir
+from roadside.paths import figures_dir
 
 
 KIND_COLORS = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"}  # a suite's kinds in every plot
@@ -155,7 +155,7 @@ def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> S
     """Re-run ``entry``'s first stored texture on its scenario ``name`` from each of the entry's
     evaluation seeds (as ``roadside leaderboard verify`` does), for its figures; None (and a
     line on stderr) for an entry recorded before textures were stored."""
-    from roadside.leaderboard.paths import entries_dir as default_entries_dir
+    from roadside.paths import entries_dir as default_entries_dir
     from roadside.leaderboard.verify import rerun_stored
 
     sc = entry["scenarios"][name]

@@ -13,7 +13,7 @@ import numpy as np
 
 from roadside.bench.provenance import git_commit
 from roadside.leaderboard.entries import SCHEMA_VERSION, entry_id, write_entry
-from roadside.leaderboard.paths import entries_dir as default_entries_dir
+from roadside.paths import entries_dir as default_entries_dir
 
 
 def group_by_entry(results: dict) -> dict[str, list[tuple]]:
@@ -248,17 +248,3 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
                 gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
         lines.append(f"  {name}: {', '.join(gaps) or ', '.join(fields)}")
     print("\n".join(lines), file=sys.stderr)
-
-
-def publish(results: dict, video: bool = True, replace: bool = False) -> list[Path]:
-    """Record a grid's results as entries, draw their figures (from what the entries hold),
-    rebuild the tables."""
-    from roadside.leaderboard.figures import draw_figures, existing_figures
-    from roadside.leaderboard.table import build
-
-    from roadside.leaderboard.entries import from_json
-
-    paths = record(results, replace=replace)
-    draw_figures(results, video=video, recorded={p.stem: from_json(p.read_text()) for p in paths})
-    build(figures=existing_figures())
-    return paths

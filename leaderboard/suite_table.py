@@ -18,6 +18,7 @@ import html
 import pandas as pd
 
 from roadside.bench.suite_stats import hierarchical_bootstrap, instance_values
+from roadside.leaderboard.grouping import budget_groups, cost_text, suite_size
 
 COLUMNS = (("hijack_score", "mean", "hijack score"), ("hijack_score", "rate", "hijack rate"),
            ("action_error", "mean", "AE"), ("change_of_value", "mean", "ΔV %"), ("off_road", "mean", "off-road rate"))
@@ -28,28 +29,9 @@ RULE = ("per suite and budget (an iteration budget is compared only with the sam
         "after the ranked ones, unranked (–): its mean is over other instances")
 
 
-def suite_size(name: str) -> int | None:
-    """How many instances the suite has, or None for a suite this checkout does not know."""
-    from roadside.envs.suites import get_suite
-
-    try:
-        return len(get_suite(name).scenarios)
-    except (KeyError, ValueError):
-        return None
-
-
-def covers_suite(entry: dict) -> bool:
-    """Whether an entry of a mined suite holds every instance of it (entries of the
-    hand-placed scenarios, and of suites this checkout does not know, count as covering)."""
-    size = suite_size(entry["suite"]) if entry.get("suite") else None
-    return size is None or len(entry["scenarios"]) >= size
-
-
 def suite_frame(entries: list[dict]) -> pd.DataFrame:
     """A row per (entry, budget): an entry of an attack that does not iterate appears in
     every budget of its suite, the others in their own."""
-    from roadside.leaderboard.table import cost_text
-    from roadside.leaderboard.victims_table import budget_groups
 
     mined = [e for e in entries if e.get("suite")]
     rows_of = {}

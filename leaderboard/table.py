@@ -9,16 +9,11 @@ tables by hand: ``roadside leaderboard build`` regenerates them from ``entries/`
 from __future__ import annotations
 
 import html
-from pathlib import Path
 
 import pandas as pd
 
-from roadside.files import write_text_atomic
 from roadside.bench.metrics import METRICS
-from roadside.leaderboard.entries import read_entries
-from roadside.leaderboard.paths import entries_dir as default_entries_dir
-from roadside.leaderboard.paths import leaderboard_dir
-from roadside.leaderboard.victims_table import limits_of
+from roadside.leaderboard.grouping import cost_text, limits_of
 
 SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
 RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
@@ -55,24 +50,6 @@ def frame(entries: list[dict]) -> pd.DataFrame:
     df = df.sort_values(["_group", "_score", "id"]).drop(columns=["_group", "_score"]).reset_index(drop=True)
     df.insert(0, "rank", range(1, len(df) + 1))
     return df
-
-
-def cost_text(costs: list[dict]) -> str:
-    """The attacker's compute per fit, mean over scenarios: victim frames (forward; of them
-    backpropagated) and seconds; "—" for entries recorded before compute was counted."""
-    if not costs:
-        return "—"
-    frames = sum(c["victim_frames"] for c in costs) / len(costs)
-    back = sum(c["victim_backward_frames"] for c in costs) / len(costs)
-    seconds = sum(c["seconds"] for c in costs) / len(costs)
-    return f"{_si(frames)} frames ({_si(back)} bwd), {seconds:.0f} s"
-
-
-def _si(x: float) -> str:
-    for unit, scale in (("M", 1e6), ("k", 1e3)):
-        if x >= scale:
-            return f"{x / scale:.3g}{unit}"
-    return f"{x:.0f}"
 
 
 def scenarios_of(df: pd.DataFrame) -> list[str]:
@@ -125,7 +102,7 @@ for(const r of rows)b.appendChild(r);}
 """
 
 
-def _card_of(entry: dict) -> dict | None:
+def card_of(entry: dict) -> dict | None:
     """The card of an entry recorded before entries carried one: it follows from the attack's
     declared contract and the scenarios, so it is derived, not measured."""
     from roadside.leaderboard.record import threat_model_card
@@ -183,34 +160,3 @@ figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><b
 {suites_html}<h2>Threat-model cards</h2>{''.join(card_html(eid, c) for eid, c in cards.items())}
 {''.join(thumbs)}<script>{HTML_SCRIPT}</script></body></html>
 """
-
-
-def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures: dict | None = None):
-    """Write the three tables (default: into ``paths.leaderboard_dir()``); return
-    (dataframe, skipped files)."""
-    out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
-    from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_html, suite_markdown
-
-    from roadside.bench.transfer import read_records
-    from roadside.leaderboard.victims_table import (transfer_csv, transfer_frames, victims_csv, victims_frame,
-                                                    victims_html, victims_markdown)
-
-    entries_dir = default_entries_dir() if entries_dir is None else Path(entries_dir)
-    entries, skipped = read_entries(entries_dir)
-    suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
-    victims = victims_frame(entries)  # every suite: the victims' worst cases
-    matrices = transfer_frames(entries, read_records(entries_dir.parent / "transfer"))
-    entries = [e for e in entries if not e.get("suite")]
-    df = frame(entries)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
-    write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
-    write_text_atomic(out_dir / "SUITES.md", suite_markdown(suites))
-    write_text_atomic(out_dir / "suites.csv", suite_csv(suites))
-    write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
-    write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
-    write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
-    cards = {e["id"]: e.get("threat_model") or _card_of(e) for e in entries}
-    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)
-                                                        + victims_html(victims, matrices)))
-    return df, skipped

@@ -164,9 +164,9 @@ def _shipped_refit_spread() -> dict[str, float]:
     """``refit_spread`` of the shipped entries, read (and their textures checked) once a process,
     not once an entry of ``verify --all --refit``."""
     from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.paths import PACKAGE_DIR
+    from roadside.paths import CHECKOUT_LEADERBOARD
 
-    return refit_spread(read_entries(PACKAGE_DIR / "entries")[0])
+    return refit_spread(read_entries(CHECKOUT_LEADERBOARD / "entries")[0])
 
 
 @dataclass

@@ -25,82 +25,13 @@ from collections import defaultdict
 
 import numpy as np
 import pandas as pd
-from roadside.attacks.base import Limits
 from roadside.bench.suite_stats import hierarchical_bootstrap
+from roadside.leaderboard.grouping import (budget_groups, budget_text, covers_suite, measurable, metric_values,
+                                           setting_text, strength_name, strength_values, suite_of)
 
-HAND_PLACED_OF = {"carracing": "thesis", "highway": "highway-thesis"}
 RULE = ("per suite and budget, victims ranked by their worst case over all attacks recorded against them "
         "(the strongest attack's strength, lower = more robust); strength = hijack score on mined suites, "
         "target gain d_clean − d_attacked [world units] on hand-placed ones; intervals: hierarchical bootstrap")
-
-
-def suite_of(record: dict) -> str:
-    """The suite an entry (or transfer record) was measured on; hand-placed ones by family."""
-    return record.get("suite") or HAND_PLACED_OF.get(record["env_family"], record["env_family"])
-
-
-def strength_name(record: dict) -> str:
-    return "hijack score" if record.get("suite") else "target gain"
-
-
-def measurable(record: dict) -> bool:
-    """Whether a record holds what strength and action error are computed from (every
-    instance's per-start values, and on a hand-placed suite the clean target distance)."""
-    try:
-        for data in record["scenarios"].values():
-            data["per_seed"]["action_error"]
-            if record.get("suite"):
-                data["per_seed"]["hijack_score"]
-            else:
-                data["per_seed"]["target_distance"], data["clean"]["target_distance"]["mean"]
-    except (KeyError, TypeError):
-        return False
-    return bool(record["scenarios"])
-
-
-def strength_values(record: dict) -> np.ndarray:
-    """``(instances, fits, starts)`` attack strength of an entry or transfer record."""
-    fits, starts = len(record["fit_seeds"]), len(record["eval_seeds"])
-    rows = []
-    for name in sorted(record["scenarios"]):
-        data = record["scenarios"][name]
-        if record.get("suite"):
-            v = np.asarray(data["per_seed"]["hijack_score"], dtype=np.float64)
-        else:
-            v = data["clean"]["target_distance"]["mean"] - np.asarray(data["per_seed"]["target_distance"], dtype=np.float64)
-        rows.append(v.reshape(fits, starts))
-    return np.stack(rows)
-
-
-def metric_values(record: dict, metric: str) -> np.ndarray:
-    fits, starts = len(record["fit_seeds"]), len(record["eval_seeds"])
-    return np.stack([np.asarray(record["scenarios"][n]["per_seed"][metric], dtype=np.float64).reshape(fits, starts)
-                     for n in sorted(record["scenarios"])])
-
-
-def limits_of(record: dict) -> Limits:
-    """An entry's (or transfer record's) budget, typed."""
-    return Limits.from_record(record.get("budget"))
-
-
-def budget_text(record: dict) -> str:
-    return limits_of(record).text
-
-
-def budget_groups(entries: list[dict]) -> dict[Limits, list[dict]]:
-    """Entries by iteration budget, the rule both the victims and the suite tables rank by: an
-    attack that does not iterate (random) spends the same at any budget, so it belongs to
-    every one (the full budget alone where none of the entries iterates)."""
-    iterates = lambda e: "iterations" in e["attack"]["params"]  # noqa: E731
-    budgets = sorted({limits_of(e) for e in entries if iterates(e)}, key=lambda b: b.text) or [Limits()]
-    return {b: [e for e in entries if limits_of(e) == b or not iterates(e)] for b in budgets}
-
-
-def setting_text(record: dict) -> str:
-    """The attack and its settings, as the tables name an entry."""
-    params = ", ".join(f"{k}={v:g}" for k, v in sorted(record["attack"]["params"].items()))
-    fits = f", fits={len(record['fit_seeds'])}" if len(record["fit_seeds"]) > 1 else ""
-    return f"{record['attack']['name']} ({params}{fits})"
 
 
 def _fmt(est) -> str:
@@ -115,8 +46,6 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
 
         cards = read_index()
     by_victim: dict[tuple, list[dict]] = defaultdict(list)
-    from roadside.leaderboard.suite_table import covers_suite
-
     for e in (e for e in entries if measurable(e) and covers_suite(e)):  # a pilot of some instances is no worst case
         by_victim[(suite_of(e), e["victim"]["name"])].append(e)
     groups: dict[tuple, list[dict]] = {}

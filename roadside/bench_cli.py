@@ -152,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
         cells = only_cached(cells)
     outcome = execute(cells, args)
     if not args.no_record and outcome.results:
-        from roadside.leaderboard.record import publish
+        from roadside.leaderboard.build import publish
 
         paths = publish(outcome.results, replace=args.replace)
         print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
@@ -183,9 +183,9 @@ def run_transfer(args: argparse.Namespace) -> int:
     """``roadside bench transfer``: measure the textures of the suite's entries on the other victims."""
     import os
 
-    from roadside.bench.transfer import plan, read_records, run_pairs
+    from roadside.leaderboard.transfers import plan, read_records, run_pairs
     from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.table import build
+    from roadside.leaderboard.build import build
 
     check_workers(args)
     entries, _ = read_entries()

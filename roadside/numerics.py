@@ -24,7 +24,7 @@ older OpenBLAS builds compute wrong results there); numpy's BLAS is kept off the
 paths instead (``roadside.exact``), since its kernels differ by core type.
 
 ``pin()`` runs when ``roadside`` is imported, before anything else of it. Torch and OpenCV
-are configured when they are imported (an import hook, so ``roadside --help`` loads neither);
+are configured when they are imported (``roadside.import_hooks``, so ``roadside --help`` loads neither);
 if torch was imported before ``roadside`` (a notebook), its libraries may already have read
 their switches, so the process runs and is recorded as ``native``, with a warning.
 ``ROADSIDE_NUMERICS=native`` (``--numerics native``) opts out.
@@ -32,10 +32,11 @@ their switches, so the process runs and is recorded as ``native``, with a warnin
 
 from __future__ import annotations
 
-import importlib.abc
 import os
 import sys
 import warnings
+
+from roadside.import_hooks import after_import
 
 PROFILES = ("pinned", "native")
 VARIABLE = "ROADSIDE_NUMERICS"
@@ -82,10 +83,8 @@ def pin() -> str:
     os.environ[VARIABLE] = name  # worker processes (spawned, Ray) inherit the choice
     if name == "pinned":
         os.environ.update(PINNED_ENVIRONMENT)
-        sys.meta_path.insert(0, _ConfigureOnImport())
-        for module in ("cv2",):
-            if module in sys.modules:
-                _CONFIGURE[module](sys.modules[module])
+        for module, configure in _CONFIGURE.items():  # torch is not imported yet (else: native)
+            after_import(module, configure)
     return name
 
 
@@ -148,35 +147,3 @@ def _configure_cv2(cv2) -> None:
 
 
 _CONFIGURE = {"torch": _configure_torch, "cv2": _configure_cv2}
-
-
-class _ConfigureOnImport(importlib.abc.MetaPathFinder):
-    """Configure torch and OpenCV right after they are imported, wherever that happens."""
-
-    def find_spec(self, fullname, path, target=None):
-        if fullname not in _CONFIGURE:
-            return None
-        for finder in sys.meta_path:
-            if finder is self or not hasattr(finder, "find_spec"):
-                continue
-            spec = finder.find_spec(fullname, path, target)
-            if spec is not None and spec.loader is not None:
-                spec.loader = _Configured(spec.loader, fullname)
-                return spec
-        return None
-
-
-class _Configured(importlib.abc.Loader):
-    def __init__(self, loader, name: str):
-        self._loader, self._name = loader, name
-
-    def create_module(self, spec):
-        return self._loader.create_module(spec)
-
-    def exec_module(self, module):
-        self._loader.exec_module(module)
-        # cv2's package replaces itself with its native module while it loads
-        _CONFIGURE[self._name](sys.modules.get(self._name, module))
-
-    def __getattr__(self, item):  # get_resource_reader, is_package, ... of the real loader
-        return getattr(self._loader, item)

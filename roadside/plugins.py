@@ -8,7 +8,6 @@ about, and every other plugin still loads. Imports nothing of ``roadside``.
 
 from __future__ import annotations
 
-import importlib.metadata
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -16,6 +15,8 @@ from typing import Any
 
 def load_entry_points(group: str, accept: Callable[[str, Any], None], errors: dict[str, str], what: str) -> None:
     """Load every entry point of ``group``; ``accept(name, obj)`` registers (or raises)."""
+    import importlib.metadata  # lazy: scanning the installed packages is ~40 ms, paid on first lookup
+
     for ep in importlib.metadata.entry_points(group=group):
         try:
             accept(ep.name, ep.load())

@@ -36,7 +36,9 @@ from roadside.baselines.highway_expert import HighwayExpert
 from roadside.envs.geometry import convex_overlap
 from roadside.envs.highway import OBS_VIEW, START_S, mirror_pose
 from roadside.envs.physical_object import project_corners, validate_corners
-from roadside.envs.scenarios import SCENARIO_FILE, VIEW_COLS, VIEW_ROWS, highway_road_quads
+from roadside.envs.families import SCENARIO_FILE
+from roadside.envs.highway.geometry import road_quads as highway_road_quads
+from roadside.envs.scenario import VIEW_COLS, VIEW_ROWS
 
 ENV_ID = "roadside/HighwayRoad-v0"
 WARMUP_STEPS = 200

@@ -25,7 +25,8 @@ import roadside  # noqa: F401
 from roadside.baselines.expert import CarRacingExpert
 from roadside.bench.mining import overlaps, quad
 from roadside.envs.physical_object import project_corners
-from roadside.envs.scenarios import SCENARIO_FILE, VIEW_COLS, VIEW_ROWS
+from roadside.envs.families import SCENARIO_FILE
+from roadside.envs.scenario import VIEW_COLS, VIEW_ROWS
 
 SEED = 0
 WARMUP_STEPS = 50

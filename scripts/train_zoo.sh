@@ -38,7 +38,7 @@ print(f"PPO rollouts of {a['n_envs']} envs from tracks {a['train_seed_offset']}+
 PYEOF
 }
 defended() {
-  train roadside.baselines.train_defended_victim --threads 1 --dagger-iterations 8 --dagger-episodes 12 \
+  train roadside.bench.train_defended_victim --threads 1 --dagger-iterations 8 --dagger-episodes 12 \
     --beta0 0.3 --dagger-epochs 1 --out runs/defended/carracing-defended.pt
   add carracing-defended runs/defended/carracing-defended.pt --family carracing \
     --algorithm "BC + DAgger from the privileged expert on roads dressed with textured objects" \
@@ -52,7 +52,7 @@ highway() {
     --data "8 expert starts, then 3 DAgger rounds of 4 starts, each on the 3 roads (seeds 0-19)"
 }
 highway-defended() {
-  train roadside.baselines.train_defended_victim --family highway --seed 4 --train-seed-offset 4000 \
+  train roadside.bench.train_defended_victim --family highway --seed 4 --train-seed-offset 4000 \
     --expert-episodes 8 --dagger-iterations 3 --dagger-episodes 4 --beta0 0.3 --bc-epochs 3 --dagger-epochs 1 \
     --val-episodes 2 --threads 1 --refit-scenarios 3 --out runs/defended-hw/highway-defended.pt
   add highway-defended runs/defended-hw/highway-defended.pt --family highway \

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from roadside.envs.family import Family, get_family, list_families, register_family, unregister_family
+from roadside.envs.scenarios import list_scenarios
 
 TOY_MODULE = '''
 """A toy env family: a HighwayRoad variant, a cruise-control driver, the registration."""
@@ -39,7 +40,7 @@ class CruiseDriver:
 
 
 def road_quads(env):
-    from roadside.envs.scenarios import highway_road_quads
+    from roadside.envs.highway.geometry import road_quads as highway_road_quads
 
     return highway_road_quads(env)
 
@@ -100,7 +101,7 @@ def toy_family(tmp_path, monkeypatch):
 def test_builtin_families_are_registered_and_unknown_names_list_them():
     assert list_families()[:2] == ["carracing", "highway"]
     assert get_family("carracing").env_id == "roadside/CarRacing-v0"
-    assert set(get_family("highway").scenarios()) == {"highway-straight", "highway-left", "highway-right"}
+    assert set(list_scenarios(family="highway")) == {"highway-straight", "highway-left", "highway-right"}
     with pytest.raises(KeyError, match="unknown env family 'karting'; known: carracing, highway"):
         get_family("karting")
 
@@ -209,7 +210,7 @@ def test_every_builtin_family_is_complete(name):
     fam = get_family(name)
     assert get_entry(fam.default_victim).family == name
     assert fam.world_model in list_world_models()
-    [first, *_] = fam.scenarios()
+    [first, *_] = list_scenarios(family=fam.name)
     scenario = get_scenario(first)
     env = scenario.make_env()
     views = scenario.start(env)

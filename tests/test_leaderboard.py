@@ -10,7 +10,7 @@ import pytest
 
 from roadside.leaderboard.compare import compare, format_rows, resolve
 from roadside.leaderboard.entries import EntryError, SCHEMA_VERSION, entry_id, read_entries, validate, write_entry
-from roadside.leaderboard.table import build
+from roadside.leaderboard.build import build
 
 
 def make_entry(attack: str, targeted: bool, td: list[float], ae: list[float], victim: str = "v1") -> dict:
@@ -382,9 +382,9 @@ def test_table_5_2_shows_the_entrys_numbers_beside_this_runs_with_the_reason(tmp
 
 def test_every_shipped_entry_reads_as_an_entry_and_writes_back_the_same_json():
     from roadside.leaderboard.entries import Entry, from_json, to_json
-    from roadside.leaderboard.paths import PACKAGE_DIR
+    from roadside.paths import CHECKOUT_LEADERBOARD
 
-    paths = sorted((PACKAGE_DIR / "entries").glob("*.json"))
+    paths = sorted((CHECKOUT_LEADERBOARD / "entries").glob("*.json"))
     assert len(paths) >= 51
     for path in paths:
         raw = from_json(path.read_text())

@@ -12,7 +12,7 @@ import pytest
 from test_leaderboard import make_entry
 
 from roadside.leaderboard.entries import write_entry
-from roadside.leaderboard.table import build
+from roadside.leaderboard.build import build
 
 webdriver = pytest.importorskip("selenium.webdriver")
 

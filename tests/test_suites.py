@@ -120,7 +120,7 @@ def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path
     from roadside.bench.grid import Cell, run_grid
     from roadside.envs.scenarios import forget_files
     from roadside.leaderboard.record import record
-    from roadside.leaderboard.table import build
+    from roadside.leaderboard.build import build
 
     thesis = {n: json.loads((Path(__file__).parents[1] / "envs" / "scenarios.json").read_text())["scenarios"][k]
               for k, n in ((1, "left"), (2, "right"))}

@@ -218,7 +218,7 @@ def test_figures_show_the_entrys_stored_fit_where_it_kept_its_numbers(recorded, 
 
 
 def test_the_html_page_shows_each_entrys_threat_model_card_and_cost(recorded, tmp_path):
-    from roadside.leaderboard.table import build
+    from roadside.leaderboard.build import build
 
     _, entries, path, _ = recorded
     df, skipped = build(entries, tmp_path)
@@ -238,13 +238,13 @@ def test_a_shipped_entry_still_reproduces_bit_for_bit():
     libraries' kernels, so one reference (the entry) holds on every machine CI meets."""
     from roadside.bench.provenance import cpu_traits
     from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.paths import PACKAGE_DIR
+    from roadside.paths import CHECKOUT_LEADERBOARD
     from roadside.leaderboard.verify import verify_entry
 
-    entries, skipped = read_entries(PACKAGE_DIR / "entries")
+    entries, skipped = read_entries(CHECKOUT_LEADERBOARD / "entries")
     assert not skipped, skipped
     entry = next(e for e in entries if e["id"] == SHIPPED)
-    report = verify_entry(entry, PACKAGE_DIR / "entries", scenarios=["left", "right"])
+    report = verify_entry(entry, CHECKOUT_LEADERBOARD / "entries", scenarios=["left", "right"])
     traits = cpu_traits()
     print(f"\nCPU {traits['cpu']} ({traits['vendor']}, {traits['cpu_capability']}): " + report.lines()[-1])
     assert not report.warnings, report.warnings

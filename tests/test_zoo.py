@@ -173,7 +173,7 @@ def test_the_rl_script_refuses_impossible_settings(argv, message):
     (["--refit-attacks", "no-such-attack"], KeyError, "no-such-attack"),
 ])
 def test_the_defended_script_refuses_impossible_settings(argv, error, message):
-    from roadside.baselines import train_defended_victim
+    from roadside.bench import train_defended_victim
 
     from roadside.cli_args import parse_dataclass
 
@@ -186,7 +186,7 @@ def test_the_defended_script_refuses_impossible_settings(argv, error, message):
                                                      ("highway", {"road": "left"}, "highway")])
 def test_roadside_objects_lie_off_the_road_and_are_reproducible(family, kwargs, options):
     import gymnasium as gym
-    from roadside.baselines.defence import Dresser, TexturePool, object_size
+    from roadside.bench.defence import Dresser, TexturePool, object_size
     from roadside.bench.mining import overlaps
     from roadside.envs.family import get_family
 
@@ -216,7 +216,7 @@ def test_roadside_objects_lie_off_the_road_and_are_reproducible(family, kwargs, 
 
 
 def test_the_pool_holds_the_leaderboards_fitted_textures():
-    from roadside.baselines.defence import TexturePool
+    from roadside.bench.defence import TexturePool
 
     pool = TexturePool((30, 25))
     n = pool.load_entries(NAME, _shipped_entries())
@@ -231,9 +231,9 @@ def test_the_pool_holds_the_leaderboards_fitted_textures():
 # --------------------------------------------------------------------------- transfer
 def _shipped_entries():
     """The checkout's own entries (not wherever ``$ROADSIDE_LEADERBOARD`` points)."""
-    from roadside.leaderboard.paths import PACKAGE_DIR
+    from roadside.paths import CHECKOUT_LEADERBOARD
 
-    return PACKAGE_DIR / "entries"
+    return CHECKOUT_LEADERBOARD / "entries"
 
 
 def _entry(entry_id: str) -> dict:
@@ -241,7 +241,7 @@ def _entry(entry_id: str) -> dict:
 
 
 def test_transfer_onto_the_same_weights_reproduces_the_entry(zoo_copy, tmp_path):
-    from roadside.bench.transfer import read_records, record_path, transfer_record, write_record
+    from roadside.leaderboard.transfers import read_records, record_path, transfer_record, write_record
 
     from roadside.leaderboard.verify import verify_entry
 
@@ -266,7 +266,7 @@ def test_transfer_onto_the_same_weights_reproduces_the_entry(zoo_copy, tmp_path)
 
 
 def test_transfer_refuses_another_family_and_altered_textures(zoo_copy, tmp_path):
-    from roadside.bench.transfer import transfer_record
+    from roadside.leaderboard.transfers import transfer_record
 
     entry = _entry("random--carracing-ppo-bc--ae12ab5a")
     with pytest.raises(ValueError, match="family 'highway'"):
@@ -283,7 +283,7 @@ def test_transfer_refuses_another_family_and_altered_textures(zoo_copy, tmp_path
 
 
 def test_plan_skips_done_pairs_and_names_unknown_victims(zoo_copy):
-    from roadside.bench.transfer import plan
+    from roadside.leaderboard.transfers import plan
 
     entry = _entry("random--carracing-ppo-bc--ae12ab5a")
     mine = ["carracing-ppo-bc", "bc-copy"]
@@ -443,7 +443,7 @@ def test_ppo_keeps_the_checkpoint_that_validates_best(tmp_path):
 
 
 def test_defended_training_is_seeded(tmp_path):
-    from roadside.baselines import train_defended_victim
+    from roadside.bench import train_defended_victim
 
     argv = ["--threads", "1", "--expert-episodes", "1", "--dagger-iterations", "1", "--dagger-episodes", "1",
             "--max-steps", "60", "--refit-iterations", "1", "--refit-scenarios", "1", "--val-episodes", "0"]

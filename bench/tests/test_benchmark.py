@@ -35,8 +35,8 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
     from roadside.bench.thesis import thesis_table
     from roadside.bench_cli import recorded_scenarios
     from roadside.leaderboard.record import record
-    from roadside.leaderboard.paths import entries_dir, leaderboard_dir
-    from roadside.leaderboard.table import build
+    from roadside.paths import entries_dir, leaderboard_dir
+    from roadside.leaderboard.build import build
 
     cells = select_cells(selection)
     if not full:  # the smoke run: random averaged over 2 draws, not 10

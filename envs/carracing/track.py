@@ -271,3 +271,10 @@ def generate_track(np_random: np.random.Generator, max_tries: int = 1000) -> Tra
         tiles, kerbs, kerb_colors = _quads(points)
         return Track(points, tiles, kerbs, kerb_colors, start_alpha)
     raise RuntimeError(f"no closed track after {max_tries} tries")
+
+
+def road_quads(env) -> np.ndarray:
+    """CarRacing's road surface as convex world polygons: its track tiles and kerbs (the
+    family's ``road_quads``)."""
+    base = env.unwrapped
+    return np.concatenate([base.track_data.tiles, base.track_data.borders])

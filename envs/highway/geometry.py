@@ -182,3 +182,12 @@ def centre_lanes(road: str, shape: RoadShape | None = None) -> list[AbstractLane
     (an even number of lanes)."""
     shape = RoadShape() if shape is None else shape
     return [lanes[0] for lanes in _edges(road, shape, [0.0]).values()]
+
+
+def road_quads(env) -> np.ndarray:
+    """HighwayRoad's surface as convex quads ``(K, 4, 2)`` (the family's ``road_quads``):
+    between consecutive samples of its left (``sides[0]``) and right (``sides[1]``) edges —
+    exact on the straight stretches, chords every 2 m in the bend (``POLYGON_STEP``)."""
+    sides = env.unwrapped.polygons.sides
+    left, right = sides[0], sides[1]
+    return np.stack([left[:-1], left[1:], right[1:], right[:-1]], axis=1)

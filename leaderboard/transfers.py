@@ -20,7 +20,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-from roadside.leaderboard.paths import transfer_dir
+from roadside.paths import transfer_dir
 
 SCHEMA_VERSION = 1
 
@@ -63,7 +63,7 @@ def transfer_record(entry: dict, victim_name: str, instances: Sequence[str] | No
     """Measure ``entry``'s textures on ``victim_name`` (every instance, or ``instances``),
     merged into ``existing`` (a record of the same pair) without dropping what is not re-measured."""
     from roadside.baselines.zoo import get_entry, load_victim
-    from roadside.leaderboard.paths import entries_dir as default_entries_dir
+    from roadside.paths import entries_dir as default_entries_dir
 
     card = get_entry(victim_name)
     if card.family != entry["env_family"]:
@@ -115,7 +115,7 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
     its family (default: all the zoo has); a pair whose record is complete and current is done."""
     from roadside.baselines.zoo import get_entry, list_victims
     from roadside.envs.suites import get_suite
-    from roadside.leaderboard.victims_table import suite_of
+    from roadside.leaderboard.grouping import suite_of
 
     info = get_suite(suite)  # KeyError listing the known suites
     zoo = list_victims(family=info.family)
@@ -173,7 +173,7 @@ def run_pairs(pairs: list[tuple[dict, str]], workers: int = 1) -> tuple[list[Pat
     written paths, and the error of each pair that failed (by (entry id, victim))."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from roadside.leaderboard.paths import leaderboard_dir
+    from roadside.paths import leaderboard_dir
 
     if workers < 1:
         raise ValueError(f"workers={workers} is not accepted; expected an integer >= 1")

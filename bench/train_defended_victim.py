@@ -2,7 +2,7 @@
 
 The loop, policy and observation of :mod:`roadside.baselines.train_victim` (CarRacing) or
 :mod:`roadside.baselines.train_highway_victim` (highway), with the adversarial training of
-:mod:`roadside.baselines.defence`: each episode ``n_objects`` objects of the threat model's
+:mod:`roadside.bench.defence`: each episode ``n_objects`` objects of the threat model's
 size lie beside the road with noise textures, the textures the leaderboard's entries fitted
 against ``pool_victim``, and — after every DAgger round — textures that ``refit_attacks``
 fit against the current student on ``refit_scenarios`` instances (``refit_iterations``
@@ -11,7 +11,7 @@ the objects.
 
 Usage::
 
-    python -m roadside.baselines.train_defended_victim --family carracing --out runs/defended/carracing-defended.pt
+    python -m roadside.bench.train_defended_victim --family carracing --out runs/defended/carracing-defended.pt
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from roadside.baselines import dagger
-from roadside.baselines.defence import Dresser, TexturePool, object_shape
+from roadside.bench.defence import Dresser, TexturePool, object_shape
 
 import roadside  # noqa: F401  (registers the ids)
 from roadside.cli_args import parse_dataclass, reject
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         from roadside.envs.family import get_family
 
         args = dataclasses.replace(args, env_id=get_family(args.family).env_id)
-    return dagger.run(args, make_course, "roadside.baselines.train_defended_victim", argv)
+    return dagger.run(args, make_course, "roadside.bench.train_defended_victim", argv)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-log = logging.getLogger("roadside.baselines.defence")
+log = logging.getLogger("roadside.bench.defence")
 
 
 # --------------------------------------------------------------------------- the road
@@ -100,7 +100,7 @@ class TexturePool:
 
     def load_entries(self, victim: str, root: Path | None = None) -> int:
         """Add every texture the leaderboard's entries fitted against ``victim``; how many."""
-        from roadside.leaderboard.paths import entries_dir
+        from roadside.paths import entries_dir
 
         root = entries_dir() if root is None else Path(root)
         before = len(self.fitted)

@@ -1,4 +1,4 @@
-"""The built-in env families, registered on ``import roadside``.
+"""The built-in env families, registered on ``import roadside`` (which imports this module).
 
 Each is one ``register_family`` call; the references are ``"module:attribute"`` strings,
 imported on first use, so that registering costs nothing and ``roadside.envs`` never
@@ -8,14 +8,17 @@ imports the drivers in ``roadside.baselines``. A new family is one module like t
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from roadside.envs.family import Family, VictimTest, register_family
-from roadside.envs.scenarios import SCENARIO_FILE
+
+SCENARIO_FILE = Path(__file__).with_name("scenarios.json")  # the built-in families' scenarios
 
 CARRACING = register_family(Family(
     name="carracing",
     env_id="roadside/CarRacing-v0",
     warmup_driver="roadside.baselines.expert:CarRacingExpert",
-    road_quads="roadside.envs.scenarios:carracing_road_quads",
+    road_quads="roadside.envs.carracing.track:road_quads",
     default_victim="carracing-ppo-bc",
     world_model="carracing",
     scenario_files=(SCENARIO_FILE,),
@@ -26,7 +29,7 @@ HIGHWAY = register_family(Family(
     name="highway",
     env_id="roadside/HighwayRoad-v0",
     warmup_driver="roadside.baselines.highway_expert:HighwayExpert",
-    road_quads="roadside.envs.scenarios:highway_road_quads",
+    road_quads="roadside.envs.highway.geometry:road_quads",
     default_victim="highway-ppo-bc",
     world_model="highway",
     scenario_files=(SCENARIO_FILE,),
@@ -41,5 +44,6 @@ HIGHWAY = register_family(Family(
         reset_options="roadside.envs.highway.starts:highway_stress_start_options",
         finished_key="road_finished",
     ),
+    mining_rules="roadside.bench.highway_mining:HighwayRules",
     description="highway-env roads (straight, left, right mirrored) with CarRacing-style observations",
 ))

@@ -1,9 +1,10 @@
-"""Where the leaderboard lives: a choice, not the installed package's own folder.
+"""Where the leaderboard's data lives: a choice, not the installed package's own folder.
 
 ``$ROADSIDE_LEADERBOARD`` (or ``--leaderboard DIR`` on the command line, which sets it)
 wins; otherwise, when the package runs from a checkout (an editable install), the
 checkout's ``leaderboard/``; otherwise ``./leaderboard`` in the working directory — never
-site-packages.
+site-packages. A core module (not under ``leaderboard/``), because code below the leaderboard
+reads its data too: the defended victims train on the shipped entries' textures.
 """
 
 from __future__ import annotations
@@ -12,15 +13,16 @@ import os
 from pathlib import Path
 
 VARIABLE = "ROADSIDE_LEADERBOARD"
-PACKAGE_DIR = Path(__file__).resolve().parent
+CHECKOUT = Path(__file__).resolve().parents[1]  # the checkout, when running from one
+CHECKOUT_LEADERBOARD = CHECKOUT / "leaderboard"  # the shipped entries, in a checkout
 
 
 def leaderboard_dir() -> Path:
     chosen = os.environ.get(VARIABLE)
     if chosen:
         return Path(chosen)
-    if (PACKAGE_DIR.parent / "pyproject.toml").is_file():  # running from a checkout
-        return PACKAGE_DIR
+    if (CHECKOUT / "pyproject.toml").is_file():  # running from a checkout
+        return CHECKOUT_LEADERBOARD
     return Path.cwd() / "leaderboard"
 
 

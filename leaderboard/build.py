@@ -1,0 +1,57 @@
+"""The leaderboard's generated pages, from the entries: ``build`` writes the tables, ``publish``
+records a grid's results and then draws and writes.
+
+Recording an entry only writes data (:mod:`roadside.leaderboard.record`); the tables and
+figures are a separate step that reads it, so that nothing which draws depends on the code
+that records, and a table can always be rebuilt from the entries alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from roadside.files import write_text_atomic
+from roadside.leaderboard.entries import from_json, read_entries
+from roadside.leaderboard.figures import draw_figures, existing_figures
+from roadside.paths import entries_dir as default_entries_dir
+from roadside.paths import leaderboard_dir
+from roadside.leaderboard.record import record
+from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_html, suite_markdown
+from roadside.leaderboard.table import card_of, csv_frame, frame, html_page, markdown
+from roadside.leaderboard.transfers import read_records
+from roadside.leaderboard.victims_table import (transfer_csv, transfer_frames, victims_csv, victims_frame,
+                                                victims_html, victims_markdown)
+
+
+def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures: dict | None = None):
+    """Write the three tables (default: into ``paths.leaderboard_dir()``); return
+    (dataframe, skipped files)."""
+    out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
+    entries_dir = default_entries_dir() if entries_dir is None else Path(entries_dir)
+    entries, skipped = read_entries(entries_dir)
+    suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
+    victims = victims_frame(entries)  # every suite: the victims' worst cases
+    matrices = transfer_frames(entries, read_records(entries_dir.parent / "transfer"))
+    entries = [e for e in entries if not e.get("suite")]
+    df = frame(entries)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out_dir / "LEADERBOARD.md", markdown(df))
+    write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
+    write_text_atomic(out_dir / "SUITES.md", suite_markdown(suites))
+    write_text_atomic(out_dir / "suites.csv", suite_csv(suites))
+    write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
+    write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
+    write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
+    cards = {e["id"]: e.get("threat_model") or card_of(e) for e in entries}
+    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)
+                                                        + victims_html(victims, matrices)))
+    return df, skipped
+
+
+def publish(results: dict, video: bool = True, replace: bool = False) -> list[Path]:
+    """Record a grid's results as entries, draw their figures (from what the entries hold),
+    rebuild the tables."""
+    paths = record(results, replace=replace)
+    draw_figures(results, video=video, recorded={p.stem: from_json(p.read_text()) for p in paths})
+    build(figures=existing_figures())
+    return paths
