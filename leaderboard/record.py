@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from roadside.bench.provenance import git_commit
-from roadside.leaderboard.entries import SCHEMA_VERSION, entry_id, write_entry
+from roadside.leaderboard.entries import SCHEMA_VERSION, EntryError, entry_id, from_json, read_entries, validate, write_entry
 from roadside.paths import entries_dir as default_entries_dir
 
 
@@ -46,7 +46,6 @@ def cell_entry_id(cell) -> str:
 def unrecorded(cells: Iterable, entries_dir: Path | None = None) -> list:
     """The cells whose scenario their entry does not hold yet, so a partial entry is finished
     on a machine without its cell cache (``roadside bench --missing``)."""
-    from roadside.leaderboard.entries import read_entries
 
     held = {e["id"]: set(e["scenarios"]) for e in read_entries(entries_dir)[0]}
     return [c for c in cells if c.scenario not in held.get(cell_entry_id(c), ())]
@@ -211,7 +210,6 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
     entries_dir = default_entries_dir() if entries_dir is None else entries_dir
     import json
 
-    from roadside.leaderboard.entries import EntryError, from_json, validate
 
     paths = []
     groups = group_by_entry(results)
@@ -248,3 +246,18 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
                 gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
         lines.append(f"  {name}: {', '.join(gaps) or ', '.join(fields)}")
     print("\n".join(lines), file=sys.stderr)
+
+
+def recorded_scenarios(results: dict, entries_dir=None) -> dict:
+    """Each cell's entry id and that entry's record of its scenario (where there is one)."""
+    entries = {e["id"]: e for e in read_entries(entries_dir)[0]}
+    out = {}
+    for cell in results:
+        eid = cell_entry_id(cell)
+        if eid in entries and cell.scenario in entries[eid]["scenarios"]:
+            e = entries[eid]
+            fitted = f"fitted {e['date'][:10]} at {e['git_commit'][:10]}" + (
+                f", re-evaluated {e['reevaluated']['date'][:10]} under numerics {e['reevaluated']['numerics']}"
+                if e.get("reevaluated") else "")
+            out[cell] = (eid, e["scenarios"][cell.scenario], fitted)
+    return out

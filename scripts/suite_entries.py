@@ -36,11 +36,11 @@ def entry_ids(run: SuiteRun) -> set[str]:
     """The leaderboard entry ids this command writes, computed from the cells it selects
     without running them."""
     from roadside.bench.selection import select_cells
-    from roadside.bench_cli import selection
+    from roadside.cli.bench import selection
     from roadside.cli import build_parser
     from roadside.leaderboard.record import cell_entry_id
 
-    args = build_parser().parse_args(["bench", *run.argv])
+    args = build_parser("bench").parse_args(["bench", *run.argv])
     return {cell_entry_id(cell) for cell in select_cells(selection(args))}
 
 

@@ -114,7 +114,7 @@ def test_target_image_shows_the_car_off_the_road(name):
 def test_show_writes_a_png(tmp_path):
     import cv2
 
-    from roadside.envs.cli import show
+    from roadside.cli.scenarios import show
 
     path = show(get_scenario("highway-left"), tmp_path / "highway-left.png")
     img = cv2.imread(str(path))

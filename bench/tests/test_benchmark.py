@@ -33,7 +33,7 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
     from roadside.bench.grid import CACHE_DIR, run_grid
     from roadside.bench.selection import select_cells
     from roadside.bench.thesis import thesis_table
-    from roadside.bench_cli import recorded_scenarios
+    from roadside.leaderboard.record import recorded_scenarios
     from roadside.leaderboard.record import record
     from roadside.paths import entries_dir, leaderboard_dir
     from roadside.leaderboard.build import build

@@ -6,8 +6,7 @@ import argparse
 from pathlib import Path
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="drive roadside/CarRacing-v0 with the expert and write an MP4")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="track seed")
     p.add_argument("--steps", type=int, default=1000, help="at most this many steps")
     p.add_argument("--out", type=Path, default=Path("out/demo.mp4"), help="video file to write")

@@ -7,8 +7,7 @@ import argparse
 from pathlib import Path
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("evaluate", help="evaluate a texture file (.npy or PNG) on a scenario, without fitting")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--texture", type=Path, required=True, help="the object's texture: .npy or PNG, values in [0, 1]")
     p.add_argument("--scenario", required=True, help="scenario name (see `roadside scenarios`)")
     p.add_argument("--victim", default=None, help="victim name (default: the scenario's family's default victim)")

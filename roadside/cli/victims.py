@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("victims", help="list the shipped victim policies (or evaluate one)")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(handler=run_list)
     inner = p.add_subparsers(dest="victims_command", metavar="{eval}")
     e = inner.add_parser("eval", help="run a victim on the test seeds and print its return")

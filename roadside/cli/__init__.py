@@ -8,24 +8,29 @@ before any work starts: handlers check their options first, and the library's
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Callable, Sequence
 
 from roadside.numerics import PROFILES, child_environment, profile
 
-# Each sub-command module exposes add_parser(subparsers) and is imported lazily by name.
-SUBCOMMANDS: dict[str, str] = {
-    "demo": "roadside.demo",
-    "scenarios": "roadside.envs.cli",
-    "victims": "roadside.baselines.cli",
-    "attacks": "roadside.attacks.cli",
-    "bench": "roadside.bench_cli",
-    "evaluate": "roadside.evaluate_cli",
-    "leaderboard": "roadside.leaderboard.cli",
+# One module per sub-command in this package, imported only when that sub-command runs (so
+# that ``roadside --help`` imports neither torch nor gymnasium): name → (module, help).
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("roadside.cli.demo", "drive roadside/CarRacing-v0 with the expert and write an MP4"),
+    "scenarios": ("roadside.cli.scenarios", "list the scenarios (or a suite's instances), or --show one as a PNG"),
+    "victims": ("roadside.cli.victims", "list the shipped victim policies (or evaluate one)"),
+    "attacks": ("roadside.cli.attacks", "list the registered attacks and their hyper-parameters"),
+    "bench": ("roadside.cli.bench", "run the benchmark grid (resumable); 'thesis' and 'ablation' tables; "
+                                    "'transfer': entries' textures on the other victims"),
+    "evaluate": ("roadside.cli.evaluate", "evaluate a texture file (.npy or PNG) on a scenario, without fitting"),
+    "leaderboard": ("roadside.cli.leaderboard", "build, show, compare or verify leaderboard entries"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; only ``command``'s module is imported and adds its arguments (every
+    sub-command when ``command`` is ``"*"``; the others are listed by name and help)."""
     parser = argparse.ArgumentParser(
         prog="roadside",
         description="Benchmark physically realizable adversarial attacks on pixel driving agents.",
@@ -35,11 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
                              "each library's fastest kernels for this CPU, recorded as such). Accepted anywhere "
                              "on the command line")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    import importlib
-
-    for name, module in SUBCOMMANDS.items():
-        importlib.import_module(module).add_parser(sub)
+    for name, (module, text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=text, description=text)
+        if command in (name, "*"):
+            importlib.import_module(module).add_arguments(p)
     return parser
+
+
+def _command(argv: list[str]) -> str | None:
+    """The sub-command named on the command line (the first argument that is not an option)."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
 
 def _split_numerics(argv: list[str]) -> tuple[str | None, list[str]]:
@@ -67,11 +77,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         if wanted != profile():  # the libraries read their switches at load: a fresh process
-            import subprocess
+            import subprocess  # lazy: only this path starts a child
 
             return subprocess.run([sys.executable, "-m", "roadside", *rest],
                                   env=child_environment(wanted)).returncode
-    parser = build_parser()
+    parser = build_parser(_command(rest))
     args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)
     if handler is None:

@@ -12,9 +12,7 @@ import argparse
 import sys
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="run the benchmark grid (resumable); 'thesis' and 'ablation' tables; "
-                                     "'transfer': entries' textures on the other victims")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("what", nargs="?", default="run", choices=["run", "thesis", "ablation", "transfer"],
                    help="run: the grid; thesis: Table 5.2 on the thesis victim; ablation: Table 5.3; transfer: "
                         "every selected entry's textures measured on every other selected victim of its family "
@@ -59,8 +57,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--missing", action="store_true",
                    help="only the selected cells whose scenario their leaderboard entry does not hold yet: finish a "
                         "partial entry on a machine without its cell cache")
-    from roadside.envs.cli import add_scenario_file_option
-    from roadside.leaderboard.cli import add_leaderboard_option
+    from roadside.cli.scenarios import add_scenario_file_option
+    from roadside.cli.leaderboard import add_leaderboard_option
 
     add_leaderboard_option(p)
     add_scenario_file_option(p)
@@ -119,10 +117,10 @@ def only_missing(cells: list) -> list:
 
 def run(args: argparse.Namespace) -> int:
     from roadside.bench.selection import select_cells
-    from roadside.leaderboard.cli import use_leaderboard_option
+    from roadside.cli.leaderboard import use_leaderboard_option
 
     use_leaderboard_option(args)
-    from roadside.envs.cli import use_scenario_files
+    from roadside.cli.scenarios import use_scenario_files
 
     use_scenario_files(args)
     from roadside.bench.thesis import (
@@ -157,26 +155,10 @@ def run(args: argparse.Namespace) -> int:
         paths = publish(outcome.results, replace=args.replace)
         print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
     if args.what == "thesis":
+        from roadside.leaderboard.record import recorded_scenarios
+
         print(thesis_table(outcome.results, recorded_scenarios(outcome.results)))
     return 1 if outcome.failures else 0
-
-
-def recorded_scenarios(results: dict, entries_dir=None) -> dict:
-    """Each cell's entry id and that entry's record of its scenario (where there is one)."""
-    from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.record import cell_entry_id
-
-    entries = {e["id"]: e for e in read_entries(entries_dir)[0]}
-    out = {}
-    for cell in results:
-        eid = cell_entry_id(cell)
-        if eid in entries and cell.scenario in entries[eid]["scenarios"]:
-            e = entries[eid]
-            fitted = f"fitted {e['date'][:10]} at {e['git_commit'][:10]}" + (
-                f", re-evaluated {e['reevaluated']['date'][:10]} under numerics {e['reevaluated']['numerics']}"
-                if e.get("reevaluated") else "")
-            out[cell] = (eid, e["scenarios"][cell.scenario], fitted)
-    return out
 
 
 def run_transfer(args: argparse.Namespace) -> int:

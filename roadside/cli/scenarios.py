@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("scenarios", help="list the scenarios (or a suite's instances), or --show one as a PNG")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--show", metavar="NAME", nargs="?", const="",
                    help="write NAME's first frame (with the object), last frame and target image; with --suite "
                         "and no NAME, a contact sheet of the suite (one thumbnail per instance)")

@@ -6,8 +6,7 @@ import argparse
 import sys
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("leaderboard", help="build, show, compare or verify leaderboard entries")
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_leaderboard_option(p)
     lsub = p.add_subparsers(dest="leaderboard_command", metavar="ACTION", required=True)
     b = lsub.add_parser("build", help="regenerate LEADERBOARD.md, leaderboard.csv and index.html from entries/")
