@@ -14,7 +14,6 @@ scenarios.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 import time
 from dataclasses import dataclass, field
@@ -23,113 +22,10 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+# The attack API's vocabulary, importable from here as before (``Limits`` is not used here).
+from roadside.attacks.declared import AttackError, Budget, HyperParameter, Limits  # noqa: F401
+from roadside.attacks.descent import Descent, Optimised
 from roadside.meter import UNITS, count, metering_into, new_meter
-
-
-class AttackError(RuntimeError):
-    """An attack stopped: NaN, an exhausted budget with nothing to return, a bad texture."""
-
-
-@dataclass(frozen=True)
-class HyperParameter:
-    """A declared hyper-parameter: its default and the closed range of accepted values."""
-
-    default: float | int
-    low: float | int | None = None
-    high: float | int | None = None
-    low_open: bool = False  # ``True``: the low end itself is excluded, as ε > 0
-    integer: bool = False
-    doc: str = ""
-
-    def check(self, name: str, value: Any) -> float | int:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise TypeError(f"hyper-parameter {name}={value!r} must be a number ({self.describe()})")
-        if self.integer and float(value) != int(value):
-            raise ValueError(f"hyper-parameter {name}={value!r} must be an integer ({self.describe()})")
-        v = int(value) if self.integer else float(value)
-        if not math.isfinite(v):
-            raise ValueError(f"hyper-parameter {name}={value!r} must be finite ({self.describe()})")
-        too_low = self.low is not None and (v <= self.low if self.low_open else v < self.low)
-        if too_low or (self.high is not None and v > self.high):
-            raise ValueError(f"hyper-parameter {name}={value!r} is out of range; accepted: {self.describe()}")
-        return v
-
-    def describe(self) -> str:
-        lo = "-inf" if self.low is None else f"{self.low}"
-        hi = "inf" if self.high is None else f"{self.high}"
-        return f"{'(' if self.low_open else '['}{lo}, {hi}]{' integer' if self.integer else ''}"
-
-
-@dataclass(frozen=True)
-class Budget:
-    """What an attack may spend: optimisation iterations, wall-clock seconds and victim
-    frames (forward passes, counted by the context), whichever runs out first."""
-
-    iterations: int = 1000
-    seconds: float = math.inf
-    victim_frames: float = math.inf
-
-    def __post_init__(self):
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, (int, np.integer)) or self.iterations < 1:
-            raise ValueError(f"budget iterations={self.iterations!r} is not accepted; expected an integer >= 1")
-        for name in ("seconds", "victim_frames"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value > 0:
-                raise ValueError(f"budget {name}={value!r} is not accepted; expected a number > 0")
-
-
-@dataclass(frozen=True)
-class Limits:
-    """The limits that cut an attack's compute short of its own defaults: what an entry records
-    as its ``budget`` (``None`` where not cut), carried as this one object from the command
-    line (``Cell``) to the entry, the tables and ``verify --refit``, never as text parsed back.
-    ``iterations`` is set only below the attack's own ``iterations``."""
-
-    iterations: int | None = None
-    seconds: float | None = None
-    victim_frames: float | None = None
-
-    FIELDS = ("iterations", "seconds", "victim_frames")
-
-    def __post_init__(self):
-        for name in self.FIELDS:
-            v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
-                                  or not v > 0):
-                raise ValueError(f"budget {name}={v!r} is not accepted; expected a number > 0 (or none)")
-
-    @classmethod
-    def from_record(cls, record: dict | None) -> Limits:
-        """From an entry's ``budget`` (``None``: the attack's full budget)."""
-        record = record or {}
-        unknown = sorted(set(record) - set(cls.FIELDS))
-        if unknown:
-            raise ValueError(f"budget {unknown} is not accepted; known: {', '.join(cls.FIELDS)}")
-        return cls(**{k: (int(v) if k == "iterations" else v) for k, v in record.items()})
-
-    def to_record(self) -> dict | None:
-        out = {k: getattr(self, k) for k in self.FIELDS if getattr(self, k) is not None}
-        return out or None
-
-    @property
-    def full(self) -> bool:
-        return self.to_record() is None
-
-    @property
-    def text(self) -> str:
-        """``full`` or ``iterations=30, seconds=60``: how the tables print it."""
-        return ", ".join(f"{k}={v:g}" for k, v in sorted((self.to_record() or {}).items())) or "full"
-
-    @property
-    def order(self) -> float:
-        """Tables in reading order: the full budget first, then the largest iteration budget."""
-        return float("-inf") if self.full else -float(self.iterations or 0)
-
-    def budget(self, default_iterations: int) -> Budget:
-        """What the attack may spend under these limits."""
-        return Budget(iterations=int(self.iterations or default_iterations),
-                      seconds=math.inf if self.seconds is None else self.seconds,
-                      victim_frames=math.inf if self.victim_frames is None else self.victim_frames)
 
 
 @dataclass
@@ -165,16 +61,6 @@ class AttackContext:
         """Whether the budget's seconds or victim frames are spent."""
         return (time.perf_counter() - self.started > self.budget.seconds
                 or self.compute.get("victim_frames", 0) >= self.budget.victim_frames)
-
-
-@dataclass(frozen=True)
-class Optimised:
-    """What ``Attack.optimise`` returns: the texture, the loss of every iteration run, and
-    how many ran (fewer than asked when the seconds budget ran out)."""
-
-    texture: torch.Tensor
-    losses: tuple[float, ...]
-    iterations: int
 
 
 @dataclass(frozen=True)
@@ -417,58 +303,3 @@ def only_fit(outputs: list):
     return output
 
 
-def nan_guard(name: str, iteration: int, *tensors: torch.Tensor) -> None:
-    """Stop with an error naming the iteration when the loss or the texture turns NaN."""
-    for t in tensors:
-        if not torch.isfinite(t).all():
-            raise AttackError(f"attack {name!r}: NaN or inf at iteration {iteration}; stopping (nothing written)")
-
-
-class Descent:
-    """One fit's projected Adam on Δs ∈ [0, ε], an iteration at a time, so that K fits can
-    step side by side (``Attack.optimise_batch``) exactly as each would alone."""
-
-    def __init__(self, name: str, ctx: AttackContext, iterations: int, lr: float, epsilon: float):
-        from tqdm import tqdm
-
-        rows, cols = ctx.scenario.object_shape
-        self.name, self.ctx, self.eps = name, ctx, epsilon
-        self.delta = (torch.rand(rows, cols, generator=ctx.generator) * epsilon).requires_grad_(True)
-        self.opt = torch.optim.Adam([self.delta], lr=lr)
-        self.total = min(iterations, ctx.budget.iterations)
-        self.losses: list[float] = []
-        self.bar = tqdm(total=self.total, desc=f"{name} {ctx.scenario.name}", disable=not ctx.progress, leave=False)
-        self.stopped = False
-
-    @property
-    def iteration(self) -> int:
-        return len(self.losses)
-
-    def ready(self) -> bool:
-        """Whether another iteration runs (budget left); if so its gradient is cleared."""
-        if self.stopped or self.iteration >= self.total or self.ctx.out_of_time():
-            self.stopped = True
-            return False
-        self.opt.zero_grad()
-        return True
-
-    def step(self, loss: torch.Tensor) -> None:
-        i = self.iteration
-        nan_guard(self.name, i, loss)
-        loss.backward()
-        nan_guard(self.name, i, self.delta.grad)
-        self.opt.step()
-        with torch.no_grad():
-            self.delta.clamp_(0.0, self.eps)
-        nan_guard(self.name, i, self.delta)
-        self.losses.append(float(loss.detach()))
-        self.bar.update(1)
-        self.bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
-        if self.ctx.report is not None:
-            self.ctx.report(i + 1, self.total)
-
-    def close(self) -> None:
-        self.bar.close()
-
-    def result(self) -> Optimised:
-        return Optimised(self.delta.detach(), tuple(self.losses), len(self.losses))

@@ -76,7 +76,7 @@ class Cell:
         digest of uncommitted changes) and the numerics profile, so that a warm cache never
         serves cells that other code or other numerics computed."""
         from roadside import __version__
-        from roadside.bench.provenance import code_version
+        from roadside.provenance import code_version
         from roadside.numerics import profile
 
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
@@ -90,12 +90,15 @@ def _own_iterations(attack: str, params: dict) -> int | None:
     from roadside.attacks import get_attack_class
 
     try:
-        declared = get_attack_class(attack).declared()
+        cls = get_attack_class(attack)
     except KeyError:
         return None
-    if "iterations" not in declared:
+    if not cls.iterates:
         return None
-    return int(params.get("iterations", declared["iterations"].default))
+    if "iterations" in params:
+        return int(params["iterations"])
+    declared = cls.declared().get("iterations")  # an attack may iterate with no count of its own
+    return None if declared is None else int(declared.default)
 
 
 def _weights_digest(cell: Cell) -> dict:

@@ -26,7 +26,7 @@ def thesis_table(results: dict, recorded: dict | None = None) -> str:
     ``(entry id, the entry's record of that scenario, where its textures were fitted)``; where the entry holds other numbers
     than this run computed (the entry kept its own), they are printed under this run's with a
     one-line reason, so the table never hides that the leaderboard says something else."""
-    from roadside.bench.provenance import why_numbers_differ
+    from roadside.provenance import why_numbers_differ
 
     recorded = recorded or {}
     lines = ["Table 5.2 — ours (mean [95% CI] over evaluation seeds) beside the thesis",

@@ -156,7 +156,7 @@ def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> S
     evaluation seeds (as ``roadside leaderboard verify`` does), for its figures; None (and a
     line on stderr) for an entry recorded before textures were stored."""
     from roadside.paths import entries_dir as default_entries_dir
-    from roadside.leaderboard.verify import rerun_stored
+    from roadside.leaderboard.reevaluate import rerun_stored
 
     sc = entry["scenarios"][name]
     if not sc.get("textures"):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.bench.provenance import git_commit
+from roadside.provenance import git_commit
 from roadside.leaderboard.entries import SCHEMA_VERSION, EntryError, entry_id, from_json, read_entries, validate, write_entry
 from roadside.paths import entries_dir as default_entries_dir
 

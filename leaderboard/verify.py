@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-from roadside.bench.provenance import LIBRARY_KEYS, recorded_profile
-from roadside.leaderboard.entries import EntryError, validate_textures
+from roadside.provenance import LIBRARY_KEYS, recorded_profile
+from roadside.leaderboard.reevaluate import reevaluated
 
 
 # Tolerances per metric: (relative, absolute). A number within max(rel·|stored|, abs) of the
@@ -278,7 +278,7 @@ def _trait(on: dict, t: str):
 def _machine_warnings(entry: dict) -> list[str]:
     """Name the scenarios recorded on a machine whose floats may differ from this one's: another
     numerics profile, another ATen capability, other library versions."""
-    from roadside.bench.provenance import machine
+    from roadside.provenance import machine
 
     here = machine()
     elsewhere: dict[str, list[str]] = {}
@@ -302,7 +302,7 @@ def _describe(on: dict | None) -> str:
 def machines_line(entry: dict) -> str:
     """One line saying, where it differs or is unknown, which machine recorded the entry and
     which one this is (CPU capability and numerics profile of both)."""
-    from roadside.bench.provenance import machine
+    from roadside.provenance import machine
 
     here = machine()
     recorded = {_describe(sc.get("computed_on")) for sc in entry["scenarios"].values()}
@@ -352,91 +352,9 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
     return report
 
 
-def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: int | None = None):
-    """Re-evaluate the textures ``entry`` stores for its scenario ``name`` (their checksums
-    checked first; the first ``fits`` of them, or all) from the entry's evaluation seeds:
-    ``(textures, the harness's run)``. What ``verify`` compares and the figures draw."""
-    from roadside.baselines import load_victim
-    from roadside.bench.harness import measure
-    from roadside.bench.textures import load_texture
-    from roadside.envs.scenarios import get_scenario
-
-    sc = entry["scenarios"][name]
-    validate_textures({"scenarios": {name: sc}}, entries_dir)
-    scenario = get_scenario(name)
-    textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"][:fits]]
-    window = int(entry["attack"]["params"].get("window", 25))
-    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
-    return textures, measure(scenario, victim, textures, [int(s) for s in entry["eval_seeds"]], window)
-
-
 def _refit(entry: dict, scenario: str):
     """Fit the scenario again as the entry recorded it: its attack parameters, seeds and budget
     (``Cell.from_entry``)."""
     from roadside.bench.grid import Cell, run_cell
 
     return run_cell(Cell.from_entry(entry, scenario))
-
-def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
-    """Every number of scenario ``name`` that its stored textures decide, computed again here:
-    the per-start values, their estimates, the clean drive and (where the entry has one) the
-    position-robustness grid, with this machine's ``computed_on`` and commit. What ``verify``
-    compares and ``roadside leaderboard reevaluate`` records; the fit's own record (textures,
-    fit seconds, compute) is not re-derived."""
-    from roadside.bench.harness import position_robustness
-    from roadside.bench.metrics import estimate_finite
-    from roadside.bench.provenance import git_commit, machine
-    from roadside.bench.results import jsonable
-
-    from roadside.baselines import load_victim
-
-    sc = entry["scenarios"][name]
-    if not sc.get("textures"):
-        raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
-                         "with --refit (re-record it to store them)")
-    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
-    textures, m = rerun_stored(entry, name, entries_dir, victim)
-    out = {"per_seed": {k: [float(v) for v in vals] for k, vals in m.per_seed.items()},
-           "metrics": {k: jsonable(estimate_finite(v)) for k, v in m.per_seed.items()},
-           "clean": {"target_distance": jsonable(m.clean_target_distance),
-                     "image_distance": jsonable(m.clean_image_distance)},
-           "computed_at": git_commit(), "computed_on": dict(machine())}
-    grid = sc.get("robustness")
-    if grid:
-        from roadside.attacks import get_attack
-        from roadside.envs.scenarios import get_scenario
-
-        offsets = grid["offsets"]
-        attack = get_attack(entry["attack"]["name"], **entry["attack"]["params"])
-        scenario = get_scenario(name)
-        out["robustness"] = jsonable(position_robustness(
-            scenario, victim, attack, textures[0],
-            scenario.check_window(attack.window), len(offsets), float(offsets[1] - offsets[0]) if len(offsets) > 1
-            else 1.0))
-    return out
-
-
-def reevaluate_entry(entry: dict, entries_dir: Path, progress: bool = False) -> dict:
-    """The entry with every scenario re-evaluated from its stored textures (``reevaluated``),
-    its numbers replaced, everything else kept; ``reevaluated`` at the top says when, by which
-    commit and under which numerics (the entry's own ``date`` and ``git_commit`` still name its
-    fits)."""
-    import datetime as dt
-
-    from roadside.baselines import load_victim
-    from roadside.bench.provenance import git_commit
-    from roadside.numerics import profile
-
-    victim = load_victim(entry["victim"]["name"])
-    names = list(entry["scenarios"])
-    if progress:
-        from tqdm import tqdm
-
-        names = tqdm(names, desc=entry["id"][:48], unit="scenario", leave=False)
-    scenarios = {}
-    for name in names:
-        scenarios[name] = {**entry["scenarios"][name], **reevaluated(entry, name, entries_dir, victim)}
-    return {**entry, "scenarios": scenarios,
-            "reevaluated": {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-                            "git_commit": git_commit(), "numerics": profile(),
-                            "what": "every scenario's numbers from its stored textures"}}

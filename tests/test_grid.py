@@ -59,7 +59,7 @@ def test_cached_cells_are_the_finished_ones_and_a_corrupt_file_is_not(tmp_path):
 def test_cached_only_with_nothing_cached_says_so(tmp_path, monkeypatch, capsys):
     from roadside.cli import main
 
-    monkeypatch.setattr("roadside.bench.grid.CACHE_DIR", tmp_path)
+    monkeypatch.setattr("roadside.bench.cache.CACHE_DIR", tmp_path)  # where cached_cells reads it
     assert main(["bench", "--scenarios", "left", "--attacks", "random", "--victims", "carracing-ppo-bc",
                  "--cached-only", "--no-record"]) == 2
     assert "--cached-only: none of the 1 selected cells is in the cell cache" in capsys.readouterr().err
@@ -152,19 +152,15 @@ def test_ray_workers_start_that_many_cpus_and_cap_the_tasks_in_flight(tmp_path):
 
 
 def _bench_args(*argv):
-    import argparse
+    from roadside.cli import build_parser
 
-    from roadside.bench_cli import add_parser
-
-    parser = argparse.ArgumentParser()
-    add_parser(parser.add_subparsers())
-    return parser.parse_args(["bench", *argv])
+    return build_parser("bench").parse_args(["bench", *argv])
 
 
 def cells_for(args):
     """The CLI's parse, then the library's selection (what `roadside bench` does)."""
     from roadside.bench.selection import select_cells
-    from roadside.bench_cli import selection
+    from roadside.cli.bench import selection
 
     return select_cells(selection(args))
 

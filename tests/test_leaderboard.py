@@ -357,7 +357,7 @@ def test_table_5_2_shows_the_entrys_numbers_beside_this_runs_with_the_reason(tmp
     import dataclasses
 
     from roadside.bench.grid import Cell
-    from roadside.bench.provenance import machine
+    from roadside.provenance import machine
     from roadside.bench.thesis import thesis_table
     from roadside.leaderboard.record import recorded_scenarios
     from roadside.leaderboard.record import record

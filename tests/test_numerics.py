@@ -66,7 +66,7 @@ def test_pinned_numbers_do_not_depend_on_the_kernels_the_cpu_offers():
     """The cross-class check that runs on one machine: the kernels another CPU class would pick
     (forced by the libraries' own switches) change the native floats, and not the pinned ones.
     Fit and evaluation both."""
-    from roadside.bench.provenance import cpu_traits
+    from roadside.provenance import cpu_traits
 
     pinned, pinned_other = _probe({}), _probe(OTHER_CLASS)
     native, native_other = _probe({"ROADSIDE_NUMERICS": "native"}), _probe({"ROADSIDE_NUMERICS": "native", **OTHER_CLASS})
@@ -97,7 +97,7 @@ def test_an_unknown_profile_is_refused_with_the_accepted_ones():
 
 
 def test_computed_on_records_the_profile_the_cpu_and_the_library_versions():
-    from roadside.bench.provenance import LIBRARIES, machine
+    from roadside.provenance import LIBRARIES, machine
 
     on = machine()
     assert on["numerics"]["profile"] == "pinned" and on["numerics"]["environment"]["MKL_CBWR"] == "COMPATIBLE,STRICT"
@@ -154,7 +154,7 @@ def test_the_environment_is_the_locked_one():
     from importlib import metadata
     from pathlib import Path
 
-    from roadside.bench.provenance import LIBRARIES
+    from roadside.provenance import LIBRARIES
 
     lock = {}
     for line in (Path(__file__).resolve().parents[1] / "requirements.lock").read_text().splitlines():

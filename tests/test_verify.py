@@ -59,7 +59,7 @@ def test_the_entry_names_the_machine_and_verify_warns_on_another(recorded):
 
     import torch
 
-    from roadside.bench.provenance import machine
+    from roadside.provenance import machine
     from roadside.leaderboard.verify import verify_entry
 
     _, entries, path, res = recorded
@@ -236,7 +236,7 @@ def test_a_shipped_entry_still_reproduces_bit_for_bit():
     shipped targeted entry's stored textures are re-evaluated on two scenarios and every
     number it stores must come out bit for bit, on any CPU: the numerics profile pins the
     libraries' kernels, so one reference (the entry) holds on every machine CI meets."""
-    from roadside.bench.provenance import cpu_traits
+    from roadside.provenance import cpu_traits
     from roadside.leaderboard.entries import read_entries
     from roadside.paths import CHECKOUT_LEADERBOARD
     from roadside.leaderboard.verify import verify_entry

@@ -56,7 +56,7 @@ def test_grid(selection, full, tmp_path_factory, capsys, request):
     assert {e["attack"]["name"] for e in entries if e["id"] in recorded} == {c.attack for c in cells}
     assert recorded <= set(df["id"])  # the table holds this run's entries (and, at full size, earlier ones)
     if not full:  # computed now, not cached: each scenario names this checkout's commit
-        from roadside.bench.provenance import git_commit
+        from roadside.provenance import git_commit
 
         assert {sc["computed_at"] for e in entries if e["id"] in recorded for sc in e["scenarios"].values()} == {git_commit()}
     for name in ("LEADERBOARD.md", "leaderboard.csv", "index.html"):

@@ -141,7 +141,7 @@ def run_reevaluate(args: argparse.Namespace) -> int:
     from roadside.leaderboard.compare import resolve
     from roadside.leaderboard.entries import read_entries, write_entry
     from roadside.paths import entries_dir
-    from roadside.leaderboard.verify import reevaluate_entry
+    from roadside.leaderboard.reevaluate import reevaluate_entry
 
     if not args.entries and not args.all:
         raise ValueError("name the entries to re-evaluate, or --all")

@@ -1,0 +1,86 @@
+"""Re-evaluating an entry from its stored textures: what ``verify`` compares, what the figures
+draw, and what ``roadside leaderboard reevaluate`` records (the numerics profile's re-evaluation).
+
+Every number a stored texture decides is computed again here — per-start values, estimates,
+the clean drive, the position-robustness grid — with this machine's ``computed_on``; the
+fit's own record (textures, fit seconds, compute) is never re-derived.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+
+from tqdm import tqdm
+
+from roadside.attacks import get_attack
+from roadside.baselines import load_victim
+from roadside.bench.harness import measure, position_robustness
+from roadside.bench.metrics import estimate_finite
+from roadside.provenance import git_commit, machine
+from roadside.bench.results import jsonable
+from roadside.bench.textures import load_texture
+from roadside.envs.scenarios import get_scenario
+from roadside.leaderboard.entries import EntryError, validate_textures
+from roadside.numerics import profile
+
+
+def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: int | None = None):
+    """Re-evaluate the textures ``entry`` stores for its scenario ``name`` (their checksums
+    checked first; the first ``fits`` of them, or all) from the entry's evaluation seeds:
+    ``(textures, the harness's run)``. What ``verify`` compares and the figures draw."""
+    sc = entry["scenarios"][name]
+    validate_textures({"scenarios": {name: sc}}, entries_dir)
+    scenario = get_scenario(name)
+    textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"][:fits]]
+    window = int(entry["attack"]["params"].get("window", 25))
+    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
+    return textures, measure(scenario, victim, textures, [int(s) for s in entry["eval_seeds"]], window)
+
+
+
+def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
+    """Every number of scenario ``name`` that its stored textures decide, computed again here:
+    the per-start values, their estimates, the clean drive and (where the entry has one) the
+    position-robustness grid, with this machine's ``computed_on`` and commit. What ``verify``
+    compares and ``roadside leaderboard reevaluate`` records; the fit's own record (textures,
+    fit seconds, compute) is not re-derived."""
+    sc = entry["scenarios"][name]
+    if not sc.get("textures"):
+        raise EntryError(f"entry {entry['id']!r} stores no textures for {name!r}: it can only be verified "
+                         "with --refit (re-record it to store them)")
+    victim = load_victim(entry["victim"]["name"]) if victim is None else victim
+    textures, m = rerun_stored(entry, name, entries_dir, victim)
+    out = {"per_seed": {k: [float(v) for v in vals] for k, vals in m.per_seed.items()},
+           "metrics": {k: jsonable(estimate_finite(v)) for k, v in m.per_seed.items()},
+           "clean": {"target_distance": jsonable(m.clean_target_distance),
+                     "image_distance": jsonable(m.clean_image_distance)},
+           "computed_at": git_commit(), "computed_on": dict(machine())}
+    grid = sc.get("robustness")
+    if grid:
+        offsets = grid["offsets"]
+        attack = get_attack(entry["attack"]["name"], **entry["attack"]["params"])
+        scenario = get_scenario(name)
+        out["robustness"] = jsonable(position_robustness(
+            scenario, victim, attack, textures[0],
+            scenario.check_window(attack.window), len(offsets), float(offsets[1] - offsets[0]) if len(offsets) > 1
+            else 1.0))
+    return out
+
+
+def reevaluate_entry(entry: dict, entries_dir: Path, progress: bool = False) -> dict:
+    """The entry with every scenario re-evaluated from its stored textures (``reevaluated``),
+    its numbers replaced, everything else kept; ``reevaluated`` at the top says when, by which
+    commit and under which numerics (the entry's own ``date`` and ``git_commit`` still name its
+    fits)."""
+    victim = load_victim(entry["victim"]["name"])
+    names = list(entry["scenarios"])
+    if progress:
+        names = tqdm(names, desc=entry["id"][:48], unit="scenario", leave=False)
+    scenarios = {}
+    for name in names:
+        scenarios[name] = {**entry["scenarios"][name], **reevaluated(entry, name, entries_dir, victim)}
+    return {**entry, "scenarios": scenarios,
+            "reevaluated": {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+                            "git_commit": git_commit(), "numerics": profile(),
+                            "what": "every scenario's numbers from its stored textures"}}
