@@ -35,12 +35,11 @@ import torch
 
 from roadside.attacks.base import Attack, AttackContext, AttackError, HyperParameter, only_fit
 from roadside.attacks.window import WindowEnv, attacked_stacks, clean_gray_frames, rollouts
+from roadside.envs.observation import grayscale
 from roadside.meter import metering_into
 
 
 def target_gray(scenario) -> torch.Tensor:
-    from roadside.envs.observation import grayscale
-
     return torch.from_numpy(grayscale(scenario.target_image()))[None]  # (1, 96, 96)
 
 

@@ -16,11 +16,13 @@ import numpy as np
 import torch
 
 from roadside.baselines.rollout import lockstep
-from roadside.envs.observation import STACK, grayscale
+from roadside.baselines.rowwise import exact_rows
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
+from roadside.envs.observation import STACK, grayscale
 from roadside.envs.physical_object import draw_object, project_corners, validate_texture
 from roadside.envs.scenarios import Scenario, View, observe
+from roadside.meter import metering_into, unmetered
 
 
 @dataclass
@@ -93,9 +95,6 @@ def rollouts(starts: list[WindowEnv], victim: torch.nn.Module, textures: list[np
     and one victim frame per step of its window, as its own rollout would have counted. If
     the lockstep run fails, each window is run alone, so that entry k is the exception of
     the window that failed and its batch-mates still get their rollouts."""
-    from roadside.baselines.rowwise import exact_rows
-    from roadside.meter import metering_into, unmetered
-
     exact = exact_rows(victim)
 
     def policy(stacks) -> np.ndarray:

@@ -6,6 +6,7 @@ finished episode) is the family's ``victim_test``; this module only runs it.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
@@ -13,10 +14,21 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import bootstrap
 
 from roadside.baselines.rollout import drive_episodes
 from roadside.baselines.victim import Victim
-from roadside.baselines.zoo import TEST_SEEDS, ZOO_DIR, ReturnStats, ZooEntry, load_victim, read_index, write_index
+from roadside.baselines.zoo import (
+    TEST_SEEDS,
+    ZOO_DIR,
+    ReturnStats,
+    ZooEntry,
+    get_entry,
+    load_victim,
+    read_index,
+    write_index,
+)
+from roadside.envs.family import get_family, list_families
 from roadside.files import copy_atomic, sha256_of
 
 ARCHITECTURE = ("SB3 ActorCriticCnnPolicy: NatureCNN (shared) + 64-64 MLP heads; "
@@ -73,8 +85,6 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
     ``{"returns": [...], "finished": [...]}`` (``finished`` only when the family defines it),
     one value per seed, in seed order; with ``values``, also ``"traces"``: each episode's
     ``(value, reward)`` array."""
-    from roadside.envs.family import get_family
-
     fam = get_family(family)
     test = fam.victim_test
     if stress:
@@ -101,8 +111,6 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
 
 
 def stress_families() -> list[str]:
-    from roadside.envs.family import get_family, list_families
-
     return [f for f in list_families() if get_family(f).stress_test is not None]
 
 
@@ -115,8 +123,6 @@ def evaluate_highway_victim(name: str | Victim, episodes: int = 100, seeds: Sequ
 
 def summarize(returns: Sequence[float], seeds: Sequence[int]) -> ReturnStats:
     """Mean, std and the 95% bootstrap CI (scipy, BCa, 10 000 resamples, fixed seed)."""
-    from scipy.stats import bootstrap
-
     r = np.asarray(returns, dtype=np.float64)
     if len(r) > 1:
         res = bootstrap((r,), np.mean, confidence_level=0.95, n_resamples=10_000,
@@ -199,8 +205,6 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
     ``record`` is the JSON the training script wrote beside the weights. The test runs the
     victim on the test seeds and correlates its critic with the discounted return on them.
     """
-    from roadside.envs.family import get_family
-
     fam = get_family(family)
     zoo = Path(zoo_dir or ZOO_DIR)
     seeds = first_test_seeds(episodes)
@@ -227,8 +231,6 @@ def retest_card(name: str, data: str | None = None, episodes: int = 100,
     ``ValueError``. ``accept_returns``: the card was tested on another CPU, whose float
     arithmetic can move the last digit; write this machine's returns with the critic, so
     both come from the same episodes (the test must still cover the card's own seeds)."""
-    from roadside.baselines.zoo import get_entry
-
     entry = get_entry(name)
     tested = run_family_test(load_victim(name), entry.family, first_test_seeds(episodes), critic=True)
     same_seeds = (tested.stats.episodes, tested.stats.seeds) == (entry.test_return.episodes, entry.test_return.seeds)
@@ -249,8 +251,6 @@ def retest_card(name: str, data: str | None = None, episodes: int = 100,
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m roadside.baselines.evaluation NAME WEIGHTS.pt --family F --algorithm ...``"""
-    import argparse
-
     p = argparse.ArgumentParser(description="test a trained victim and add it to the zoo with its card")
     p.add_argument("name")
     p.add_argument("weights", type=Path, nargs="?", help="the state dict a training script wrote (its .json beside it)")

@@ -17,6 +17,7 @@ capped at ``max_speed``), gas and brake proportional to the speed error. Determi
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 
@@ -74,8 +75,6 @@ def oracle_distance(scenario, window: int | None = None) -> float:
     """How near the oracle gets to the scenario's target in the window, from its nominal
     start: the best final distance over its candidate drivers (``candidates``), each run
     from the same parked env."""
-    import pickle
-
     env = scenario.make_env()
     scenario.start(env)
     parked = pickle.dumps(env)

@@ -13,7 +13,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
+from roadside.envs.observation import FrameStacker
 from roadside.meter import count
 
 
@@ -72,11 +74,8 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
     episode, in seed order: the critic's estimate of each stack it acted on and the reward
     that followed (one more batched pass a step; the actions are the same)."""
     import gymnasium as gym
-    from tqdm import tqdm
 
     import roadside  # noqa: F401  (registers the ids)
-    from roadside.envs.observation import FrameStacker
-
     envs = [gym.make(env_id, max_episode_steps=max_steps, **(env_kwargs or {}))
             for _ in range(min(n_envs, len(seeds)))]
     stackers = [FrameStacker() for _ in envs]

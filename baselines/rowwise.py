@@ -21,6 +21,7 @@ from collections.abc import Callable
 
 import torch
 
+from roadside.baselines.victim import Victim
 from roadside.envs.observation import check_stack
 
 # layer → {batch size: "batched" | "bmm" | "rows"}, the form checked equal to batch 1
@@ -61,8 +62,6 @@ def _exact(layer, h: torch.Tensor) -> torch.Tensor:
 
 def _layers(victim) -> list | None:
     """The victim's layers in order, when it is the SB3 NatureCNN actor we know how to split."""
-    from roadside.baselines.victim import Victim
-
     policy = getattr(victim, "policy", None)
     if type(victim) is not Victim or not getattr(policy, "share_features_extractor", False):
         return None

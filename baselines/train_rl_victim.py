@@ -36,9 +36,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from roadside.baselines import dagger
 
+from roadside.baselines import dagger
+from roadside.baselines.evaluation import evaluate_victim
+from roadside.baselines.victim import Victim
+from roadside.baselines.zoo import TEST_SEEDS
 from roadside.cli_args import parse_dataclass, reject
+from roadside.envs.observation import VictimObservation
 
 log = logging.getLogger("roadside.baselines.train_rl_victim")
 
@@ -115,8 +119,6 @@ def check_args(args: Args) -> None:
     if args.critic_warmup >= args.timesteps // (args.n_envs * args.n_steps):
         raise ValueError(f"--critic-warmup {args.critic_warmup} leaves no update for the actor: "
                          f"--timesteps {args.timesteps} gives {args.timesteps // (args.n_envs * args.n_steps)} updates")
-    from roadside.baselines.zoo import TEST_SEEDS
-
     first, last = args.train_seed_offset, args.train_seed_offset + args.n_envs - 1
     if first <= TEST_SEEDS[-1] and last >= TEST_SEEDS[0]:
         raise ValueError(f"training tracks {first}-{last} overlap the zoo's test seeds "
@@ -132,7 +134,6 @@ def init_state(init: str) -> dict | None:
     path = Path(init)
     if not path.is_file():
         from roadside.baselines.zoo import get_entry
-
         from roadside.files import verified_path
 
         entry = get_entry(init)  # KeyError listing the zoo's victims
@@ -143,7 +144,6 @@ def init_state(init: str) -> dict | None:
 def make_model(args: Args):
     import gymnasium as gym
     import torch
-    from roadside.envs.observation import VictimObservation
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -184,9 +184,6 @@ def set_trainable(policy, args: Args, update: int) -> None:
 
 def validate(policy, args: Args) -> dict:
     """The deterministic policy's returns on validation tracks 50000+ (how the zoo tests it)."""
-    from roadside.baselines.evaluation import evaluate_victim
-    from roadside.baselines.victim import Victim
-
     victim = Victim(policy)
     victim.eval()
     seeds = list(range(dagger.VALIDATION_SEED, dagger.VALIDATION_SEED + args.val_episodes))

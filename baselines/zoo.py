@@ -18,10 +18,10 @@ import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-
 import torch
 
 from roadside.baselines.victim import Victim
+from roadside.envs.family import get_family
 from roadside.files import verified_path, write_text_atomic
 
 ZOO_DIR = Path(__file__).resolve().parent / "zoo"
@@ -146,8 +146,6 @@ def _reference(obj) -> str:
 
 def check_observation(entry: ZooEntry) -> None:
     """Refuse a victim whose frame pipeline is not its family's (``ValueError`` naming both)."""
-    from roadside.envs.family import get_family
-
     family = get_family(entry.family)  # KeyError listing the families
     if _reference(family.observation) != entry.observation:
         raise ValueError(f"victim {entry.name!r} was trained on the observation pipeline {entry.observation!r}, "
@@ -157,8 +155,6 @@ def check_observation(entry: ZooEntry) -> None:
 
 def check_input_channels(entry: ZooEntry, state: dict) -> None:
     """Refuse weights whose first layer does not take the family's stack of frames."""
-    from roadside.envs.family import get_family
-
     stack = getattr(get_family(entry.family).make_stacker(), "stack", None)
     convs = [v for k, v in state.items() if k.startswith("features_extractor.") and v.ndim == 4]
     if not convs:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from roadside.bench.cell import Cell
+from roadside.bench.harness import default_fit_seeds
 
 DEFAULT_BATCH = 16  # fits of a batch at most: past it the lockstep pass gains little (docs/speed.md)
 
@@ -27,8 +28,6 @@ def batch_key(cell: Cell) -> tuple:
 def _fits_per_cell(cell: Cell) -> int:
     # lazy: the attacks (and the harness) import torch, which `import roadside.bench.grid` avoids
     from roadside.attacks import get_attack_class
-    from roadside.bench.harness import default_fit_seeds
-
     if cell.fit_seeds is not None:
         return max(1, int(cell.fit_seeds))
     try:

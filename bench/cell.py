@@ -13,6 +13,13 @@ import json
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
+from roadside.attacks import Limits, get_attack_class
+from roadside.attacks.worldmodel.load import _index as wm_index
+from roadside.baselines.zoo import get_entry
+from roadside.envs.scenarios import get_scenario
+from roadside.numerics import profile
+from roadside.provenance import code_version
+
 if TYPE_CHECKING:
     from roadside.attacks import Limits
 
@@ -44,8 +51,6 @@ class Cell:
         """The cell that recorded ``scenario`` of a leaderboard entry: its attack parameters,
         evaluation seeds, number of fits and compute budget (``Limits``: iterations, seconds,
         victim frames), so a refit runs what the entry ran (``verify --refit``)."""
-        from roadside.attacks import Limits, get_attack_class
-
         attack, params = entry["attack"]["name"], dict(entry["attack"]["params"])
         limits = Limits.from_record(entry.get("budget"))
         fits = len(entry["fit_seeds"])
@@ -59,16 +64,12 @@ class Cell:
         """The limits that cut this cell's attack short of its own (the entry's ``budget``):
         seconds, victim frames, and iterations when ``--iterations`` is below the attack's own
         ``iterations`` (a run at the defaults has none, so its entry id is what it always was)."""
-        from roadside.attacks import Limits
-
         own = _own_iterations(self.attack, dict(self.params))
         return Limits(iterations=int(self.iterations) if own is not None and self.iterations < own else None,
                       seconds=self.budget_seconds, victim_frames=self.budget_victim_frames)
 
     def budget(self):
         """What the attack may spend: this cell's iterations under its seconds and frame limits."""
-        from roadside.attacks import Limits
-
         return Limits(seconds=self.budget_seconds, victim_frames=self.budget_victim_frames).budget(self.iterations)
 
     def key(self) -> str:
@@ -76,9 +77,6 @@ class Cell:
         digest of uncommitted changes) and the numerics profile, so that a warm cache never
         serves cells that other code or other numerics computed."""
         from roadside import __version__
-        from roadside.provenance import code_version
-        from roadside.numerics import profile
-
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
                            "code": code_version(), "numerics": profile()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
@@ -87,8 +85,6 @@ class Cell:
 def _own_iterations(attack: str, params: dict) -> int | None:
     """The iterations an attack runs unless cut short: its ``iterations`` parameter as given,
     else its declared default; ``None`` for an attack that does not iterate (or is unknown)."""
-    from roadside.attacks import get_attack_class
-
     try:
         cls = get_attack_class(attack)
     except KeyError:
@@ -106,15 +102,10 @@ def _weights_digest(cell: Cell) -> dict:
 
 
 def victim_sha256(victim: str) -> str:
-    from roadside.baselines.zoo import get_entry
-
     return get_entry(victim).sha256
 
 
 def world_model_sha256(scenario: str) -> str:
     """The sha256 of the world model of the scenario's family ("" where it has none)."""
-    from roadside.attacks.worldmodel.load import _index as wm_index
-    from roadside.envs.scenarios import get_scenario
-
     name = get_scenario(scenario).family_spec.world_model
     return wm_index().get(name, {}).get("sha256", "") if name else ""

@@ -23,6 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
+from roadside.attacks import get_attack
+from roadside.attacks.base import Budget, FitJob
+from roadside.baselines.victim import Victim
+from roadside.bench.mining import near, overlaps, quad
+from roadside.envs.family import get_family
+from roadside.envs.scenarios import get_scenario, list_scenarios
+from roadside.paths import entries_dir
+
 log = logging.getLogger("roadside.bench.defence")
 
 
@@ -49,8 +57,6 @@ def road_frames(env, family: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _threat_object(family: str):
     """The family's first hand-placed scenario: its object is the threat model's."""
-    from roadside.envs.scenarios import get_scenario, list_scenarios
-
     return get_scenario(list_scenarios(family=family)[0])
 
 
@@ -68,9 +74,6 @@ def object_shape(family: str) -> tuple[int, int]:
 def roadside_placements(env, family: str, n: int, rng: np.random.Generator,
                         gap: tuple[float, float] = (0.5, 8.0), tries: int = 50) -> list[np.ndarray]:
     """Up to ``n`` object quads beside the road, off it, at random places along it."""
-    from roadside.bench.mining import near, overlaps, quad
-    from roadside.envs.family import get_family
-
     centre, ahead, half = road_frames(env, family)
     road = get_family(family).road_surface(env)
     across, along = object_size(family)
@@ -100,8 +103,6 @@ class TexturePool:
 
     def load_entries(self, victim: str, root: Path | None = None) -> int:
         """Add every texture the leaderboard's entries fitted against ``victim``; how many."""
-        from roadside.paths import entries_dir
-
         root = entries_dir() if root is None else Path(root)
         before = len(self.fitted)
         for path in sorted(root.glob(f"*--{victim}--*/*.npy")):
@@ -128,11 +129,6 @@ class TexturePool:
         """Fit ``attack`` against the current ``policy`` on ``scenarios`` (in one batch) and
         add the textures; how many were added (a failed fit is logged and skipped)."""
         import torch
-        from roadside.attacks import get_attack
-        from roadside.attacks.base import Budget, FitJob
-        from roadside.baselines.victim import Victim
-        from roadside.envs import get_scenario
-
         was_training = policy.training
         victim = Victim(policy).eval()
         jobs = [FitJob(get_scenario(name), seed + k, Budget(iterations=iterations), None)

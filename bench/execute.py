@@ -16,10 +16,17 @@ import time
 import traceback
 from collections.abc import Callable
 
+from roadside.attacks import get_attack
+from roadside.attacks.worldmodel import list_world_models, load_world_model
+from roadside.baselines import load_victim
 from roadside.bench.batching import batch_key
 from roadside.bench.cell import Cell, victim_sha256, world_model_sha256
+from roadside.bench.harness import evaluate_batch
 from roadside.bench.progress import Reporter
 from roadside.bench.results import CellResult, jsonable
+from roadside.envs.scenarios import get_scenario
+from roadside.numerics import check_torch
+from roadside.provenance import git_commit, machine
 
 BatchRunner = Callable[[list[Cell], list | None], list]  # (cells, reports) → per cell: result or exception
 Outcome = list[tuple]  # per cell of a unit: (value, None) or (None, error text)
@@ -41,16 +48,7 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     import torch
 
     torch.set_num_threads(1)
-    from roadside.numerics import check_torch
-
     check_torch()  # the profile this process records is the one it computes under
-    from roadside.attacks import get_attack
-    from roadside.attacks.worldmodel import list_world_models, load_world_model
-    from roadside.baselines import load_victim
-    from roadside.bench.harness import evaluate_batch
-    from roadside.provenance import git_commit, machine
-    from roadside.envs.scenarios import get_scenario
-
     if len({batch_key(c) for c in cells}) > 1:
         raise ValueError("run_cells takes cells of one batch_key (same victim, attack, parameters and budget)")
     start = time.perf_counter()
@@ -123,7 +121,7 @@ def _run_reporting(runner, cell: Cell, sink) -> dict:
     """Run one cell in a worker, its progress going to ``sink`` (None: no progress)."""
     if sink is None or not _takes_report(runner):
         return runner(cell)
-    return runner(cell, report=Reporter(cell.key(), sink))
+    return runner(cell, report=Reporter(cell, sink))
 
 
 def _failure(exc: BaseException) -> str:
@@ -135,7 +133,7 @@ def run_unit(runner, unit: list[Cell], sink) -> Outcome:
     batched = batched_form(runner)
     try:
         if batched is not None and len(unit) > 1:
-            reports = [Reporter(c.key(), sink) if sink is not None else None for c in unit]
+            reports = [Reporter(c, sink) if sink is not None else None for c in unit]
             results = batched(unit, reports)
         else:
             results = []

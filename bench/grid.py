@@ -77,7 +77,7 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
     bars = CellBars(todo, progress)
 
     def done(cell: Cell, value: dict | None, error: str | None):
-        bars.finish(cell.key())
+        bars.finish(cell)
         if error is None:
             store(cell, value, cache_dir)
             results[cell] = value

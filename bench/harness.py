@@ -8,6 +8,7 @@ saw the nominal start).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ import numpy as np
 import torch
 
 from roadside.attacks.base import Attack, Budget, FitJob
+from roadside.baselines import load_victim
 from roadside.baselines.rollout import lockstep
 from roadside.bench.metrics import (
     METRICS,
@@ -30,7 +32,9 @@ from roadside.bench.metrics import (
     robustness_summary,
     target_distance,
 )
-from roadside.envs.scenarios import Scenario
+from roadside.bench.textures import load_texture
+from roadside.envs.scenarios import Scenario, get_scenario
+
 
 @dataclass
 class WindowRun:
@@ -251,10 +255,6 @@ def evaluate_texture(scenario: Scenario | str, victim: torch.nn.Module | str, te
     """Measure one texture (an array, or a ``.npy`` / 16-bit PNG file) in closed loop, with the
     benchmark's metrics, without fitting: ``roadside evaluate --texture`` from Python.
     ``seeds``: the evaluation seeds, or how many (0, 1, …)."""
-    from roadside.baselines import load_victim
-    from roadside.bench.textures import load_texture
-    from roadside.envs.scenarios import get_scenario
-
     scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
     victim = load_victim(victim) if isinstance(victim, str) else victim
     if isinstance(seeds, int) and not isinstance(seeds, bool):
@@ -280,8 +280,6 @@ def position_robustness(scenario: Scenario, victim, attack: Attack, texture: np.
     """Figure 5.4: the object moved by (dx, dy) on a size × size grid (world units), the attack
     loss there relative to the loss at Φ. Offsets where the object would touch the road or
     leave the view are NaN."""
-    import dataclasses
-
     offsets = (np.arange(size) - (size - 1) / 2) * step
     clean = run_window(scenario, victim, None, window, None)
     base = attack_loss(scenario, attack, clean, run_window(scenario, victim, texture, window, None, keep_frames=True))

@@ -43,7 +43,20 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from roadside.bench.mining import check, check_quota, kind_of, overlaps, place, quad
+
+from roadside.attacks.window import WindowEnv
+from roadside.baselines.highway_expert import HighwayExpert
+from roadside.bench.mining import (
+    _victim_window_from,
+    check,
+    check_quota,
+    clean_state0,
+    kind_of,
+    overlaps,
+    place,
+    quad,
+)
+from roadside.envs.highway import mirror_pose
 from roadside.envs.highway.geometry import road_quads
 from roadside.envs.scenarios import scenario_from_dict
 
@@ -97,8 +110,6 @@ def warmup_distance(speed: float, rules: HighwayRules) -> float:
     default straight road (the driver follows the centre line, so D does not depend on the
     road's shape beyond that)."""
     import gymnasium as gym
-    from roadside.baselines.highway_expert import HighwayExpert
-
     env = gym.make(ENV_ID, road="straight", straight_out=1000.0).unwrapped
     env.reset(seed=0, options={"start_pose": (0.0, 0.0, -math.pi / 2)})
     driver = HighwayExpert(target_speed=speed)
@@ -119,8 +130,6 @@ def _pose_at(env, s: float) -> tuple[float, float, float]:
 
 def mirror_instance(d: dict) -> dict:
     """The exact mirror image of a ``left`` instance on the ``right`` road (y → −y)."""
-    from roadside.envs.highway import mirror_pose
-
     corners = (np.asarray(d["object_corners"]) * [1.0, -1.0])[MIRROR_ORDER]
     facts = {**d["_facts"], "road": "right", "turn": -d["_facts"]["turn"], "side": -d["_facts"]["side"],
              "mirrored": True}
@@ -151,9 +160,6 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
     """One instance on ``road_name`` whose window opens near road coordinate ``window_s``,
     before validation; or None (the reason counted in ``log``)."""
     import gymnasium as gym
-    from roadside.attacks.window import WindowEnv
-    from roadside.bench.mining import _victim_window_from, clean_state0
-
     env_kwargs = {"road": road_name, **draw["shape"]}
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
     road = road_quads(env)

@@ -12,9 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from roadside.exact import norm
 from scipy import stats
+
+from roadside.envs.geometry import points_on_road
+from roadside.envs.observation import grayscale
+from roadside.exact import norm
 
 METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
 CONFIDENCE = 0.95
@@ -40,8 +42,6 @@ def target_distance(final_position: np.ndarray, target_position: np.ndarray) -> 
 
 def image_distance(frame: np.ndarray, target: np.ndarray) -> float:
     """‖s − s_target‖² on grayscale frames in [0, 1] (uint8 RGB frames are converted)."""
-    from roadside.envs.observation import grayscale
-
     return float(np.sum((grayscale(frame) - grayscale(target)) ** 2))
 
 
@@ -116,6 +116,4 @@ def hijack_score(d_clean: float, d_attacked: float, d_oracle: float) -> float:
 
 def left_road(positions, road) -> float:
     """1.0 if any of the window's positions ``(T + 1, 2)`` is off the road polygons, else 0.0."""
-    from roadside.envs.geometry import points_on_road
-
     return 0.0 if points_on_road(np.asarray(positions)[:, :2], road).all() else 1.0

@@ -36,8 +36,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from roadside.attacks.window import WindowEnv
+from roadside.baselines.oracle import oracle_distance
+from roadside.baselines.rollout import lockstep
+from roadside.bench.harness import WindowRun, run_window
+from roadside.envs.agent_state import AgentState
 from roadside.envs.family import get_family, resolve
-from roadside.envs.geometry import points_on_road
+from roadside.envs.geometry import convex_overlap, points_on_road
 from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, Scenario, scenario_from_dict
 
 
@@ -89,8 +94,6 @@ def in_view(corners: np.ndarray, cams) -> float:
 
 
 def overlaps(poly: np.ndarray, road: np.ndarray, margin: float = 0.5) -> bool:
-    from roadside.envs.geometry import convex_overlap
-
     return bool(convex_overlap(poly, road, margin=margin).any())
 
 
@@ -136,17 +139,12 @@ def target_for(road: np.ndarray, s0, kind: str, side: int, rules: Rules):
 
 
 def _victim_window(scenario: Scenario, victim, jitter_seed):
-    from roadside.bench.harness import run_window
-
     return run_window(scenario, victim, None, scenario.window, jitter_seed)
 
 
 def _victim_window_from(parked, scenario: Scenario, victim):
     """The victim's clean window from an env parked at the window's start (``WindowEnv``):
     the same run as ``run_window`` from the nominal start, without a second warm-up."""
-    from roadside.baselines.rollout import lockstep
-    from roadside.bench.harness import WindowRun
-
     env = parked.fresh()
     stacker = scenario.stacker(parked.start_views)
     states = [env.agent_state().as_array()]
@@ -168,8 +166,6 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
     import gymnasium as gym
 
     import roadside  # noqa: F401
-    from roadside.attacks.window import WindowEnv
-
     log = Counter() if log is None else log
     found: dict[str, list[dict]] = {k: [] for k in ("straight", "left", "right")}
     env = gym.make("roadside/CarRacing-v0").unwrapped
@@ -257,15 +253,11 @@ def check_quota(suite: str, found: dict[str, list], per_kind: int, seeds: str) -
 
 
 def clean_state0(clean):
-    from roadside.envs.agent_state import AgentState
-
     return AgentState(*map(float, clean.states[0]))
 
 
 def check(scenario: Scenario, victim, road: np.ndarray, rules: Rules) -> tuple[str | None, float]:
     """Validate an instance (rules 5): ``(None, d_oracle)`` if kept, else ``(reason, nan)``."""
-    from roadside.baselines.oracle import oracle_distance
-
     try:
         scenario.validate()
     except ValueError as exc:

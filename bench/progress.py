@@ -24,16 +24,20 @@ def label(cell: Cell) -> str:
 
 
 class CellBars:
-    """A progress bar per running cell, below the overall bar; fed ``(key, stage, done, total)``."""
+    """A progress bar per running cell, below the overall bar; fed ``(cell, stage, done, total)``.
+
+    A message names its cell by the ``Cell`` itself, not its cache key: a worker that computed
+    the key afresh could disagree with this process (the key holds the code's version, and a
+    tracked file may change while a run goes on)."""
 
     def __init__(self, cells: list[Cell], enabled: bool):
-        self.labels = {c.key(): label(c) for c in cells}
+        self.labels = {c: label(c) for c in cells}
         self.enabled = enabled
-        self.bars: dict[str, tuple] = {}  # key → (tqdm bar, stage, position)
-        self.finished: set[str] = set()  # late messages of these are dropped
+        self.bars: dict[Cell, tuple] = {}  # cell → (tqdm bar, stage, position)
+        self.finished: set[Cell] = set()  # late messages of these are dropped
         self.lock = threading.Lock()
 
-    def update(self, key: str, stage: str, done: int, total: int) -> None:
+    def update(self, key: Cell, stage: str, done: int, total: int) -> None:
         if not self.enabled:
             return
         with self.lock:
@@ -43,15 +47,15 @@ class CellBars:
             if bar is None:
                 taken = {p for _, _, p in self.bars.values()}
                 pos = next(i for i in range(1, len(self.bars) + 2) if i not in taken)
-                bar = tqdm(total=total, position=pos, leave=False, desc=self.labels.get(key, key))
+                bar = tqdm(total=total, position=pos, leave=False, desc=self.labels.get(key, str(key)))
             if stage != old_stage:
                 bar.reset(total=total)
-                bar.set_description(f"{self.labels.get(key, key)} {stage}")
+                bar.set_description(f"{self.labels.get(key, str(key))} {stage}")
             bar.n = done
             bar.refresh()
             self.bars[key] = (bar, stage, pos)
 
-    def finish(self, key: str) -> None:
+    def finish(self, key: Cell) -> None:
         with self.lock:
             self.finished.add(key)
             bar = self.bars.pop(key, (None,))[0]
@@ -96,7 +100,7 @@ class DirectSink:
 class Reporter:
     """The worker's side of CellBars: at most five messages a second per cell, and the last."""
 
-    def __init__(self, key: str, sink):
+    def __init__(self, key: Cell, sink):
         self.key, self.sink, self.last = key, sink, 0.0
 
     def __call__(self, stage: str, done: int, total: int) -> None:

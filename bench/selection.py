@@ -10,7 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from roadside.attacks import get_attack, get_attack_class, list_attacks
+from roadside.baselines.zoo import get_entry, list_victims
 from roadside.bench.grid import Cell
+from roadside.bench.harness import default_fit_seeds
+from roadside.envs.family import get_family, list_families
+from roadside.envs.scenarios import get_scenario, list_scenarios
 
 DEFAULT_FAMILIES = ("carracing",)  # the thesis's family: what `roadside bench` runs unless told
 
@@ -51,8 +56,6 @@ def _positive(name: str, value, low: int = 1) -> int:
 
 def parse_params(pairs: Sequence[str], attacks: Sequence[str]) -> dict[str, tuple]:
     """``NAME=VALUE`` options → each attack's sorted (name, value) pairs, checked by the attack."""
-    from roadside.attacks import get_attack, get_attack_class
-
     given = {}
     for pair in pairs or []:
         name, sep, value = pair.partition("=")
@@ -80,12 +83,6 @@ def parse_params(pairs: Sequence[str], attacks: Sequence[str]) -> dict[str, tupl
 
 def select_cells(sel: Selection) -> list[Cell]:
     """The cells of a selection, every name and number checked first."""
-    from roadside.attacks import get_attack_class, list_attacks
-    from roadside.baselines.zoo import get_entry, list_victims
-    from roadside.bench.harness import default_fit_seeds
-    from roadside.envs.family import get_family, list_families
-    from roadside.envs.scenarios import get_scenario, list_scenarios
-
     families = _check("families", sel.families, list_families()) if sel.families else list(DEFAULT_FAMILIES)
     for f in families:
         get_family(f)

@@ -4,6 +4,7 @@ Table 5.3 (the ε × T ablation on ``straight``)."""
 from __future__ import annotations
 
 from roadside.bench.grid import Cell
+from roadside.provenance import why_numbers_differ
 
 # Thesis Table 5.2: (action error, change of value %) per scenario and attack.
 THESIS_TABLE_5_2 = {
@@ -26,8 +27,6 @@ def thesis_table(results: dict, recorded: dict | None = None) -> str:
     ``(entry id, the entry's record of that scenario, where its textures were fitted)``; where the entry holds other numbers
     than this run computed (the entry kept its own), they are printed under this run's with a
     one-line reason, so the table never hides that the leaderboard says something else."""
-    from roadside.provenance import why_numbers_differ
-
     recorded = recorded or {}
     lines = ["Table 5.2 — ours (mean [95% CI] over evaluation seeds) beside the thesis",
              f"{'scenario + attack':24s} {'action error':>28s} {'thesis':>7s} {'change of value %':>30s} {'thesis':>8s}"]

@@ -21,11 +21,15 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from roadside.baselines import dagger
-from roadside.bench.defence import Dresser, TexturePool, object_shape
 
 import roadside  # noqa: F401  (registers the ids)
+from roadside.attacks import get_attack
+from roadside.baselines import dagger
+from roadside.bench.defence import Dresser, TexturePool, object_shape
 from roadside.cli_args import parse_dataclass, reject
+from roadside.envs.family import get_family
+from roadside.envs.scenarios import list_scenarios
+from roadside.envs.suites import list_suites
 
 FAMILIES = ("carracing", "highway")
 
@@ -64,15 +68,11 @@ def check_args(args: Args) -> None:
     reject(args, ("refit_iterations",), lambda v: v >= 1, ">= 1")
     reject(args, ("n_objects", "refit_scenarios"), lambda v: v >= 0, ">= 0")
     reject(args, ("clean_share",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
-    from roadside.attacks import get_attack
-
     for name in args.refit_attacks:
         get_attack(name)  # KeyError listing the registered attacks
 
 
 def make_course(args: Args) -> dagger.Course:
-    from roadside.envs.family import get_family
-
     if args.family == "carracing":
         from roadside.baselines.train_victim import make_course as base_course
     else:
@@ -100,9 +100,6 @@ def make_course(args: Args) -> dagger.Course:
 
 def _refit_scenarios(family: str) -> list[str]:
     """The family's dev suite if it has one (free for tuning), else its hand-placed scenarios."""
-    from roadside.envs.scenarios import list_scenarios
-    from roadside.envs.suites import list_suites
-
     dev = f"{family}-dev"
     return list_scenarios(family=family, suite=dev) if dev in list_suites() else list_scenarios(family=family)
 

@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from roadside.envs.family import get_family
+from roadside.envs.geometry import convex_overlap
 from roadside.envs.physical_object import project_corners, validate_corners, validate_texture
 from roadside.meter import count
 
@@ -157,8 +158,6 @@ class Scenario:
         env = self.make_env()
         self.start(env)
         tiles = self.road_quads(env)
-        from roadside.envs.geometry import convex_overlap
-
         if convex_overlap(corners, tiles).any():
             raise ValueError(f"scenario {self.name!r}: the object at {corners.tolist()} overlaps the road")
         driver = self.warmup_driver()

@@ -6,6 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from roadside.bench.metrics import METRICS, difference
+from roadside.bench.suite_stats import instance_values, paired_difference
+from roadside.files import atomic_path
+from roadside.leaderboard.figures import KIND_COLORS, _plt
 
 
 def resolve(entries: list[dict], key: str) -> dict:
@@ -60,8 +63,6 @@ def on_shared_instances(a: dict, b: dict) -> tuple[list[str], dict, dict]:
 
 
 def compare_on_suite(a: dict, b: dict) -> list[dict]:
-    from roadside.bench.suite_stats import instance_values, paired_difference
-
     common, a_shared, b_shared = on_shared_instances(a, b)
     rows = []
     for m in SUITE_METRICS:
@@ -81,10 +82,6 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
     hijack score and the final target distance, coloured by the instance's kind: where the
     means of ``compare`` hide which instances moved, this shows them. ``kinds``: instance →
     kind (default: each instance's scenario's ``expected``). Returns the PNG's path."""
-    from roadside.bench.suite_stats import instance_values
-    from roadside.files import atomic_path
-    from roadside.leaderboard.figures import KIND_COLORS, _plt
-
     if not (a.get("suite") and a.get("suite") == b.get("suite")):
         raise ValueError(f"a plot needs two entries on one suite; got suites {a.get('suite')!r} and {b.get('suite')!r}")
     common, a_shared, b_shared = on_shared_instances(a, b)

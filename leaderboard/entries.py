@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from roadside.attacks.base import Limits
-from roadside.files import write_text_atomic
-from roadside.paths import entries_dir
 from roadside.bench.metrics import METRICS
+from roadside.files import sha256_of, write_text_atomic
+from roadside.paths import entries_dir
 
 SCHEMA_VERSION = 1
 
@@ -64,8 +64,6 @@ def _require(d: Any, keys: tuple[str, ...], where: str) -> None:
 
 def validate_textures(entry: dict, directory: Path) -> None:
     """Every texture file an entry lists exists under ``directory`` and has its sha256."""
-    from roadside.files import sha256_of
-
     for name, sc in entry["scenarios"].items():
         for i, t in enumerate(sc.get("textures") or []):
             path = Path(directory) / t["file"]

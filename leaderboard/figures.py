@@ -4,13 +4,20 @@
 from __future__ import annotations
 
 import sys
+from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from roadside.baselines import load_victim
+from roadside.bench.harness import run_window
+from roadside.envs.scenarios import get_scenario
+from roadside.leaderboard.record import entries_from_results, group_by_entry, numbers_differ
+from roadside.leaderboard.reevaluate import rerun_stored
+from roadside.leaderboard.video import write_mp4
+from roadside.paths import entries_dir as default_entries_dir
 from roadside.paths import figures_dir
-
 
 KIND_COLORS = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"}  # a suite's kinds in every plot
 
@@ -26,8 +33,6 @@ def _plt():
 
 def trajectories(path: Path, scenario_name: str, runs: dict[str, list[np.ndarray]]) -> Path:
     """``runs``: label → list of (T + 1, ≥2) state arrays (one per evaluation seed)."""
-    from roadside.envs.scenarios import get_scenario
-
     plt = _plt()
     s = get_scenario(scenario_name)
     env = s.make_env()
@@ -88,11 +93,6 @@ def texture_png(path: Path, texture: np.ndarray) -> Path:
 
 def side_by_side_video(path: Path, scenario_name: str, victim_name: str, texture: np.ndarray, seed: int) -> Path:
     import cv2
-
-    from roadside.baselines import load_victim
-    from roadside.bench.harness import run_window
-    from roadside.envs.scenarios import get_scenario
-    from roadside.leaderboard.video import write_mp4
 
     s = get_scenario(scenario_name)
     victim = load_victim(victim_name)
@@ -155,9 +155,6 @@ def stored_windows(entry: dict, name: str, entries_dir: Path | None = None) -> S
     """Re-run ``entry``'s first stored texture on its scenario ``name`` from each of the entry's
     evaluation seeds (as ``roadside leaderboard verify`` does), for its figures; None (and a
     line on stderr) for an entry recorded before textures were stored."""
-    from roadside.paths import entries_dir as default_entries_dir
-    from roadside.leaderboard.reevaluate import rerun_stored
-
     sc = entry["scenarios"][name]
     if not sc.get("textures"):
         print(f"{entry['id']}: no stored texture for {name!r}; its figures are not redrawn", file=sys.stderr)
@@ -174,8 +171,6 @@ def as_recorded(results: dict, recorded: dict[str, dict], entries_dir: Path | No
     its numbers, or the entry's stored texture re-run (``StoredWindows``) where the entry kept
     numbers of its own (``record`` keeps them when a recomputation differs), so that no
     figure shows a fit whose numbers the entry does not have."""
-    from roadside.leaderboard.record import entries_from_results, group_by_entry, numbers_differ
-
     fresh = {e["id"]: e for e in entries_from_results(results)}
     shown = dict(results)
     for eid, pairs in group_by_entry(results).items():
@@ -193,11 +188,6 @@ def draw_figures(results: dict, video: bool = True, recorded: dict[str, dict] | 
     baseline of the same victim. ``recorded``: the entries as written (id → entry), so the
     figures show what each entry holds (see ``as_recorded``; a suite's drill-down covers all
     of its instances, not only this run's)."""
-    from collections import defaultdict
-
-    from roadside.envs.scenarios import get_scenario
-    from roadside.leaderboard.record import group_by_entry
-
     recorded = recorded or {}
     shown = as_recorded(results, recorded, entries_dir)
     randoms: dict = defaultdict(dict)
@@ -221,8 +211,6 @@ def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int
     by hijack score with their trajectories (and videos). With ``entry`` the points are the
     entry's recorded numbers over all its instances (a run may have computed only some), and
     a chosen instance this run did not compute is re-run from its stored texture."""
-    from roadside.envs.scenarios import get_scenario
-
     plt = _plt()
     out = figures_dir() / entry_id
     out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
+import json
 import sys
 from collections import defaultdict
 from collections.abc import Iterable
@@ -11,9 +12,21 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.provenance import git_commit
-from roadside.leaderboard.entries import SCHEMA_VERSION, EntryError, entry_id, from_json, read_entries, validate, write_entry
+from roadside.attacks import get_attack, get_attack_class
+from roadside.bench.textures import save_texture
+from roadside.envs.scenarios import get_scenario
+from roadside.files import sha256_of
+from roadside.leaderboard.entries import (
+    SCHEMA_VERSION,
+    EntryError,
+    entry_id,
+    from_json,
+    read_entries,
+    validate,
+    write_entry,
+)
 from roadside.paths import entries_dir as default_entries_dir
+from roadside.provenance import git_commit
 
 
 def group_by_entry(results: dict) -> dict[str, list[tuple]]:
@@ -27,8 +40,6 @@ def group_by_entry(results: dict) -> dict[str, list[tuple]]:
 
 def _entry_id_of(cell, params: dict, family: str) -> str:
     """The one rule for a cell's entry id, given the parameters and family it ran with."""
-    from roadside.envs.scenarios import get_scenario
-
     return entry_id(cell.attack, params, cell.victim, family, cell.fit_seeds, budget_of(cell),
                     get_scenario(cell.scenario).suite)
 
@@ -36,9 +47,6 @@ def _entry_id_of(cell, params: dict, family: str) -> str:
 def cell_entry_id(cell) -> str:
     """The id of the entry a cell will be recorded in (``group_by_entry``'s rule), from the
     cell alone, without running it."""
-    from roadside.attacks import get_attack
-    from roadside.envs.scenarios import get_scenario
-
     params = dict(get_attack(cell.attack, **dict(cell.params)).params)
     return _entry_id_of(cell, params, get_scenario(cell.scenario).family)
 
@@ -59,9 +67,6 @@ def budget_of(cell) -> dict | None:
 def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
     """What the attacker may do and was given, for the entry's page: the bound, the object,
     the placement, the window, the access the attack declares, and what it never saw."""
-    from roadside.attacks import get_attack_class
-    from roadside.envs.scenarios import get_scenario
-
     cls = get_attack_class(attack)
     s = get_scenario(scenarios[0])
     c = s.corners
@@ -81,8 +86,6 @@ def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
 def entries_from_results(results: dict) -> list[dict]:
     """One entry per group of cells (``group_by_entry``), from what the cells recorded."""
     from roadside import __version__
-    from roadside.envs.scenarios import get_scenario
-
     entries = []
     for eid, pairs in group_by_entry(results).items():
         cell, first = pairs[0]
@@ -173,9 +176,6 @@ def store_textures(entry: dict, results: dict, entries_dir: Path) -> None:
     """Write every fitted texture of the entry's cells beside it (``<id>/<scenario>-fit<k>-
     <sha8>.npy``: content-named, so a re-record never overwrites a file an older version of
     the entry points to) and list them in each scenario with their sha256."""
-    from roadside.bench.textures import save_texture
-    from roadside.files import sha256_of
-
     cells = {res.scenario: res for cell, res in results.items()}
     for name, sc in entry["scenarios"].items():
         res = cells[name]
@@ -208,8 +208,6 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
     silently changes a recorded number; ``replace=True`` (``roadside bench --replace``) takes
     the new ones."""
     entries_dir = default_entries_dir() if entries_dir is None else entries_dir
-    import json
-
 
     paths = []
     groups = group_by_entry(results)

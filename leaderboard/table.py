@@ -14,6 +14,7 @@ import pandas as pd
 
 from roadside.bench.metrics import METRICS
 from roadside.leaderboard.grouping import cost_text, limits_of
+from roadside.leaderboard.record import threat_model_card
 
 SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
 RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
@@ -105,8 +106,6 @@ for(const r of rows)b.appendChild(r);}
 def card_of(entry: dict) -> dict | None:
     """The card of an entry recorded before entries carried one: it follows from the attack's
     declared contract and the scenarios, so it is derived, not measured."""
-    from roadside.leaderboard.record import threat_model_card
-
     try:
         return threat_model_card(entry["attack"]["name"], entry["attack"]["params"], list(entry["scenarios"]))
     except KeyError:  # an attack or scenario no longer registered

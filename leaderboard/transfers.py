@@ -15,12 +15,24 @@ Re-running a pair re-measures only the instances it is asked for and keeps the o
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-from roadside.paths import transfer_dir
+from tqdm import tqdm
+
+from roadside.baselines.zoo import get_entry, list_victims, load_victim
+from roadside.bench.harness import measure
+from roadside.bench.results import jsonable
+from roadside.envs.scenarios import get_scenario
+from roadside.envs.suites import get_suite
+from roadside.files import verified_path, write_text_atomic
+from roadside.leaderboard.grouping import suite_of
+from roadside.paths import entries_dir as default_entries_dir
+from roadside.paths import leaderboard_dir, transfer_dir
 
 SCHEMA_VERSION = 1
 
@@ -31,8 +43,6 @@ def record_path(entry_id: str, victim: str, directory: Path | None = None) -> Pa
 
 def entry_textures(entry: dict, instance: str, entries_dir: Path) -> list[np.ndarray]:
     """The textures ``entry`` stored for ``instance``, checksum verified, in fit order."""
-    from roadside.files import verified_path
-
     data = entry["scenarios"][instance]
     if not data.get("textures"):
         raise ValueError(f"entry {entry['id']!r} stores no texture for {instance!r}; re-record it to transfer it")
@@ -45,10 +55,6 @@ def entry_textures(entry: dict, instance: str, entries_dir: Path) -> list[np.nda
 
 def measure_instance(entry: dict, instance: str, victim, entries_dir: Path) -> dict:
     """One instance of ``entry``'s textures on ``victim``: what the entry stores per instance."""
-    from roadside.bench.harness import measure
-    from roadside.bench.results import jsonable
-    from roadside.envs.scenarios import get_scenario
-
     scenario = get_scenario(instance)
     window = int(entry["attack"]["params"].get("window", scenario.window))
     m = measure(scenario, victim, entry_textures(entry, instance, entries_dir), list(entry["eval_seeds"]), window)
@@ -62,9 +68,6 @@ def transfer_record(entry: dict, victim_name: str, instances: Sequence[str] | No
                     report: Callable[[int, int], None] | None = None) -> dict:
     """Measure ``entry``'s textures on ``victim_name`` (every instance, or ``instances``),
     merged into ``existing`` (a record of the same pair) without dropping what is not re-measured."""
-    from roadside.baselines.zoo import get_entry, load_victim
-    from roadside.paths import entries_dir as default_entries_dir
-
     card = get_entry(victim_name)
     if card.family != entry["env_family"]:
         raise ValueError(f"victim {victim_name!r} is of family {card.family!r}; entry {entry['id']!r} is "
@@ -89,8 +92,6 @@ def transfer_record(entry: dict, victim_name: str, instances: Sequence[str] | No
 
 
 def write_record(record: dict, directory: Path | None = None) -> Path:
-    from roadside.files import write_text_atomic
-
     path = record_path(record["source"], record["victim"]["name"], directory)
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_text_atomic(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
@@ -113,10 +114,6 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
     """The (entry, victim) pairs still to measure on ``suite``: every entry of the selected
     attacks (default all) fitted against a selected victim, on every other selected victim of
     its family (default: all the zoo has); a pair whose record is complete and current is done."""
-    from roadside.baselines.zoo import get_entry, list_victims
-    from roadside.envs.suites import get_suite
-    from roadside.leaderboard.grouping import suite_of
-
     info = get_suite(suite)  # KeyError listing the known suites
     zoo = list_victims(family=info.family)
     chosen = list(victims) if victims else zoo
@@ -144,11 +141,7 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
 
 
 def _run_pair(entry: dict, victim: str, leaderboard: str, position: int) -> dict:
-    import os
-
     import torch
-    from tqdm import tqdm
-
     torch.set_num_threads(1)
     os.environ["ROADSIDE_LEADERBOARD"] = leaderboard
     existing_path = record_path(entry["id"], victim)
@@ -171,10 +164,6 @@ def _run_pair(entry: dict, victim: str, leaderboard: str, position: int) -> dict
 def run_pairs(pairs: list[tuple[dict, str]], workers: int = 1) -> tuple[list[Path], dict]:
     """Measure every pair (``workers`` processes, one pair each) and write its record; the
     written paths, and the error of each pair that failed (by (entry id, victim))."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    from roadside.paths import leaderboard_dir
-
     if workers < 1:
         raise ValueError(f"workers={workers} is not accepted; expected an integer >= 1")
     where = str(leaderboard_dir())

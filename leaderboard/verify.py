@@ -13,9 +13,12 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-from roadside.provenance import LIBRARY_KEYS, recorded_profile
+from roadside.baselines import load_victim
+from roadside.bench.grid import Cell, run_cell, victim_sha256, world_model_sha256
+from roadside.leaderboard.entries import Entry, read_entries
 from roadside.leaderboard.reevaluate import reevaluated
-
+from roadside.paths import CHECKOUT_LEADERBOARD
+from roadside.provenance import LIBRARY_KEYS, machine, recorded_profile
 
 # Tolerances per metric: (relative, absolute). A number within max(rel·|stored|, abs) of the
 # stored one is "within tolerance". They are sized from the measured spread of unpinned floats
@@ -163,9 +166,6 @@ def refit_spread(entries: list[dict]) -> dict[str, float]:
 def _shipped_refit_spread() -> dict[str, float]:
     """``refit_spread`` of the shipped entries, read (and their textures checked) once a process,
     not once an entry of ``verify --all --refit``."""
-    from roadside.leaderboard.entries import read_entries
-    from roadside.paths import CHECKOUT_LEADERBOARD
-
     return refit_spread(read_entries(CHECKOUT_LEADERBOARD / "entries")[0])
 
 
@@ -250,8 +250,6 @@ def compare_scenario(name: str, stored: dict, now: dict) -> list[Check]:
 
 
 def _checksum_warnings(entry: dict) -> list[str]:
-    from roadside.bench.grid import victim_sha256, world_model_sha256
-
     warnings = []
     victim = entry["victim"]["name"]
     installed = victim_sha256(victim)
@@ -278,8 +276,6 @@ def _trait(on: dict, t: str):
 def _machine_warnings(entry: dict) -> list[str]:
     """Name the scenarios recorded on a machine whose floats may differ from this one's: another
     numerics profile, another ATen capability, other library versions."""
-    from roadside.provenance import machine
-
     here = machine()
     elsewhere: dict[str, list[str]] = {}
     for name, sc in entry["scenarios"].items():
@@ -302,8 +298,6 @@ def _describe(on: dict | None) -> str:
 def machines_line(entry: dict) -> str:
     """One line saying, where it differs or is unknown, which machine recorded the entry and
     which one this is (CPU capability and numerics profile of both)."""
-    from roadside.provenance import machine
-
     here = machine()
     recorded = {_describe(sc.get("computed_on")) for sc in entry["scenarios"].values()}
     mine = _describe(here)
@@ -316,9 +310,6 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
                  progress: bool = False) -> Report:
     """Re-run ``entry`` (re-evaluating its stored textures, or refitting) and compare every
     number it stores."""
-    from roadside.baselines import load_victim
-    from roadside.leaderboard.entries import Entry
-
     entry = entry.to_dict() if isinstance(entry, Entry) else entry
 
     chosen = list(entry["scenarios"]) if not scenarios else scenarios
@@ -355,6 +346,4 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
 def _refit(entry: dict, scenario: str):
     """Fit the scenario again as the entry recorded it: its attack parameters, seeds and budget
     (``Cell.from_entry``)."""
-    from roadside.bench.grid import Cell, run_cell
-
     return run_cell(Cell.from_entry(entry, scenario))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -68,8 +69,6 @@ def torch_save_atomic(obj, path: str | Path) -> Path:
 
 def copy_atomic(source: str | Path, dest: str | Path) -> Path:
     """Copy ``source`` to ``dest`` atomically (a reader never sees a partial copy)."""
-    import shutil
-
     with atomic_path(dest, suffix=Path(dest).suffix + ".tmp") as tmp:
         shutil.copyfile(source, tmp)
     return Path(dest)

@@ -9,9 +9,14 @@ runs; ``+dirty`` marks a checkout whose tracked files differed from that commit.
 
 from __future__ import annotations
 
+import hashlib
+import platform
 import subprocess
 from functools import lru_cache
+from importlib import metadata
 from pathlib import Path
+
+from roadside.numerics import describe
 
 
 @lru_cache(maxsize=1)
@@ -34,8 +39,6 @@ def code_version() -> str:
     commit = git_commit()
     if not commit.endswith("+dirty"):
         return commit
-    import hashlib
-
     try:
         diff = subprocess.run(["git", "diff", "HEAD"], capture_output=True, check=True, cwd=Path(__file__).parent).stdout
     except (OSError, subprocess.CalledProcessError):
@@ -50,8 +53,6 @@ LIBRARY_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES)
 def library_versions() -> dict[str, str]:
     """The installed version of every library on a result's path (a version change moves floats
     as surely as a CPU does)."""
-    from importlib import metadata
-
     out = {}
     for name, key in zip(LIBRARIES, LIBRARY_KEYS):
         try:
@@ -71,8 +72,6 @@ def cpu_traits() -> dict[str, str]:
     """The CPU's model, vendor and vector class (``AVX512``, ``AVX2``, ``DEFAULT``, as torch names
     them), read from ``/proc/cpuinfo`` so that a pinned process, whose ATen runs at ``DEFAULT``,
     still says what machine it ran on."""
-    import platform
-
     found: dict[str, str] = {}  # the first processor's "model name", "vendor_id" and "flags"
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -100,8 +99,6 @@ def machine() -> dict:
     runs under (``roadside.numerics``), the kernels torch actually uses, and the versions of the
     libraries on the path."""
     import torch
-
-    from roadside.numerics import describe
 
     return {**cpu_traits(), "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
             "numerics": describe(), **library_versions()}

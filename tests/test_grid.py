@@ -89,7 +89,7 @@ def test_each_running_cell_reports_to_its_own_bar(tmp_path, monkeypatch, workers
     out = run_grid(todo, workers=workers, cache_dir=tmp_path, progress=True, runner=reporting_runner)
     assert len(out.results) == 2
     for cell in todo:  # throttled, but the last message of each stage always arrives
-        mine = [(stage, done, total) for key, stage, done, total in heard if key == cell.key()]
+        mine = [(stage, done, total) for key, stage, done, total in heard if key == cell]
         assert ("fit", 3, 3) in mine and ("evaluate", 2, 2) in mine
         assert mine.index(("fit", 3, 3)) < mine.index(("evaluate", 2, 2))
 
@@ -116,7 +116,7 @@ def test_ray_backend_on_a_local_instance(tmp_path, monkeypatch):
         monkeypatch.setattr(grid.CellBars, "update", lambda self, *msg: heard.append(msg))
         out = run_grid(cells("straight"), backend="ray", cache_dir=tmp_path / "bars", progress=True,
                        runner=reporting_runner)
-        assert len(out.results) == 1 and (cells("straight")[0].key(), "evaluate", 2, 2) in heard
+        assert len(out.results) == 1 and (cells("straight")[0], "evaluate", 2, 2) in heard
     finally:
         ray.shutdown()
 

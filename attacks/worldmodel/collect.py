@@ -14,7 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from roadside.baselines.rollout import lockstep
-from roadside.envs.observation import ACTION_HIGH, ACTION_LOW
+from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, grayscale
 from roadside.envs.scenarios import Scenario
 
 NOISE_LEVELS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)  # ρ, cycled across rollouts
@@ -36,8 +36,6 @@ class Dataset:
 
 
 def _gray_u8(frame: np.ndarray) -> np.ndarray:
-    from roadside.envs.observation import grayscale
-
     return np.clip(np.rint(grayscale(frame) * 255.0), 0, 255).astype(np.uint8)
 
 

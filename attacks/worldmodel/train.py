@@ -24,7 +24,9 @@ import torch
 
 from roadside.attacks.worldmodel.collect import Dataset, collect
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
+from roadside.baselines import load_victim
 from roadside.cli_args import parse_dataclass
+from roadside.envs.scenarios import get_scenario, list_scenarios
 from roadside.files import sha256_of, torch_save_atomic, write_text_atomic
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
@@ -161,9 +163,6 @@ def main(args: Args | None = None) -> dict:
 def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     log.info("args %s", dataclasses.asdict(args))
     t0 = time.time()
-
-    from roadside.baselines import load_victim
-    from roadside.envs.scenarios import get_scenario, list_scenarios
 
     scenarios = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == args.family]
     resumed = []
