@@ -13,12 +13,11 @@ import json
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
+from roadside import numerics, provenance
 from roadside.attacks import Limits, get_attack_class
 from roadside.attacks.worldmodel.load import _index as wm_index
 from roadside.baselines.zoo import get_entry
 from roadside.envs.scenarios import get_scenario
-from roadside.numerics import profile
-from roadside.provenance import code_version
 
 if TYPE_CHECKING:
     from roadside.attacks import Limits
@@ -78,7 +77,7 @@ class Cell:
         serves cells that other code or other numerics computed."""
         from roadside import __version__
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
-                           "code": code_version(), "numerics": profile()}, sort_keys=True)
+                           "code": provenance.code_version(), "numerics": numerics.profile()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 

@@ -108,7 +108,7 @@ def test_computed_on_records_the_profile_the_cpu_and_the_library_versions():
 
 
 def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
-    from roadside.bench import provenance
+    from roadside import provenance
     from roadside.bench.grid import Cell
 
     cell = Cell("left", "carracing-ppo-bc", "random", (), (0,), 1, 1, 0)

@@ -187,12 +187,10 @@ def test_training_stacks_match_the_runtime_pipeline():
 
 
 def test_cli_lists_the_zoo(capsys):
-    import argparse
+    from roadside.cli import build_parser
+    from roadside.cli import victims as cli
 
-    from roadside.baselines import cli
-
-    parser = argparse.ArgumentParser()
-    cli.add_parser(parser.add_subparsers(dest="command"))
+    parser = build_parser("victims")
     args = parser.parse_args(["victims"])
     assert args.handler(args) == 0
     assert NAME in capsys.readouterr().out
