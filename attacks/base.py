@@ -4,7 +4,7 @@ An attack subclasses ``Attack``, names itself, declares its hyper-parameters (de
 ranges, checked on construction) and its contract (class attributes, read by the harness
 and the grid instead of guessing from the name: ``targeted``, the objective;
 ``position_robustness``, whether the Fig. 5.4 grid measures it; ``fit_seeds``, how many
-fits a cell averages by default), and implements ``fit(ctx)``, returning the texture or
+fits a cell averages by default; ``iterates``, whether the budget's iterations bound a fit), and implements ``fit(ctx)``, returning the texture or
 the ``Optimised`` record of ``optimise``. ``Attack.run`` does the bookkeeping every attack
 needs: seeding, the victim and world model in eval mode with frozen weights (both
 restored), timing, the budget, the returned texture's checks. A fit keeps its state in

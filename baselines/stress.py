@@ -2,7 +2,7 @@
 
 The highway family's test (three thesis-style roads, mild starts) is finished by every
 shipped highway victim in every episode, so it cannot rank them. Its stress test
-(``Family.stress_test``, ``roadside.families``) drives tight two-lane bends (25 m radius)
+(``Family.stress_test``, ``roadside.envs.families``) drives tight two-lane bends (25 m radius)
 from starts further off the centre, at a larger angle and at 25–35 m/s
 (``roadside.envs.highway.starts``), on the zoo's test seeds. The result goes on the card
 as ``stress_test`` (return with its 95% interval, finished share per condition); nothing

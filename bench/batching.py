@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from roadside.attacks import get_attack_class
 from roadside.bench.cell import Cell
 from roadside.bench.harness import default_fit_seeds
 
@@ -26,8 +27,6 @@ def batch_key(cell: Cell) -> tuple:
 
 
 def _fits_per_cell(cell: Cell) -> int:
-    # lazy: the attacks (and the harness) import torch, which `import roadside.bench.grid` avoids
-    from roadside.attacks import get_attack_class
     if cell.fit_seeds is not None:
         return max(1, int(cell.fit_seeds))
     try:
@@ -57,9 +56,6 @@ def batches(cells: list[Cell], batch: int | None, workers: int) -> list[list[Cel
 
 def expected_cost(cell: Cell) -> float:
     """Rough relative cost, for scheduling only: optimising attacks first, by budget."""
-    # lazy: the attacks import torch, which `import roadside.bench.grid` avoids
-    from roadside.attacks import get_attack_class
-
     try:
         optimises = bool(get_attack_class(cell.attack).iterates)
     except Exception:  # an unknown attack fails in its worker, with its error

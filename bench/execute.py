@@ -16,6 +16,8 @@ import time
 import traceback
 from collections.abc import Callable
 
+import torch
+
 from roadside.attacks import get_attack
 from roadside.attacks.worldmodel import list_world_models, load_world_model
 from roadside.baselines import load_victim
@@ -44,9 +46,6 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     """Evaluate cells of one ``batch_key`` in this process, every fit of every cell in one
     batch (``harness.evaluate_batch``): entry k is cell k's ``CellResult``, or the exception
     that failed it alone. A cell's numbers are those of ``run_cell`` on it alone."""
-    # lazy: torch and the model code load in the worker that computes, not on `import roadside.bench.grid`
-    import torch
-
     torch.set_num_threads(1)
     check_torch()  # the profile this process records is the one it computes under
     if len({batch_key(c) for c in cells}) > 1:

@@ -8,6 +8,8 @@ Public names: ``Family``, ``register_family``, ``get_family``, ``list_families``
 
 from __future__ import annotations
 
+import importlib
+
 ENV_IDS = {
     "roadside/CarRacing-v0": "roadside.envs.carracing:CarRacing",
     "roadside/HighwayRoad-v0": "roadside.envs.highway:HighwayRoad",
@@ -34,7 +36,5 @@ def register_envs(gym=None) -> None:
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib  # lazy: the public names load their modules on first use
-
         return getattr(importlib.import_module(f"roadside.envs.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'roadside.envs' has no attribute {name!r}")

@@ -20,7 +20,7 @@ used to branch on a family string (``if family == "highway"``) asks it instead:
 
 Callables may be given as ``"module:attribute"`` strings and are imported on first use,
 so registering a family imports nothing heavy and ``envs`` never imports a folder to its
-right (the built-in drivers live in ``roadside.baselines``; ``roadside/families.py``
+right (the built-in drivers live in ``roadside.baselines``; ``roadside/envs/families.py``
 registers the built-in families). Another installed package adds a family through the
 entry-point group ``roadside.families`` (its value names a module that calls
 ``register_family``, or a ``Family``).

@@ -72,9 +72,9 @@ def _registry() -> dict[str, Scenario]:
 
 @lru_cache(maxsize=1)
 def _read(_generation: int, families: tuple[str, ...]) -> dict[str, Scenario]:
-    """Every scenario of the registered ``families``, read once per set of families."""
+    """Every scenario of the registered ``families`` (names), read once per set of families."""
     out: dict[str, Scenario] = {}
-    files = dict.fromkeys([*(p for f in registered().values() for p in f.scenario_files),
+    files = dict.fromkeys([*(p for name in families for p in get_family(name).scenario_files),
                            *(Path(p) for p in os.environ.get(SCENARIOS_VARIABLE, "").split(os.pathsep) if p)])
     for path in files:
         for s in read_scenario_file(path):

@@ -4,7 +4,7 @@ and the harder starts of the stress test.
 Every road is tested from a start drawn from each test seed: a few metres along the centre
 lane, off its centre and heading a little off the road, at a speed drawn from a range. The
 stress test (``highway_stress_start_options``) starts further off the centre, at a larger
-angle and faster, on tight two-lane bends (``roadside.families``): there the shipped
+angle and faster, on tight two-lane bends (``roadside.envs.families``): there the shipped
 victims differ, where on the thesis-style roads every one of them finishes every episode.
 """
 
