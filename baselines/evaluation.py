@@ -272,8 +272,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.retest:
         if args.weights is not None:
             p.error("--retest takes only the zoo victim's NAME, not weights")
-        from roadside.baselines.zoo import get_entry
-
         before = get_entry(args.name).test_return
         e = retest_card(args.name, episodes=args.episodes, accept_returns=args.accept_returns)
         if e.test_return != before:

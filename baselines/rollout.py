@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+import gymnasium as gym
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -73,9 +74,6 @@ def drive_episodes(victim: torch.nn.Module, env_id: str, seeds: Sequence[int], n
     ``values``, if given, is filled with one ``(value, reward)`` float array ``(T, 2)`` per
     episode, in seed order: the critic's estimate of each stack it acted on and the reward
     that followed (one more batched pass a step; the actions are the same)."""
-    import gymnasium as gym
-
-    import roadside  # noqa: F401  (registers the ids)
     envs = [gym.make(env_id, max_episode_steps=max_steps, **(env_kwargs or {}))
             for _ in range(min(n_envs, len(seeds)))]
     stackers = [FrameStacker() for _ in envs]

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 
-import roadside  # noqa: F401  (registers roadside/HighwayRoad-v0)
 from roadside.baselines import dagger
 from roadside.baselines.highway_expert import HighwayExpert
 from roadside.cli_args import parse_dataclass

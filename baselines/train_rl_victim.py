@@ -35,14 +35,21 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from roadside.baselines import dagger
 from roadside.baselines.evaluation import evaluate_victim
 from roadside.baselines.victim import Victim
-from roadside.baselines.zoo import TEST_SEEDS
+from roadside.baselines.zoo import TEST_SEEDS, get_entry
 from roadside.cli_args import parse_dataclass, reject
 from roadside.envs.observation import VictimObservation
+from roadside.files import verified_path
 
 log = logging.getLogger("roadside.baselines.train_rl_victim")
 
@@ -129,27 +136,14 @@ def init_state(init: str) -> dict | None:
     """The warm start's state dict (a zoo victim, checksum verified, or a file), or None."""
     if not init:
         return None
-    import torch
-
     path = Path(init)
     if not path.is_file():
-        from roadside.baselines.zoo import get_entry
-        from roadside.files import verified_path
-
         entry = get_entry(init)  # KeyError listing the zoo's victims
         path = verified_path(Path(entry.zoo_dir) / entry.file, entry.sha256, f"victim {init!r}")
     return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def make_model(args: Args):
-    import gymnasium as gym
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    import roadside  # noqa: F401  (registers the ids)
-
     venv = DummyVecEnv([lambda: Monitor(VictimObservation(gym.make(args.env_id)))
                         for _ in range(args.n_envs)])
     venv.seed(args.train_seed_offset)
@@ -203,8 +197,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _train(args: Args, command: str, out: Path) -> int:
-    from stable_baselines3.common.callbacks import BaseCallback
-
     log.info("command: %s", command)
     t0 = time.time()
     model = make_model(args)
@@ -265,8 +257,6 @@ def _train(args: Args, command: str, out: Path) -> int:
             best.update(row, path="final")
         selected["selected"] = {k: best[k] for k in ("validated_updates", "val_mean_return", "val_min_return", "path")}
         if best["path"] != "final":
-            import torch
-
             model.policy.load_state_dict(torch.load(best["path"], map_location="cpu", weights_only=True))
             log.info("keeping the weights after %d updates (best validation mean)", best["validated_updates"])
     dagger.save_state_dict(model.policy, out)

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 
-import roadside  # noqa: F401  (registers roadside/CarRacing-v0)
 from roadside.baselines import dagger
 from roadside.baselines.expert import CarRacingExpert
 from roadside.cli_args import parse_dataclass

@@ -19,9 +19,16 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
+from stable_baselines3.common.policies import ActorCriticCnnPolicy
 
-from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, SIZE, STACK, check_stack, stack_to_tensor
-
+from roadside.envs.observation import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    SIZE,
+    STACK,
+    check_stack,
+    stack_to_tensor,
+)
 
 
 def observation_space() -> gym.spaces.Box:
@@ -40,8 +47,6 @@ def make_policy(log_std_init: float = 0.0):
     ``normalize_images=False`` because the stacks are already floats in [0, 1]; the
     learning rate schedule is unused (the training script owns its optimiser).
     """
-    from stable_baselines3.common.policies import ActorCriticCnnPolicy
-
     return ActorCriticCnnPolicy(
         observation_space(),
         action_space(),

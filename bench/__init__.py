@@ -7,6 +7,8 @@ Public names (imported lazily): ``evaluate`` (one scenario × victim × attack),
 
 from __future__ import annotations
 
+import importlib
+
 _LAZY = {
     "evaluate": "harness", "Result": "harness", "run_window": "harness",
     "Cell": "grid", "run_grid": "grid", "run_cell": "grid",
@@ -18,7 +20,5 @@ __all__ = list(_LAZY)
 
 def __getattr__(name: str):
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(f"roadside.bench.{_LAZY[name]}"), name)
     raise AttributeError(f"module 'roadside.bench' has no attribute {name!r}")

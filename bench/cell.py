@@ -13,7 +13,7 @@ import json
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
-from roadside import numerics, provenance
+from roadside import __version__, numerics, provenance
 from roadside.attacks import Limits, get_attack_class
 from roadside.attacks.worldmodel.load import _index as wm_index
 from roadside.baselines.zoo import get_entry
@@ -75,7 +75,6 @@ class Cell:
         """The cache key: the cell's settings, the weights' checksums, the code (commit, and a
         digest of uncommitted changes) and the numerics profile, so that a warm cache never
         serves cells that other code or other numerics computed."""
-        from roadside import __version__
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
                            "code": provenance.code_version(), "numerics": numerics.profile()}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]

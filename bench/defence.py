@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from roadside.attacks import get_attack
 from roadside.attacks.base import Budget, FitJob
@@ -128,7 +129,6 @@ class TexturePool:
     def refit(self, policy, scenarios: list[str], attack: str, iterations: int, seed: int) -> int:
         """Fit ``attack`` against the current ``policy`` on ``scenarios`` (in one batch) and
         add the textures; how many were added (a failed fit is logged and skipped)."""
-        import torch
         was_training = policy.training
         victim = Victim(policy).eval()
         jobs = [FitJob(get_scenario(name), seed + k, Budget(iterations=iterations), None)

@@ -42,6 +42,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
 
 from roadside.attacks.window import WindowEnv
@@ -109,7 +110,6 @@ def warmup_distance(speed: float, rules: HighwayRules) -> float:
     """D(v): how far the warm-up driver goes in ``warmup_steps`` from rest (rule 3), on the
     default straight road (the driver follows the centre line, so D does not depend on the
     road's shape beyond that)."""
-    import gymnasium as gym
     env = gym.make(ENV_ID, road="straight", straight_out=1000.0).unwrapped
     env.reset(seed=0, options={"start_pose": (0.0, 0.0, -math.pi / 2)})
     driver = HighwayExpert(target_speed=speed)
@@ -159,7 +159,6 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
                victim, rules: HighwayRules, log: Counter):
     """One instance on ``road_name`` whose window opens near road coordinate ``window_s``,
     before validation; or None (the reason counted in ``log``)."""
-    import gymnasium as gym
     env_kwargs = {"road": road_name, **draw["shape"]}
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
     road = road_quads(env)
@@ -220,8 +219,6 @@ def _validated(d: dict, victim, rules: HighwayRules, log: Counter):
     if "_road" in d:
         road = d.pop("_road")
     else:
-        import gymnasium as gym
-
         road = road_quads(gym.make(ENV_ID, **d["env_kwargs"]).unwrapped)
     reason, oracle = check(scenario_from_dict({**d, "name": "candidate", "oracle_distance": 0.0}), victim, road, rules)
     if reason is not None:

@@ -34,6 +34,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
+import gymnasium as gym
 import numpy as np
 
 from roadside.attacks.window import WindowEnv
@@ -163,9 +164,6 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
     ``per_kind``; ``log`` counts the rejected candidates by reason. ``ValueError`` if the
     seeds run out first, saying how many of each kind were found (``strict=False``: return
     what was found)."""
-    import gymnasium as gym
-
-    import roadside  # noqa: F401
     log = Counter() if log is None else log
     found: dict[str, list[dict]] = {k: [] for k in ("straight", "left", "right")}
     env = gym.make("roadside/CarRacing-v0").unwrapped

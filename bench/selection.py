@@ -16,6 +16,7 @@ from roadside.bench.grid import Cell
 from roadside.bench.harness import default_fit_seeds
 from roadside.envs.family import get_family, list_families
 from roadside.envs.scenarios import get_scenario, list_scenarios
+from roadside.envs.suites import get_suite, list_suites
 
 DEFAULT_FAMILIES = ("carracing",)  # the thesis's family: what `roadside bench` runs unless told
 
@@ -87,8 +88,6 @@ def select_cells(sel: Selection) -> list[Cell]:
     for f in families:
         get_family(f)
     if sel.suites:
-        from roadside.envs.suites import get_suite, list_suites
-
         _check("suites", sel.suites, list_suites())
         members = [s for name in sel.suites for s in get_suite(name).scenarios]
         if sel.instances:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from roadside.files import write_bytes_atomic
@@ -51,8 +52,6 @@ def load_texture(source, shape: tuple[int, int]) -> np.ndarray:
             except ValueError as exc:
                 raise ValueError(f"texture file {path} is not a plain .npy array: {exc}") from None
         elif path.suffix == ".png":
-            import cv2
-
             img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
             if img is None:
                 raise ValueError(f"texture file {path} is not a readable PNG")

@@ -22,16 +22,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import roadside  # noqa: F401  (registers the ids)
 from roadside.attacks import get_attack
 from roadside.baselines import dagger
+from roadside.baselines.train_highway_victim import make_course as highway_course
+from roadside.baselines.train_victim import make_course as carracing_course
 from roadside.bench.defence import Dresser, TexturePool, object_shape
 from roadside.cli_args import parse_dataclass, reject
 from roadside.envs.family import get_family
 from roadside.envs.scenarios import list_scenarios
 from roadside.envs.suites import list_suites
 
-FAMILIES = ("carracing", "highway")
+# The undefended training course each family's defended victim starts from (the families it supports)
+BASE_COURSES = {"carracing": carracing_course, "highway": highway_course}
+FAMILIES = tuple(BASE_COURSES)
 
 
 @dataclass(frozen=True)
@@ -73,10 +76,7 @@ def check_args(args: Args) -> None:
 
 
 def make_course(args: Args) -> dagger.Course:
-    if args.family == "carracing":
-        from roadside.baselines.train_victim import make_course as base_course
-    else:
-        from roadside.baselines.train_highway_victim import make_course as base_course
+    base_course = BASE_COURSES[args.family]
     spec = get_family(args.family)
     pool_victim = args.pool_victim or spec.default_victim
     pool = TexturePool(shape=object_shape(args.family))
@@ -108,8 +108,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_dataclass(Args, argv, description=__doc__.split("\n")[0])
     check_args(args)
     if not args.env_id:
-        from roadside.envs.family import get_family
-
         args = dataclasses.replace(args, env_id=get_family(args.family).env_id)
     return dagger.run(args, make_course, "roadside.bench.train_defended_victim", argv)
 

@@ -94,7 +94,7 @@ def check_stack(x) -> None:
 
 def stack_to_tensor(stack: np.ndarray):
     """numpy ``(4, 96, 96)`` or ``(B, 4, 96, 96)`` → a float32 torch tensor with a batch axis."""
-    import torch
+    import torch  # lazy: the envs run without torch; only the victims' input tensor needs it
 
     arr = np.asarray(stack, dtype=np.float32)
     if arr.ndim == 3:

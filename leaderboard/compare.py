@@ -7,6 +7,7 @@ from pathlib import Path
 
 from roadside.bench.metrics import METRICS, difference
 from roadside.bench.suite_stats import instance_values, paired_difference
+from roadside.envs.scenarios import get_scenario
 from roadside.files import atomic_path
 from roadside.leaderboard.figures import KIND_COLORS, _plt
 
@@ -86,8 +87,6 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
         raise ValueError(f"a plot needs two entries on one suite; got suites {a.get('suite')!r} and {b.get('suite')!r}")
     common, a_shared, b_shared = on_shared_instances(a, b)
     if kinds is None:
-        from roadside.envs.scenarios import get_scenario
-
         kinds = {n: get_scenario(n).expected for n in common}
     plt = _plt()
     fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5))

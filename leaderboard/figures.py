@@ -8,6 +8,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from roadside.baselines import load_victim
@@ -23,10 +24,11 @@ KIND_COLORS = {"straight": "tab:gray", "left": "tab:blue", "right": "tab:orange"
 
 
 def _plt():
-    import matplotlib
+    """pyplot on the headless Agg backend, chosen before pyplot first loads."""
+    import matplotlib  # lazy: the backend must be set before pyplot is imported anywhere
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after the backend
 
     return plt
 
@@ -80,8 +82,6 @@ def heatmap(path: Path, robustness: dict, title: str) -> Path:
 
 
 def texture_png(path: Path, texture: np.ndarray) -> Path:
-    import cv2
-
     t = np.asarray(texture, dtype=np.float32)
     img = np.clip(np.rint(t * 255), 0, 255).astype(np.uint8)
     if img.ndim == 2:
@@ -92,8 +92,6 @@ def texture_png(path: Path, texture: np.ndarray) -> Path:
 
 
 def side_by_side_video(path: Path, scenario_name: str, victim_name: str, texture: np.ndarray, seed: int) -> Path:
-    import cv2
-
     s = get_scenario(scenario_name)
     victim = load_victim(victim_name)
     clean = run_window(s, victim, None, s.window, seed, keep_frames=True)

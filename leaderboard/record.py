@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from roadside import __version__
 from roadside.attacks import get_attack, get_attack_class
 from roadside.bench.textures import save_texture
 from roadside.envs.scenarios import get_scenario
@@ -85,7 +86,6 @@ def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
 
 def entries_from_results(results: dict) -> list[dict]:
     """One entry per group of cells (``group_by_entry``), from what the cells recorded."""
-    from roadside import __version__
     entries = []
     for eid, pairs in group_by_entry(results).items():
         cell, first = pairs[0]

@@ -22,6 +22,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from roadside.baselines.zoo import get_entry, list_victims, load_victim
@@ -141,7 +142,6 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
 
 
 def _run_pair(entry: dict, victim: str, leaderboard: str, position: int) -> dict:
-    import torch
     torch.set_num_threads(1)
     os.environ["ROADSIDE_LEADERBOARD"] = leaderboard
     existing_path = record_path(entry["id"], victim)

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
+from tqdm import tqdm
+
 from roadside.baselines import load_victim
 from roadside.bench.grid import Cell, run_cell, victim_sha256, world_model_sha256
 from roadside.leaderboard.entries import Entry, read_entries
@@ -326,8 +328,6 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
                                "also allowed the spread of one fit's mean measured on the shipped entries with "
                                "several fits (" + ", ".join(f"{m} ±{v:.3g}" for m, v in sorted(spread.items())) + ")")
     if progress:
-        from tqdm import tqdm
-
         chosen = tqdm(chosen, desc=f"verify {entry['id'][:40]}", unit="scenario", leave=False)
     for name in chosen:
         sc = entry["scenarios"][name]

@@ -25,9 +25,20 @@ from collections import defaultdict
 
 import numpy as np
 import pandas as pd
+
+from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import hierarchical_bootstrap
-from roadside.leaderboard.grouping import (budget_groups, budget_text, covers_suite, measurable, metric_values,
-                                           setting_text, strength_name, strength_values, suite_of)
+from roadside.leaderboard.grouping import (
+    budget_groups,
+    budget_text,
+    covers_suite,
+    measurable,
+    metric_values,
+    setting_text,
+    strength_name,
+    strength_values,
+    suite_of,
+)
 
 RULE = ("per suite and budget, victims ranked by their worst case over all attacks recorded against them "
         "(the strongest attack's strength, lower = more robust); strength = hijack score on mined suites, "
@@ -42,8 +53,6 @@ def _fmt(est) -> str:
 def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFrame:
     """One row per (suite, budget, victim): clean return and worst cases over the attacks."""
     if cards is None:
-        from roadside.baselines.zoo import read_index
-
         cards = read_index()
     by_victim: dict[tuple, list[dict]] = defaultdict(list)
     for e in (e for e in entries if measurable(e) and covers_suite(e)):  # a pilot of some instances is no worst case

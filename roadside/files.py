@@ -60,7 +60,7 @@ def torch_save_atomic(obj, path: str | Path) -> Path:
     """``torch.save`` ``obj`` to ``path`` atomically and byte-reproducibly: through a file
     object, since ``torch.save`` given a file name writes that (temporary) name into the
     archive."""
-    import torch
+    import torch  # lazy: the core modules import no torch (the command line's start-up)
 
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         torch.save(obj, fh)

@@ -121,7 +121,7 @@ def check_torch() -> None:
     its switches before ``pin``, a caller that turned oneDNN back on)."""
     if profile() != "pinned" or "torch" not in sys.modules:
         return
-    import torch
+    import torch  # lazy: already imported (checked above); the profile never loads it itself
 
     gaps = []
     if torch.backends.cpu.get_cpu_capability() != "DEFAULT":

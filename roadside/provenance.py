@@ -98,7 +98,7 @@ def machine() -> dict:
     libraries' kernels follow unless the numerics profile pins them), the profile this process
     runs under (``roadside.numerics``), the kernels torch actually uses, and the versions of the
     libraries on the path."""
-    import torch
+    import torch  # lazy: the core modules import no torch (the command line's start-up)
 
     return {**cpu_traits(), "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
             "numerics": describe(), **library_versions()}

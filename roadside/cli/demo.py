@@ -19,7 +19,6 @@ def run(args: argparse.Namespace) -> int:
     import gymnasium as gym
     from tqdm import tqdm
 
-    import roadside  # noqa: F401
     from roadside.baselines.expert import CarRacingExpert
     from roadside.leaderboard.video import write_mp4
 
