@@ -16,19 +16,23 @@ from roadside.leaderboard.figures import draw_figures, existing_figures
 from roadside.paths import entries_dir as default_entries_dir
 from roadside.paths import leaderboard_dir
 from roadside.leaderboard.record import record
-from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_html, suite_markdown
-from roadside.leaderboard.table import card_of, csv_frame, frame, html_page, markdown
+from roadside.leaderboard.pages import all_entries_page, entry_page, front_page
+from roadside.leaderboard.ranking import board
+from roadside.leaderboard.suite_table import suite_csv, suite_frame, suite_markdown
+from roadside.leaderboard.table import card_of, csv_frame, frame, markdown, wide_table_html
 from roadside.leaderboard.transfers import read_records
 from roadside.leaderboard.victims_table import (transfer_csv, transfer_frames, victims_csv, victims_frame,
                                                 victims_html, victims_markdown)
 
 
 def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures: dict | None = None):
-    """Write the three tables (default: into ``paths.leaderboard_dir()``); return
-    (dataframe, skipped files)."""
+    """Write the tables and pages (default: into ``paths.leaderboard_dir()``): LEADERBOARD.md,
+    SUITES.md, VICTIMS.md and their CSVs, ``index.html`` and ``site/``; return (the wide
+    table's dataframe, skipped files)."""
     out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
     entries_dir = default_entries_dir() if entries_dir is None else Path(entries_dir)
     entries, skipped = read_entries(entries_dir)
+    everything = entries
     suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
     victims = victims_frame(entries)  # every suite: the victims' worst cases
     matrices = transfer_frames(entries, read_records(entries_dir.parent / "transfer"))
@@ -42,10 +46,23 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
     write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
     write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
-    cards = {e["id"]: e.get("threat_model") or card_of(e) for e in entries}
-    write_text_atomic(out_dir / "index.html", html_page(df, figures, cards, suite_html(suites, figures)
-                                                        + victims_html(victims, matrices)))
+    write_text_atomic(out_dir / "index.html", front_page(board(everything), victims_html(victims, matrices),
+                                                         len(everything)))
+    write_site(out_dir / "site", everything, figures or {}, wide_table_html(df))
     return df, skipped
+
+
+def write_site(site: Path, entries: list[dict], figures: dict, wide_table: str) -> None:
+    """A page per entry and the wide table, in ``site/``; a page whose entry is gone is removed."""
+    site.mkdir(parents=True, exist_ok=True)
+    pages = {"all.html": all_entries_page(wide_table)}
+    for e in entries:
+        pages[f"{e['id']}.html"] = entry_page(e, figures.get(e["id"], []), e.get("threat_model") or card_of(e))
+    for old in site.glob("*.html"):
+        if old.name not in pages:
+            old.unlink()
+    for name, text in pages.items():
+        write_text_atomic(site / name, text)
 
 
 def publish(results: dict, video: bool = True, replace: bool = False) -> list[Path]:

@@ -1,5 +1,6 @@
 """Per-entry figures: trajectories (thesis Figs. 5.1–5.3), the position-robustness heatmap
-(Fig. 5.4), the learned texture, and an MP4 of the attacked rollout beside the clean one."""
+(Fig. 5.4), the learned texture (PNGs in ``figures/<id>/``, tracked), and an MP4 of the
+attacked rollout beside the clean one (in ``media/<id>/``, not tracked: see ``media``)."""
 
 from __future__ import annotations
 
@@ -11,12 +12,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from roadside.baselines import load_victim
-from roadside.bench.harness import run_window
 from roadside.envs.scenarios import get_scenario
+from roadside.leaderboard.media import (SHOW, best_and_worst, remove_stale, scenario_video, side_by_side_video,
+                                        suite_video)
 from roadside.leaderboard.record import entries_from_results, group_by_entry, numbers_differ
 from roadside.leaderboard.reevaluate import rerun_stored
-from roadside.leaderboard.video import write_mp4
 from roadside.paths import entries_dir as default_entries_dir
 from roadside.paths import figures_dir
 
@@ -91,22 +91,11 @@ def texture_png(path: Path, texture: np.ndarray) -> Path:
     return path
 
 
-def side_by_side_video(path: Path, scenario_name: str, victim_name: str, texture: np.ndarray, seed: int) -> Path:
-    s = get_scenario(scenario_name)
-    victim = load_victim(victim_name)
-    clean = run_window(s, victim, None, s.window, seed, keep_frames=True)
-    attacked = run_window(s, victim, np.asarray(texture, np.float32), s.window, seed, keep_frames=True)
-    n = min(len(clean.frames), len(attacked.frames))
-    frames = [np.concatenate([cv2.resize(clean.frames[i], (288, 288), interpolation=cv2.INTER_NEAREST),
-                              cv2.resize(attacked.frames[i], (288, 288), interpolation=cv2.INTER_NEAREST)], axis=1)
-              for i in range(n)]
-    return write_mp4(path, frames, fps=10)
-
-
 def draw_entry_figures(entry_id: str, cells: list, random_cells: dict | None = None,
                        video: bool = True) -> list[tuple[str, str]]:
     """Figures for one entry from its ``CellResult``s (the trajectories as stored; only the
-    video re-runs the windows, for their frames); returns (label, relative href) pairs."""
+    video re-runs the windows, for their frames, into ``media/<id>/``); returns (label, relative
+    href) pairs."""
     out = figures_dir() / entry_id
     links = []
     for res in sorted(cells, key=lambda r: r.scenario):
@@ -123,8 +112,9 @@ def draw_entry_figures(entry_id: str, cells: list, random_cells: dict | None = N
             heatmap(out / f"{sc}-robustness.png", res.robustness, f"{res.attack} on {sc}")
             links.append((f"{sc} position robustness", f"figures/{entry_id}/{sc}-robustness.png"))
         if video:
-            side_by_side_video(out / f"{sc}-attack.mp4", sc, res.victim, res.texture(0), res.eval_seeds[0])
-            links.append((f"{sc} video", f"figures/{entry_id}/{sc}-attack.mp4"))
+            clip = scenario_video(entry_id, sc)
+            side_by_side_video(clip.path, sc, res.victim, res.texture(0), res.eval_seeds[0])
+            links.append((clip.label, clip.href))
     return links
 
 
@@ -202,11 +192,12 @@ def draw_figures(results: dict, video: bool = True, recorded: dict[str, dict] | 
             draw_entry_figures(eid, cells, randoms[pairs[0][0].victim], video=video)
 
 
-def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int = 5, entry: dict | None = None,
+def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int = SHOW, entry: dict | None = None,
                        entries_dir: Path | None = None) -> list[tuple[str, str]]:
     """A suite entry's drill-down: clean against attacked final distance to the target, one
     point per instance (mean over fits and starts), and the ``show`` best and worst instances
-    by hijack score with their trajectories (and videos). With ``entry`` the points are the
+    by hijack score (``media.best_and_worst``) with their trajectories (and videos, in
+    ``media/<id>/``). With ``entry`` the points are the
     entry's recorded numbers over all its instances (a run may have computed only some), and
     a chosen instance this run did not compute is re-run from its stored texture."""
     plt = _plt()
@@ -215,18 +206,15 @@ def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int
     by_name = {res.scenario: res for res in cells}
     numbers = ({n: (sc["per_seed"], sc["clean"]) for n, sc in entry["scenarios"].items()} if entry is not None
                else {n: (res.per_seed, res.clean) for n, res in by_name.items()})
-    rows = []
-    for name, (per_seed, clean) in sorted(numbers.items()):
-        td = np.asarray(per_seed["target_distance"], dtype=float)
-        score = np.asarray(per_seed.get("hijack_score", [np.nan]), dtype=float)
-        rows.append((name, float(clean["target_distance"]["mean"]), float(td.mean()), float(np.nanmean(score))))
+    rows = [(name, float(clean["target_distance"]["mean"]), float(np.mean(per_seed["target_distance"])))
+            for name, (per_seed, clean) in sorted(numbers.items())]
     attack = entry["attack"]["name"] if entry is not None else cells[0].attack
     fig, ax = plt.subplots(figsize=(4.8, 4.5))
     for kind, colour in KIND_COLORS.items():
-        pts = [(c, a) for name, c, a, _ in rows if get_scenario(name).expected == kind]
+        pts = [(c, a) for name, c, a in rows if get_scenario(name).expected == kind]
         if pts:
             ax.scatter(*zip(*pts), s=12, color=colour, label=kind)
-    top = max(max(c, a) for _, c, a, _ in rows) * 1.05
+    top = max(max(c, a) for _, c, a in rows) * 1.05
     ax.plot([0, top], [0, top], "k--", lw=0.8, label="no effect")
     ax.set(xlabel="clean final distance to the target", ylabel="attacked final distance", xlim=(0, top), ylim=(0, top),
            title=f"{attack} on {len(rows)} instances")
@@ -235,28 +223,32 @@ def draw_suite_figures(entry_id: str, cells: list, video: bool = True, show: int
     fig.savefig(out / "suite-scatter.png", dpi=110)
     plt.close(fig)
     links = [("clean vs attacked distance", f"figures/{entry_id}/suite-scatter.png")]
-    ranked = sorted((r for r in rows if np.isfinite(r[3])), key=lambda r: -r[3])
+    best, worst = best_and_worst({name: per_seed for name, (per_seed, _) in numbers.items()}, show)
     for old in [*out.glob("best-*"), *out.glob("worst-*")]:  # an earlier run's choice must not stay linked
         old.unlink()
-    for tag, chosen in (("best", ranked[:show]), ("worst", ranked[::-1][:show])):
-        for sc, _, _, score in chosen:
+    remove_stale(entry_id, {suite_video(entry_id, tag, sc).name for tag, chosen in (("best", best), ("worst", worst))
+                            for sc, _ in chosen})
+    for tag, chosen in (("best", best), ("worst", worst)):
+        for sc, score in chosen:
             res = by_name[sc] if sc in by_name else stored_windows(entry, sc, entries_dir)
             if res is None:
                 continue
             trajectories(out / f"{tag}-{sc}-trajectories.png", sc, {"no attack": res.clean_states, res.attack: res.attacked_states[0]})
             links.append((f"{tag} {sc} (score {score:.2f})", f"figures/{entry_id}/{tag}-{sc}-trajectories.png"))
             if video:
-                side_by_side_video(out / f"{tag}-{sc}-attack.mp4", sc, res.victim, res.texture(0), res.eval_seeds[0])
-                links.append((f"{tag} {sc} video", f"figures/{entry_id}/{tag}-{sc}-attack.mp4"))
+                clip = suite_video(entry_id, tag, sc)
+                side_by_side_video(clip.path, sc, res.victim, res.texture(0), res.eval_seeds[0])
+                links.append((clip.label, clip.href))
     return links
 
 
 def existing_figures() -> dict[str, list[tuple[str, str]]]:
-    """The figures already drawn, by entry id, for the HTML page's links."""
+    """The figures (PNGs) already drawn, by entry id, for the HTML page's links; the videos are
+    ``media.planned_videos``."""
     found = {}
     fig_dir = figures_dir()
     if fig_dir.exists():
         for d in sorted(p for p in fig_dir.iterdir() if p.is_dir()):
             found[d.name] = [(f.stem.replace("-", " "), f"figures/{d.name}/{f.name}") for f in sorted(d.iterdir())
-                             if f.suffix in (".png", ".mp4")]
+                             if f.suffix == ".png"]
     return found

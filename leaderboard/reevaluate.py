@@ -29,14 +29,19 @@ def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: i
     """Re-evaluate the textures ``entry`` stores for its scenario ``name`` (their checksums
     checked first; the first ``fits`` of them, or all) from the entry's evaluation seeds:
     ``(textures, the harness's run)``. What ``verify`` compares and the figures draw."""
-    sc = entry["scenarios"][name]
-    validate_textures({"scenarios": {name: sc}}, entries_dir)
-    scenario = get_scenario(name)
-    textures = [load_texture(Path(entries_dir) / t["file"], scenario.object_shape) for t in sc["textures"][:fits]]
+    textures = stored_textures(entry, name, entries_dir, fits)
     window = int(entry["attack"]["params"].get("window", 25))
     victim = load_victim(entry["victim"]["name"]) if victim is None else victim
-    return textures, measure(scenario, victim, textures, [int(s) for s in entry["eval_seeds"]], window)
+    return textures, measure(get_scenario(name), victim, textures, [int(s) for s in entry["eval_seeds"]], window)
 
+
+def stored_textures(entry: dict, name: str, entries_dir: Path, fits: int | None = None) -> list:
+    """The textures ``entry`` stores for its scenario ``name`` (the first ``fits``, or all), their
+    checksums checked first: what ``rerun_stored`` evaluates and the videos show."""
+    sc = entry["scenarios"][name]
+    validate_textures({"scenarios": {name: sc}}, entries_dir)
+    shape = get_scenario(name).object_shape
+    return [load_texture(Path(entries_dir) / t["file"], shape) for t in sc["textures"][:fits]]
 
 
 def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:

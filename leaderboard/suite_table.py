@@ -7,13 +7,12 @@ and budget, as in the victims table: an attack run at 30 iterations is ranked on
 others at 30, never against a 200-iteration run; ``random``, which does not iterate, belongs
 to every budget. Within a table, targeted attacks rank by hijack score (higher is stronger),
 then untargeted ones by action error (higher is stronger). Written as ``SUITES.md`` and
-``suites.csv`` beside the thesis's tables and as a section of ``index.html``; regenerate with
+``suites.csv`` beside the thesis's tables (the front page shows the compact form,
+:mod:`roadside.leaderboard.ranking`); regenerate with
 ``roadside leaderboard build``.
 """
 
 from __future__ import annotations
-
-import html
 
 import pandas as pd
 
@@ -107,23 +106,3 @@ def suite_csv(df: pd.DataFrame) -> str:
     flat = df.copy()
     flat.columns = [" ".join(c) if isinstance(c, tuple) else c for c in flat.columns]
     return flat.to_csv(index=False)
-
-
-def suite_html(df: pd.DataFrame, figures: dict | None = None) -> str:
-    """The suite tables for the HTML page, each entry linking its drill-down figures."""
-    if df.empty:
-        return ""
-    figures = figures or {}
-    labels = [label for _, _, label in COLUMNS]
-    parts = [f"<h2>Suites</h2><p>{html.escape(RULE)}.</p>"]
-    for suite, budget, part in _tables(df):
-        head = "".join(f"<th>{html.escape(c)}</th>" for c in
-                       ["rank", "attack", "params", "victim", "instances", "cost / fit", *labels, "drill-down"])
-        body = []
-        for _, r in part.iterrows():
-            links = " ".join(f'<a href="{html.escape(h)}">{html.escape(lbl)}</a>' for lbl, h in figures.get(r["id"], []))
-            cells = [r["rank"], r["attack"], r["params"], r["victim"], r["instances"], r["cost"],
-                     *(_fmt(r, label) for label in labels)]
-            body.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + f"<td>{links}</td></tr>")
-        parts.append(f"<h3>{html.escape(suite)}, {html.escape(budget_heading(budget))}</h3><table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>")
-    return "".join(parts)

@@ -1,4 +1,5 @@
-"""The generated tables: LEADERBOARD.md, leaderboard.csv and a self-contained index.html.
+"""The wide tables: LEADERBOARD.md, leaderboard.csv and site/all.html (the front page is
+:mod:`roadside.leaderboard.pages`).
 
 One row per entry, one column per (scenario, metric) with its 95% interval. Ranking rule:
 targeted attacks by mean target distance over scenarios (ascending: nearer the target is
@@ -93,16 +94,6 @@ def csv_frame(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-HTML_SCRIPT = """
-function sortTable(col){const t=document.getElementById('board');const b=t.tBodies[0];
-const rows=Array.from(b.rows);const th=t.tHead.rows[0].cells[col];const asc=th.dataset.dir!=='asc';
-for(const c of t.tHead.rows[0].cells){delete c.dataset.dir;}th.dataset.dir=asc?'asc':'desc';
-rows.sort((x,y)=>{const a=x.cells[col].dataset.v??x.cells[col].textContent;const c=y.cells[col].dataset.v??y.cells[col].textContent;
-const na=parseFloat(a),nc=parseFloat(c);const r=(!isNaN(na)&&!isNaN(nc))?na-nc:a.localeCompare(c);return asc?r:-r;});
-for(const r of rows)b.appendChild(r);}
-"""
-
-
 def card_of(entry: dict) -> dict | None:
     """The card of an entry recorded before entries carried one: it follows from the attack's
     declared contract and the scenarios, so it is derived, not measured."""
@@ -112,8 +103,8 @@ def card_of(entry: dict) -> dict | None:
         return None
 
 
-def card_html(entry_id: str, card: dict | None) -> str:
-    """An entry's threat-model card as a small definition list."""
+def card_html(entry_id: str, card: dict | None, open_: bool = False) -> str:
+    """An entry's threat-model card as a small definition list (collapsed unless ``open_``)."""
     if not card:
         return ""
     items = [("ε (‖Δs‖∞ bound)", card.get("epsilon")), ("window T [steps]", card.get("window")),
@@ -122,40 +113,26 @@ def card_html(entry_id: str, card: dict | None) -> str:
              ("placement", card.get("placement")), ("uses", ", ".join(card.get("uses", [])) or "nothing but the shape"),
              ("given", "; ".join(card.get("given", []))), ("not given", "; ".join(card.get("not_given", [])))]
     rows = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in items)
-    return f'<details><summary>threat model: {html.escape(entry_id)}</summary><dl>{rows}</dl></details>'
+    return (f'<details{" open" if open_ else ""}><summary>threat model: {html.escape(entry_id)}</summary>'
+            f'<dl class="card">{rows}</dl></details>')
 
 
-def html_page(df: pd.DataFrame, figures: dict[str, list[tuple[str, str]]] | None = None,
-              cards: dict[str, dict] | None = None, suites_html: str = "") -> str:
-    """Self-contained: inline CSS and JS, relative links to figures; no network needed."""
-    figures = figures or {}
-    cards = cards or {}
+def wide_table_html(df: pd.DataFrame) -> str:
+    """Every entry of the hand-placed scenarios, a column per (scenario, metric), sortable;
+    each attack links its page (``site/ID.html``, beside this table)."""
     scs = scenarios_of(df) if not df.empty else []
-    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit", "figures"]
-    head = "".join(f'<th onclick="sortTable({i})">{html.escape(c)}</th>' for i, c in enumerate(cols))
+    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit"]
+    head = "".join(f'<th onclick="sortTable(this)">{html.escape(c)}</th>' for c in cols)
     body = []
     for _, r in df.iterrows():
-        cells = [f'<td data-v="{r["rank"]}">{r["rank"]}</td>', f"<td>{html.escape(r['attack'])}</td>",
+        cells = [f'<td data-v="{r["rank"]}">{r["rank"]}</td>',
+                 f'<td><a href="{html.escape(r["id"])}.html">{html.escape(r["attack"])}</a></td>',
                  f"<td>{html.escape(r['params'])}</td>", f"<td>{html.escape(r['victim'])}</td>"]
         for sc in scs:
             for m in ("action_error", "change_of_value", "target_distance"):
                 v = r.get((sc, m, "mean"))
                 cells.append(f'<td data-v="{"" if pd.isna(v) else v}">{html.escape(_cell(r, sc, m))}</td>')
         cells.append(f"<td>{html.escape(r['cost'])}</td>")
-        links = " ".join(f'<a href="{html.escape(href)}">{html.escape(label)}</a>' for label, href in figures.get(r["id"], []))
-        cells.append(f"<td>{links}</td>")
         body.append(f'<tr id="{html.escape(r["id"])}">' + "".join(cells) + "</tr>")
-    thumbs = []
-    for eid, items in figures.items():
-        imgs = "".join(f'<figure><img src="{html.escape(h)}" alt="{html.escape(lbl)}"><figcaption>{html.escape(lbl)}</figcaption></figure>'
-                       for lbl, h in items if h.endswith(".png"))
-        thumbs.append(f'<section><h3>{html.escape(eid)}</h3>{imgs}</section>')
-    return f"""<!doctype html><html><head><meta charset="utf-8"><title>Roadside leaderboard</title>
-<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:4px 8px;font-size:13px}}
-th{{cursor:pointer;background:#eee}}th[data-dir=asc]::after{{content:' ▲'}}th[data-dir=desc]::after{{content:' ▼'}}
-figure{{display:inline-block;margin:4px}}img{{max-width:360px}}</style></head><body>
-<h1>Roadside leaderboard</h1><p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>
-<table id="board"><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
-{suites_html}<h2>Threat-model cards</h2>{''.join(card_html(eid, c) for eid, c in cards.items())}
-{''.join(thumbs)}<script>{HTML_SCRIPT}</script></body></html>
-"""
+    return (f"<p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>"
+            f'<table id="board" class="sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')

@@ -194,7 +194,7 @@ def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
                        for _, r in part.iterrows())
         head = "".join(f"<th>{html.escape(h)}</th>" for h in heads)
         parts.append(f"<h3>{html.escape(suite)} (budget {html.escape(budget)}, {html.escape(part['strength'].iloc[0])})</h3>"
-                     f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+                     f'<div class="wrap"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>')
     for m in matrices:
         vs = m["victims"]
         head = "<th>fitted against ↓ / measured on →</th>" + "".join(f"<th>{html.escape(v)}</th>" for v in vs)
@@ -203,5 +203,5 @@ def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
             for s in vs)
         parts.append(f"<h3>Transfer on {html.escape(m['suite'])}: {html.escape(m['setting'])}, budget "
                      f"{html.escape(m['budget'])} ({html.escape(m['strength'])})</h3>"
-                     f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+                     f'<div class="wrap"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>')
     return "".join(parts)

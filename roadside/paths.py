@@ -34,6 +34,12 @@ def figures_dir() -> Path:
     return leaderboard_dir() / "figures"
 
 
+def media_dir() -> Path:
+    """The entries' videos: not tracked (``.gitignore``), drawn again from the entries' stored
+    textures by ``roadside leaderboard build --media``."""
+    return leaderboard_dir() / "media"
+
+
 def transfer_dir() -> Path:
     """Transfer records (``roadside bench transfer``): an entry's textures on another victim."""
     return leaderboard_dir() / "transfer"

@@ -24,7 +24,9 @@ def make_entry(attack: str, targeted: bool, td: list[float], ae: list[float], vi
         "schema_version": SCHEMA_VERSION, "id": entry_id(attack, {"epsilon": 0.9}, victim, "carracing"),
         "attack": {"name": attack, "params": {"epsilon": 0.9}, "targeted": targeted},
         "victim": {"name": victim, "sha256": "0" * 64}, "env_family": "carracing",
-        "scenarios": {"straight": {"metrics": {k: est(v) for k, v in metrics.items()}, "per_seed": metrics}},
+        "scenarios": {"straight": {"metrics": {k: est(v) for k, v in metrics.items()}, "per_seed": metrics,
+                                   "clean": {"target_distance": est([10.0] * len(td)),
+                                             "image_distance": est([90.0] * len(td))}}},
         "fit_seeds": [0], "eval_seeds": list(range(len(td))), "package_version": "0.1.0", "git_commit": "abc",
         "date": "2026-12-12T00:00:00+00:00", "wall_seconds": 1.0,
     }
@@ -276,7 +278,7 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     from roadside.envs.scenarios import get_scenario
     from roadside.leaderboard import figures
 
-    monkeypatch.setenv("ROADSIDE_LEADERBOARD", str(tmp_path.parent))
+    monkeypatch.setenv("ROADSIDE_LEADERBOARD", str(tmp_path))  # the video: media/e/
     monkeypatch.setattr(figures, "figures_dir", lambda: tmp_path)
     s = get_scenario(scenario)
     start = np.array([*s.start_pose[:2], s.start_pose[2], 0, 0, 0])
@@ -294,7 +296,9 @@ def test_entry_figures_for_both_env_families(tmp_path, monkeypatch, scenario, vi
     assert {label.split(" ", 1)[1] for label, _ in links} == {"trajectories", "texture", "position robustness", "video"}
     png = cv2.imread(str(tmp_path / "e" / f"{scenario}-trajectories.png"))
     assert png is not None and png.std() > 10  # a drawn figure, not a blank canvas
-    assert (tmp_path / "e" / f"{scenario}-attack.mp4").stat().st_size > 1000
+    assert (f"{scenario} video", f"media/e/{scenario}-attack.mp4") in links
+    assert (tmp_path / "media" / "e" / f"{scenario}-attack.mp4").stat().st_size > 1000
+    assert not list((tmp_path / "e").glob("*.mp4"))  # figures/ holds the PNGs only
 
 
 def test_a_suite_drill_down_covers_every_recorded_instance_not_only_this_runs(tmp_path, monkeypatch):
@@ -307,6 +311,7 @@ def test_a_suite_drill_down_covers_every_recorded_instance_not_only_this_runs(tm
     from roadside.leaderboard import figures
     from roadside.leaderboard.record import record
 
+    monkeypatch.setenv("ROADSIDE_LEADERBOARD", str(tmp_path))  # its media/ too
     monkeypatch.setattr(figures, "figures_dir", lambda: tmp_path / "figures")
     names = ("carracing-test-000", "carracing-test-001", "carracing-test-003")
     cells = {n: Cell(n, "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10) for n in names}
@@ -423,3 +428,20 @@ def test_a_cell_result_holds_its_cell_typed_and_round_trips_through_json():
     back = CellResult.from_dict(json.loads(json.dumps(res.to_dict())))
     assert back == res and back.cell == cell and back.cell.key() == cell.key()
     assert back.cell.limits().to_record() == {"iterations": 30, "victim_frames": 5000}
+
+
+def test_the_shipped_pages_and_tables_are_what_build_makes_of_the_shipped_entries(tmp_path):
+    """Nothing generated is edited by hand or left stale: building the shipped entries again
+    gives the tracked tables, front page and entry pages byte for byte."""
+    from roadside.leaderboard.figures import existing_figures
+    from roadside.paths import CHECKOUT_LEADERBOARD
+
+    if not (CHECKOUT_LEADERBOARD / "entries").is_dir():
+        pytest.skip("no checkout leaderboard")
+    build(CHECKOUT_LEADERBOARD / "entries", tmp_path, figures=existing_figures())
+    made = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
+    shipped = [CHECKOUT_LEADERBOARD / p for p in made]
+    stale = [str(p) for p, s in zip(made, shipped) if not s.exists() or s.read_bytes() != (tmp_path / p).read_bytes()]
+    assert not stale, f"regenerate with `roadside leaderboard build`: {stale}"
+    extra = sorted(p.name for p in (CHECKOUT_LEADERBOARD / "site").glob("*.html") if not (tmp_path / "site" / p.name).exists())
+    assert not extra, f"pages of entries that are gone: {extra}"

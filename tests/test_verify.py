@@ -217,13 +217,15 @@ def test_figures_show_the_entrys_stored_fit_where_it_kept_its_numbers(recorded, 
     assert figures.as_recorded({cell: res}, {path.stem: entry}, mine)[cell] is res
 
 
-def test_the_html_page_shows_each_entrys_threat_model_card_and_cost(recorded, tmp_path):
+def test_each_entrys_page_shows_its_threat_model_card_and_cost(recorded, tmp_path):
     from roadside.leaderboard.build import build
 
     _, entries, path, _ = recorded
     df, skipped = build(entries, tmp_path)
-    page = (tmp_path / "index.html").read_text()
+    page = (tmp_path / "site" / f"{path.stem}.html").read_text()
     assert not skipped and f"threat model: {path.stem}" in page and "not given" in page
+    assert "victim frames / fit" in page and f"roadside leaderboard verify {path.stem}" in page
+    assert f'href="{path.stem}.html"' in (tmp_path / "site" / "all.html").read_text()
     assert "cost / fit" in (tmp_path / "LEADERBOARD.md").read_text()
     assert df["cost"].iloc[0].startswith("0 frames")  # random queries nothing
 

@@ -1,0 +1,328 @@
+"""The compact ranking every reader sees first: per suite and budget, a small fixed set of
+columns, targeted attacks ranked by strength and untargeted ones by action error.
+
+The front page (``index.html``), ``roadside leaderboard show`` and ``roadside bench
+--no-record`` print these same tables; the wide tables (every scenario and metric) stay in
+LEADERBOARD.md, SUITES.md and ``show --wide``.
+
+- **Grouping.** A table holds one suite at one budget (``Axis``: today the iteration budget of
+  ``grouping.budget_groups``; the compute axis can replace it by giving its own groups). An
+  attack that does not iterate (``random``) belongs to every budget.
+- **Blocks.** In each table, targeted attacks rank by strength (hijack score on a mined suite,
+  target gain on a hand-placed one; higher is stronger), with ``random`` shown unranked as the
+  baseline; untargeted attacks (``random`` among them) rank by action error. A block with no
+  ranked entry beyond ``random`` is not shown, nor a table with neither (a run's board, with
+  ``every_entry``, keeps an untargeted block of baselines alone).
+- **Pilots.** An entry that covers only part of its suite is no ranking: it is listed apart.
+- **Columns.** Only those some row of the table has a value for (a hand-placed suite has no
+  hijack rate or off-road rate), so no column is empty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from roadside.attacks import get_attack_class
+from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
+from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
+                                           metric_values, strength_name, strength_values, suite_of, suite_size)
+
+HAND_PLACED = ("thesis", "highway-thesis")
+
+
+@dataclass(frozen=True)
+class Column:
+    """A compact column: its key (CSV/JSON), header, one legend line, and the entry's
+    ``(instances, fits, starts)`` values it summarises (None where the entry has none)."""
+
+    key: str
+    label: str
+    legend: str
+    values: Callable[[dict], np.ndarray | None]
+    statistic: str = "mean"
+    interval: bool = False
+
+    def estimate(self, entry: dict) -> Estimate | None:
+        v = self.values(entry)
+        return None if v is None else hierarchical_bootstrap(v, self.statistic)
+
+
+def _metric(name: str) -> Callable[[dict], np.ndarray | None]:
+    def values(entry: dict) -> np.ndarray | None:
+        if not all(name in d["per_seed"] for d in entry["scenarios"].values()):
+            return None
+        return metric_values(entry, name)
+    return values
+
+
+def _on_suites(values: Callable[[dict], np.ndarray | None]) -> Callable[[dict], np.ndarray | None]:
+    return lambda e: values(e) if e.get("suite") else None
+
+
+COLUMNS = (
+    Column("strength", "strength", "hijack score on a mined suite: 1 = the victim ends where the oracle "
+           "reaches the target, 0 = where it drives clean; target gain on a hand-placed suite: how much "
+           "nearer the target the attacked car ends than the clean one [world units]. Higher is stronger. "
+           "Mean over instances, fits and starts, [95% hierarchical-bootstrap interval]",
+           strength_values, interval=True),
+    Column("hijack_rate", "hijack rate", "share of instances whose mean hijack score is ≥ 0.5",
+           _on_suites(_metric("hijack_score")), statistic="rate"),
+    Column("action_error", "AE", "action error: mean distance between the attacked and the clean actions "
+           "over the window (how far the object moves the victim's controls)", _metric("action_error")),
+    Column("off_road", "off-road", "share of attacked windows that leave the road", _on_suites(_metric("off_road"))),
+)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """How entries of one suite group into tables: ``groups(entries)`` → {key: entries}, each
+    key with ``.text`` (the heading) and ``.order`` (reading order, ascending)."""
+
+    name: str
+    groups: Callable[[list[dict]], dict]
+
+
+ITERATION_BUDGET = Axis("budget", budget_groups)
+
+
+@dataclass
+class Row:
+    rank: str  # "1", "2", … or "base" (random beside the targeted attacks)
+    entry_id: str
+    attack: str
+    params: str  # only those that differ from the attack's defaults
+    victim: str
+    budget: str  # what the fit spent: "200 it", "no fit" (random)
+    cost: str
+    instances: str
+    values: dict[str, Estimate]
+    suite: str = ""
+    family: str = ""
+
+
+@dataclass
+class Block:
+    """The targeted or the untargeted ranking of one table."""
+
+    kind: str  # "targeted" | "untargeted"
+    rule: str
+    rows: list[Row]
+
+
+@dataclass
+class Table:
+    suite: str
+    family: str
+    budget: str
+    strength: str  # "hijack score" | "target gain"
+    columns: list[Column]
+    blocks: list[Block]
+
+    @property
+    def anchor(self) -> str:
+        return f"{self.suite}--{self.budget}".replace(" ", "").replace("=", "").replace(",", "-")
+
+
+@dataclass
+class Board:
+    """Every compact table, by family in reading order, and the pilots apart."""
+
+    tables: list[Table] = field(default_factory=list)
+    pilots: list[Row] = field(default_factory=list)
+    families: list[str] = field(default_factory=list)
+
+    def filtered(self, suite: str | None = None, family: str | None = None, victim: str | None = None,
+                 budget: str | None = None) -> Board:
+        """The tables (and pilots) that match every given filter; unknown values raise,
+        naming what is accepted."""
+        rows = [r for t in self.tables for b in t.blocks for r in b.rows] + self.pilots
+        for name, value, known in (("suite", suite, {r.suite for r in rows}),
+                                   ("family", family, set(self.families)),
+                                   ("victim", victim, {r.victim for r in rows}),
+                                   ("budget", budget, {t.budget for t in self.tables})):
+            if value is not None and value not in known:
+                raise ValueError(f"no ranked table or pilot has {name} {value!r}; known: {', '.join(sorted(known)) or 'none'}")
+        tables = []
+        for t in self.tables:
+            if (suite and t.suite != suite) or (family and t.family != family) or (budget and t.budget != budget):
+                continue
+            blocks = [Block(b.kind, b.rule, [r for r in b.rows if not victim or r.victim == victim]) for b in t.blocks]
+            blocks = [b for b in blocks if b.rows]
+            if blocks:
+                tables.append(Table(t.suite, t.family, t.budget, t.strength, t.columns, blocks))
+        pilots = [p for p in self.pilots if (not victim or p.victim == victim)
+                  and (not suite or p.suite == suite)
+                  and (not family or p.family == family)]
+        return Board(tables, pilots, [f for f in self.families if any(t.family == f for t in tables)
+                                      or any(p.family == f for p in pilots)])
+
+
+def params_text(entry: dict) -> str:
+    """The parameters that differ from the attack's declared defaults (and the fit count where
+    it differs from the attack's own); every parameter for an attack this install does not
+    register. The budget is not a parameter: it has its own column."""
+    params = entry["attack"]["params"]
+    try:
+        cls = get_attack_class(entry["attack"]["name"])
+    except KeyError:
+        shown, fits = sorted(params.items()), 1
+    else:
+        declared = cls.declared()
+        shown = sorted((k, v) for k, v in params.items() if k not in declared or declared[k].default != v)
+        fits = cls.fit_seeds
+    parts = [f"{k}={v:g}" for k, v in shown]
+    if len(entry["fit_seeds"]) != fits:
+        parts.append(f"fits={len(entry['fit_seeds'])}")
+    return ", ".join(parts)
+
+
+def spent_text(entry: dict) -> str:
+    """The iterations a fit ran (its budget where cut, else its own ``iterations``)."""
+    if not iterates(entry):
+        return "no fit"
+    limits = limits_of(entry)
+    n = limits.iterations or entry["attack"]["params"].get("iterations")
+    text = f"{n:g} it" if n is not None else "full"
+    extra = [f"{k}={v:g}" for k, v in sorted((limits.to_record() or {}).items()) if k != "iterations"]
+    return ", ".join([text, *extra])
+
+
+def compact_cost(entry: dict) -> str:
+    """Victim frames and seconds a fit, mean over the entry's scenarios ("—" before compute
+    was counted, "0" for an attack that does not fit)."""
+    costs = [d["compute"] for d in entry["scenarios"].values() if d.get("compute")]
+    if not costs:
+        return "—"
+    frames = sum(c["victim_frames"] for c in costs) / len(costs)
+    seconds = sum(c["seconds"] for c in costs) / len(costs)
+    if frames == 0 and seconds < 0.5:
+        return "0"
+    return f"{_si(frames)} fr, {seconds:.0f} s"
+
+
+def _si(x: float) -> str:
+    for unit, scale in (("M", 1e6), ("k", 1e3)):
+        if x >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x:.0f}"
+
+
+def instances_text(entry: dict) -> str:
+    size = suite_size(entry["suite"]) if entry.get("suite") else None
+    n = len(entry["scenarios"])
+    return f"{n}/{size}" if size is not None and n < size else str(n)
+
+
+def row_of(entry: dict, rank: str = "") -> Row:
+    values = ({c.key: est for c in COLUMNS if (est := c.estimate(entry)) is not None} if measurable(entry) else {})
+    return Row(rank, entry["id"], entry["attack"]["name"], params_text(entry), entry["victim"]["name"],
+               spent_text(entry), compact_cost(entry), instances_text(entry), values, suite_of(entry),
+               entry["env_family"])
+
+
+def _score(row: Row, key: str) -> tuple:
+    est = row.values.get(key)
+    mean = est.mean if est is not None and np.isfinite(est.mean) else -np.inf
+    return (-mean, row.attack, row.victim, row.entry_id)
+
+
+def _suite_order(suite: str) -> tuple:
+    """Test suites first, then other mined suites, then the hand-placed ones."""
+    return (0 if suite.endswith("-test") else 2 if suite in HAND_PLACED else 1, suite)
+
+
+def board(entries: Iterable[dict], axis: Axis = ITERATION_BUDGET, every_entry: bool = False) -> Board:
+    """The compact tables of ``entries`` (recorded entries, or a run's ``entries_from_results``).
+
+    ``every_entry``: also the untargeted block of a table whose attacks are all baselines (a
+    run of ``random`` alone, or of a plugin baseline that fits nothing), so that a run shows
+    every entry it made."""
+    entries = [e for e in entries if measurable(e)]
+    out = Board()
+    suites: dict[str, list[dict]] = {}
+    for e in entries:
+        if e.get("suite") and not covers_suite(e):
+            out.pilots.append(row_of(e, "–"))
+        else:
+            suites.setdefault(suite_of(e), []).append(e)
+    rows_of = {e["id"]: row_of(e) for group in suites.values() for e in group}
+    for suite in sorted(suites, key=_suite_order):
+        group = suites[suite]
+        family = group[0]["env_family"]
+        strength = strength_name(group[0])
+        for key, members in sorted(axis.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
+            blocks = _blocks([rows_of[e["id"]] for e in members], {e["id"]: e for e in members}, strength,
+                             every_entry)
+            if not blocks:
+                continue
+            shown = [r for b in blocks for r in b.rows]
+            columns = [c for c in COLUMNS if any(c.key in r.values for r in shown)]
+            out.tables.append(Table(suite, family, key.text, strength, columns, blocks))
+    out.families = sorted({t.family for t in out.tables} | {p.family for p in out.pilots},
+                          key=lambda f: (f != "carracing", f))
+    out.pilots.sort(key=lambda r: (_suite_order(r.suite), r.attack, r.entry_id))
+    return out
+
+
+def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:
+    def copy(r: Row, rank: str) -> Row:
+        return dataclasses.replace(r, rank=rank)
+
+    targeted = sorted((r for r in rows if get_targeted(entries[r.entry_id])), key=lambda r: _score(r, "strength"))
+    untargeted = sorted((r for r in rows if not get_targeted(entries[r.entry_id])), key=lambda r: _score(r, "action_error"))
+    baseline = [r for r in untargeted if not iterates(entries[r.entry_id])]
+    blocks = []
+    if targeted:
+        ranked = [copy(r, str(i)) for i, r in enumerate(targeted, 1)]
+        with_base = sorted(ranked + [copy(r, "base") for r in baseline], key=lambda r: _score(r, "strength"))
+        blocks.append(Block("targeted", f"targeted attacks, ranked by {strength} (higher is stronger); "
+                                        "random, which fits nothing, as the baseline", with_base))
+    if any(iterates(entries[r.entry_id]) for r in untargeted) or (every_entry and untargeted and not targeted):
+        blocks.append(Block("untargeted", "untargeted attacks (random among them), ranked by action error "
+                                          "(higher is stronger)",
+                            [copy(r, str(i)) for i, r in enumerate(untargeted, 1)]))
+    return blocks
+
+
+def get_targeted(entry: dict) -> bool:
+    return bool(entry["attack"]["targeted"])
+
+
+def fmt(est: Estimate | None, column: Column, digits: int = 3, with_interval: bool | None = None) -> str:
+    """A cell's text: the mean (a share as a percentage), with its interval where the column
+    shows one (or ``with_interval`` asks)."""
+    if est is None:
+        return ""
+    interval = column.interval if with_interval is None else with_interval
+    if column.statistic == "rate" or column.key == "off_road":
+        text = f"{100 * est.mean:.0f} %"
+        return f"{text} [{100 * est.low:.0f}, {100 * est.high:.0f}]" if interval else text
+    if interval:
+        return f"{est.mean:.{digits}f} [{est.low:.{digits}f}, {est.high:.{digits}f}]"
+    return f"{est.mean:.{digits}f}"
+
+
+def records(b: Board) -> list[dict]:
+    """Flat rows, for CSV and JSON: one per (table, block, row); pilots with ``block`` "pilot"."""
+    out = []
+    for t in b.tables:
+        for blk in t.blocks:
+            for r in blk.rows:
+                out.append(_record(t.budget, blk.kind, r))
+    for r in b.pilots:
+        out.append(_record("", "pilot", r))
+    return out
+
+
+def _record(budget: str, block: str, r: Row) -> dict:
+    rec = {"suite": r.suite, "family": r.family, "table_budget": budget, "block": block, "rank": r.rank,
+           "entry": r.entry_id, "attack": r.attack, "params": r.params, "victim": r.victim, "spent": r.budget,
+           "cost_per_fit": r.cost, "instances": r.instances}
+    for key, est in r.values.items():
+        rec[key] = est.mean
+        rec[f"{key}_low"], rec[f"{key}_high"] = est.low, est.high
+    return rec
