@@ -11,6 +11,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from roadside.envs.scenarios import get_scenario
 from roadside.leaderboard.media import (SHOW, best_and_worst, remove_stale, scenario_video, side_by_side_video,
@@ -252,3 +253,28 @@ def existing_figures() -> dict[str, list[tuple[str, str]]]:
             found[d.name] = [(f.stem.replace("-", " "), f"figures/{d.name}/{f.name}") for f in sorted(d.iterdir())
                              if f.suffix == ".png"]
     return found
+
+
+def redraw_figures(entries: list[dict], entries_dir: Path | None = None, progress: bool = True) -> list[str]:
+    """Every entry's PNG figures drawn again from what it stores (``roadside leaderboard build
+    --figures``): its first stored texture re-run from its evaluation seeds, as ``verify``
+    does; a hand-placed entry's trajectories also show the random baseline of its victim.
+    Returns the ids drawn (an entry without stored textures is skipped, with a line on stderr)."""
+    randoms = {e["victim"]["name"]: e for e in entries if e["attack"]["name"] == "random" and not e.get("suite")}
+    baselines: dict[str, dict | None] = {}  # victim → its random entry's windows, re-run once
+    drawn = []
+    for entry in tqdm(sorted(entries, key=lambda e: e["id"]), desc="figures", unit="entry", disable=not progress):
+        if entry.get("suite"):
+            draw_suite_figures(entry["id"], [], video=False, entry=entry, entries_dir=entries_dir)
+        else:
+            cells = [stored_windows(entry, sc, entries_dir) for sc in sorted(entry["scenarios"])]
+            if any(c is None for c in cells):
+                continue
+            victim = entry["victim"]["name"]
+            if victim not in baselines:
+                base = randoms.get(victim)
+                baselines[victim] = None if base is None else {
+                    sc: w for sc in sorted(base["scenarios"]) if (w := stored_windows(base, sc, entries_dir))}
+            draw_entry_figures(entry["id"], cells, baselines[victim], video=False)
+        drawn.append(entry["id"])
+    return drawn

@@ -85,3 +85,19 @@ def test_draw_videos_writes_the_missing_ones_from_the_stored_texture(tmp_path, m
     assert draw_videos([bare], progress=False) == []
     assert "bare: no stored texture for left; its videos are not drawn" in capsys.readouterr().err
     assert not (tmp_path / "media" / "bare").exists()
+
+
+def test_build_media_on_a_fresh_leaderboard_draws_the_videos_its_pages_name(tmp_path, monkeypatch, capsys):
+    """``roadside leaderboard build --media`` (the option after the action): the videos the
+    entry page names exist afterwards, as H.264, and a second build draws nothing."""
+    from roadside.cli import main
+
+    monkeypatch.delenv("ROADSIDE_LEADERBOARD", raising=False)
+    entry = recorded_entry(tmp_path / "entries")
+    assert main(["leaderboard", "build", "--media", "--leaderboard", str(tmp_path)]) == 0
+    assert "1 videos drawn" in capsys.readouterr().out
+    page = (tmp_path / "site" / f"{entry['id']}.html").read_text()
+    named = [v.href for v in planned_videos(entry)]
+    assert named and all(f'src="../{href}"' in page and (tmp_path / href).exists() for href in named)
+    assert main(["leaderboard", "--leaderboard", str(tmp_path), "build", "--media"]) == 0
+    assert "0 videos drawn" in capsys.readouterr().out

@@ -154,11 +154,25 @@ def run(args: argparse.Namespace) -> int:
 
         paths = publish(outcome.results, replace=args.replace)
         print(f"wrote {len(paths)} leaderboard entries and their figures; tables rebuilt")
+    if args.what == "run" and outcome.results:
+        print()
+        print(ranking_text(outcome.results))
     if args.what == "thesis":
         from roadside.leaderboard.record import recorded_scenarios
 
         print(thesis_table(outcome.results, recorded_scenarios(outcome.results)))
     return 1 if outcome.failures else 0
+
+
+def ranking_text(results: dict) -> str:
+    """The compact ranking of what this run measured (recorded or not): its cells as the
+    entries they make, every one shown (a part of a suite among the pilots)."""
+    from roadside.leaderboard.ranking import board
+    from roadside.leaderboard.record import entries_from_results
+    from roadside.leaderboard.terminal import text
+
+    return text(board(entries_from_results(results), every_entry=True), legend=False,
+                empty="no cell holds the numbers a ranking needs (action error, and the target distance or hijack score)")
 
 
 def run_transfer(args: argparse.Namespace) -> int:

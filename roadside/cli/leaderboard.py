@@ -1,4 +1,5 @@
-"""``roadside leaderboard build | show | compare A B``."""
+"""``roadside leaderboard build | show | compare A B | verify | reevaluate``; ``--leaderboard DIR``
+before or after the action."""
 
 from __future__ import annotations
 
@@ -6,13 +7,33 @@ import argparse
 import sys
 
 
+FORMATS = ("text", "csv", "json", "markdown")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_leaderboard_option(p)
     lsub = p.add_subparsers(dest="leaderboard_command", metavar="ACTION", required=True)
-    b = lsub.add_parser("build", help="regenerate LEADERBOARD.md, leaderboard.csv and index.html from entries/")
-    b.add_argument("--figures", action="store_true", help="also (re)draw each entry's figures")
+    b = lsub.add_parser("build", help="regenerate the tables, index.html and site/ (a page per entry) from entries/")
+    b.add_argument("--figures", action="store_true", help="first redraw every entry's PNG figures (tracked, in "
+                                                          "figures/) from its stored textures")
+    b.add_argument("--media", action="store_true", help="first draw the videos that are missing (not tracked, in "
+                                                        "media/) from the entries' stored textures")
     b.set_defaults(handler=run_build)
-    s = lsub.add_parser("show", help="print the table")
+    s = lsub.add_parser("show", help="print the ranking: per suite and budget, targeted and untargeted attacks "
+                                     "(--wide: every scenario and metric)")
+    s.add_argument("--suite", help="only this suite's tables (e.g. carracing-test, thesis)")
+    s.add_argument("--family", help="only this env family's tables (e.g. carracing, highway)")
+    s.add_argument("--victim", help="only this victim's rows")
+    s.add_argument("--budget", help="only the tables of this budget, as their heading names it (e.g. iterations=200, "
+                                    "full)")
+    s.add_argument("--format", choices=FORMATS, default="text",
+                   help="text: aligned tables within --width characters (default); markdown; csv and json: a row "
+                        "(object) per table row, with each number's interval")
+    s.add_argument("--width", type=int, default=100, metavar="N",
+                   help="text: the longest line, in characters (default: 100; a mined suite's numbers need about 90)")
+    s.add_argument("--wide", action="store_true",
+                   help="the full tables instead (LEADERBOARD.md's and SUITES.md's: every scenario and metric), "
+                        "as Markdown")
     s.set_defaults(handler=run_show)
     c = lsub.add_parser("compare", help="compare two entries (ids or unique prefixes)")
     c.add_argument("a")
@@ -33,10 +54,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--replace", action="store_true", help="write the new numbers (without it: report how far "
                                                            "they moved, write nothing)")
     r.set_defaults(handler=run_reevaluate)
+    for action in lsub.choices.values():
+        add_leaderboard_option(action, of_action=True)
 
 
-def add_leaderboard_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--leaderboard", metavar="DIR", type=str, default=None,
+def add_leaderboard_option(p: argparse.ArgumentParser, of_action: bool = False) -> None:
+    """``--leaderboard DIR``. ``of_action``: on an action's parser (``leaderboard show``, …) as
+    well as on its parent's, so that it is accepted before the action or after it. argparse
+    writes an action parser's defaults over what its parent parsed, so there it has none
+    (``SUPPRESS``): given after the action it is set, not given it leaves the parent's value."""
+    p.add_argument("--leaderboard", metavar="DIR", type=str, default=argparse.SUPPRESS if of_action else None,
                    help="the leaderboard folder (entries/, figures/, the tables); default: $ROADSIDE_LEADERBOARD, "
                         "else the checkout's leaderboard/ when run from a checkout, else ./leaderboard")
 
@@ -58,25 +85,63 @@ def _report_skipped(skipped) -> None:
 
 def run_build(args: argparse.Namespace) -> int:
     use_leaderboard_option(args)
-    from roadside.leaderboard.figures import existing_figures
-    from roadside.paths import leaderboard_dir
     from roadside.leaderboard.build import build
+    from roadside.leaderboard.entries import read_entries
+    from roadside.leaderboard.figures import existing_figures, redraw_figures
+    from roadside.leaderboard.media import draw_videos
+    from roadside.paths import leaderboard_dir
 
-    df, skipped = build(figures=existing_figures())
+    entries, skipped = read_entries()
+    drawn = []
+    if args.figures:
+        redraw_figures(entries)
+    if args.media:
+        drawn = draw_videos(entries)
+    _, skipped = build(figures=existing_figures())
     _report_skipped(skipped)
     out = leaderboard_dir()
-    print(f"{len(df)} entries → {out / 'LEADERBOARD.md'}, {out / 'leaderboard.csv'}, {out / 'index.html'}")
+    print(f"{len(entries)} entries → {out / 'index.html'}, {out / 'site'}/ (a page each), LEADERBOARD.md, SUITES.md, "
+          f"VICTIMS.md and their CSVs" + (f"; {len(drawn)} videos drawn into {out / 'media'}/" if args.media else ""))
     return 0
 
 
 def run_show(args: argparse.Namespace) -> int:
+    """The compact ranking (``leaderboard.ranking``) in ``--format``, filtered; ``--wide``: the
+    full tables of LEADERBOARD.md and SUITES.md."""
     use_leaderboard_option(args)
     from roadside.leaderboard.entries import read_entries
-    from roadside.leaderboard.table import frame, markdown
 
+    filters = {k: getattr(args, k) for k in ("suite", "family", "victim", "budget")}
+    given = " ".join(f"--{k} {v}" for k, v in filters.items() if v is not None)
+    if args.wide and (given or args.format not in ("text", "markdown")):
+        raise ValueError(f"--wide prints every entry's full row as Markdown; {given or '--format ' + args.format} "
+                         "applies to the compact ranking only (leaderboard.csv and suites.csv hold the full tables)")
+    if args.format == "text" and args.width < 40:
+        raise ValueError(f"--width {args.width} is not accepted; expected at least 40 (characters a line)")
     entries, skipped = read_entries()
+    if args.wide:
+        from roadside.leaderboard.suite_table import suite_frame, suite_markdown
+        from roadside.leaderboard.table import frame, markdown
+
+        _report_skipped(skipped)
+        print(markdown(frame(entries)))
+        print()
+        print(suite_markdown(suite_frame(entries)))
+        return 0
+    from roadside.leaderboard import terminal
+    from roadside.leaderboard.ranking import board
+
+    ranked = board(entries).filtered(**filters)  # a bad value raises, naming the accepted ones
     _report_skipped(skipped)
-    print(markdown(frame(entries)))
+    empty = f"no ranked entry matches {given}" if given else terminal.EMPTY
+    if args.format == "text":
+        print(terminal.text(ranked, width=args.width, empty=empty))
+    elif args.format == "markdown":
+        print(terminal.markdown(ranked, empty=empty))
+    elif args.format == "csv":
+        print(terminal.csv_text(ranked), end="")
+    else:
+        print(terminal.json_text(ranked))
     return 0
 
 
