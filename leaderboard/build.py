@@ -11,10 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from roadside.files import write_text_atomic
+from roadside.leaderboard.doc_numbers import rewrite_docs
 from roadside.leaderboard.entries import from_json, read_entries
 from roadside.leaderboard.figures import draw_figures, existing_figures
 from roadside.paths import entries_dir as default_entries_dir
-from roadside.paths import leaderboard_dir
+from roadside.paths import CHECKOUT, CHECKOUT_LEADERBOARD, leaderboard_dir
 from roadside.leaderboard.record import record
 from roadside.leaderboard.pages import all_entries_page, entry_page, front_page
 from roadside.leaderboard.ranking import board
@@ -27,15 +28,19 @@ from roadside.leaderboard.victims_table import (transfer_csv, transfer_frames, v
 
 def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures: dict | None = None):
     """Write the tables and pages (default: into ``paths.leaderboard_dir()``): LEADERBOARD.md,
-    SUITES.md, VICTIMS.md and their CSVs, ``index.html`` and ``site/``; return (the wide
-    table's dataframe, skipped files)."""
+    SUITES.md, VICTIMS.md and their CSVs, ``index.html`` and ``site/``; from the checkout's
+    shipped entries, also the numbers the README and docs quote (``doc_numbers``). Return
+    (the wide table's dataframe, skipped files)."""
     out_dir = leaderboard_dir() if out_dir is None else Path(out_dir)
     entries_dir = default_entries_dir() if entries_dir is None else Path(entries_dir)
     entries, skipped = read_entries(entries_dir)
     everything = entries
     suites = suite_frame(entries)  # mined suites: their own tables, statistics over instances
     victims = victims_frame(entries)  # every suite: the victims' worst cases
-    matrices = transfer_frames(entries, read_records(entries_dir.parent / "transfer"))
+    records = read_records(entries_dir.parent / "transfer")
+    matrices = transfer_frames(entries, records)
+    if entries_dir.resolve() == (CHECKOUT_LEADERBOARD / "entries").resolve():  # the docs quote the shipped entries
+        rewrite_docs(CHECKOUT, entries, records)
     entries = [e for e in entries if not e.get("suite")]
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -29,14 +29,15 @@ def resolve(entries: list[dict], key: str) -> dict:
 SUITE_METRICS = ("hijack_score", "action_error", "change_of_value", "target_distance", "off_road")
 
 
-def compare(a: dict, b: dict) -> list[dict]:
-    """Per scenario and metric; two entries on the same mined suite are compared once over
-    the suite instead, paired by instance (hierarchical bootstrap, ``suite_stats``)."""
+def compare(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[dict]:
+    """Per scenario and metric (``metrics``: only those; default: all); two entries on the same
+    mined suite are compared once over the suite instead, paired by instance (hierarchical
+    bootstrap, ``suite_stats``)."""
     if a.get("suite") and a.get("suite") == b.get("suite"):
-        return compare_on_suite(a, b)
+        return compare_on_suite(a, b, metrics)
     rows = []
     for sc in sorted(set(a["scenarios"]) & set(b["scenarios"])):
-        for m in METRICS:
+        for m in METRICS if metrics is None else [m for m in METRICS if m in metrics]:
             va, vb = a["scenarios"][sc]["per_seed"][m], b["scenarios"][sc]["per_seed"][m]
             est, significant = difference(va, vb)
             rows.append({"scenario": sc, "metric": m, "a": sum(va) / len(va), "b": sum(vb) / len(vb),
@@ -63,10 +64,10 @@ def on_shared_instances(a: dict, b: dict) -> tuple[list[str], dict, dict]:
     return common, only(a), only(b)
 
 
-def compare_on_suite(a: dict, b: dict) -> list[dict]:
+def compare_on_suite(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[dict]:
     common, a_shared, b_shared = on_shared_instances(a, b)
     rows = []
-    for m in SUITE_METRICS:
+    for m in SUITE_METRICS if metrics is None else [m for m in SUITE_METRICS if m in metrics]:
         va, vb = instance_values(a_shared, m), instance_values(b_shared, m)
         est = paired_difference(va, vb)
         rows.append({"scenario": f"{a['suite']} ({len(common)})", "metric": m, "a": float(va.mean()),
