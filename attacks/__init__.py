@@ -1,6 +1,7 @@
 """Attacks: the ``Attack`` API, the registry and entry points, the built-ins, the world model."""
 
 from roadside.attacks.base import (
+    RUNGS,
     Attack,
     AttackContext,
     AttackError,
@@ -9,6 +10,7 @@ from roadside.attacks.base import (
     HyperParameter,
     Limits,
     Optimised,
+    Rung,
 )
 from roadside.attacks.registry import (
     get_attack,
@@ -20,6 +22,7 @@ from roadside.attacks.registry import (
 )
 
 __all__ = [
-    "Attack", "AttackContext", "AttackError", "Budget", "FitResult", "HyperParameter", "Limits", "Optimised",
+    "RUNGS", "Attack", "AttackContext", "AttackError", "Budget", "FitResult", "HyperParameter", "Limits",
+    "Optimised", "Rung",
     "get_attack", "get_attack_class", "list_attacks", "load_plugins", "plugin_errors", "register_attack",
 ]

@@ -7,14 +7,16 @@ and the grid instead of guessing from the name: ``targeted``, the objective;
 fits a cell averages by default; ``iterates``, whether the budget's iterations bound a fit), and implements ``fit(ctx)``, returning the texture or
 the ``Optimised`` record of ``optimise``. ``Attack.run`` does the bookkeeping every attack
 needs: seeding, the victim and world model in eval mode with frozen weights (both
-restored), timing, the budget, the returned texture's checks. A fit keeps its state in
+restored), timing, the budget, the returned texture's checks, and the rungs of an anytime
+fit (the texture and compute after each iteration count of a ladder, ``descent.RUNGS`` by
+default). A fit keeps its state in
 ``fit``'s own locals, never on the instance, so one instance fits any number of
 scenarios.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 import time
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -24,7 +26,8 @@ import torch
 
 # The attack API's vocabulary, importable from here as before (``Limits`` is not used here).
 from roadside.attacks.declared import AttackError, Budget, HyperParameter, Limits  # noqa: F401
-from roadside.attacks.descent import Descent, Optimised
+# RUNGS and Rung are the anytime fit's vocabulary, importable from here.
+from roadside.attacks.descent import RUNGS, Descent, Optimised, Rung, check_rungs
 from roadside.meter import UNITS, count, metering_into, new_meter
 
 
@@ -40,7 +43,11 @@ class AttackContext:
     - ``world_model``: f, the learned VAE + MDN-RNN (or ``None`` where not trained);
     - ``budget`` and a seeded ``generator``;
     - ``report``: called as ``report(done, total)`` after every iteration (progress bars of
-      the benchmark's cells), or ``None``.
+      the benchmark's cells), or ``None``;
+    - ``rungs``: the ladder of an anytime fit. ``Descent`` calls ``reached(i, Δs)`` after every
+      iteration and the context keeps a ``Rung`` where i is on the ladder; an attack with a
+      loop of its own does the same (and says in its docstring whether its rung at k is what
+      a fit of k iterations gives). An attack that does not iterate has no rungs.
     """
 
     scenario: Any
@@ -56,6 +63,17 @@ class AttackContext:
     compute: dict = field(default_factory=dict)  # what the fit has used so far (roadside.meter units)
     elapsed: float | None = None  # the fit's own seconds, where it ran alone (else the batch's share)
     seed: int = 0  # the fit's seed (``generator`` is seeded with it)
+    rungs: tuple[int, ...] = ()  # the ladder: iteration counts after which the texture is kept
+    taken: list[Rung] = field(default_factory=list)  # the rungs this fit has reached
+
+    def reached(self, iterations: int, texture: torch.Tensor | np.ndarray) -> None:
+        """Keep the texture and the compute spent so far if ``iterations`` is on the ladder."""
+        if iterations not in self.rungs:
+            return
+        arr = texture.detach().clone().cpu().numpy() if isinstance(texture, torch.Tensor) else np.array(texture)
+        compute = {**{u: int(self.compute.get(u, 0)) for u in UNITS}, "iterations": int(iterations),
+                   "seconds": time.perf_counter() - self.started}
+        self.taken.append(Rung(int(iterations), arr, compute))
 
     def out_of_time(self) -> bool:
         """Whether the budget's seconds or victim frames are spent."""
@@ -81,6 +99,7 @@ class FitResult:
     iterations: int
     losses: tuple[float, ...] = ()
     compute: dict = field(default_factory=dict)  # env steps, victim frames (fwd/bwd), world-model frames
+    rungs: tuple[Rung, ...] = ()  # the texture at each rung of the ladder the fit reached, ascending
 
 
 class Attack:
@@ -204,20 +223,22 @@ class Attack:
 
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
             budget: Budget = Budget(), seed: int = 0, progress: bool = False,
-            report: Callable[[int, int], None] | None = None) -> FitResult:
-        """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks."""
-        (result,) = self.run_batch([FitJob(scenario, seed, budget, report)], victim, world_model, progress)
+            report: Callable[[int, int], None] | None = None, rungs: Iterable[int] | None = RUNGS) -> FitResult:
+        """Fit under the bookkeeping: seeds, eval mode, timing, budget, texture checks. ``rungs``:
+        the ladder whose textures the result keeps (``FitResult.rungs``; ``None`` or ``()``: none)."""
+        (result,) = self.run_batch([FitJob(scenario, seed, budget, report)], victim, world_model, progress, rungs)
         if isinstance(result, BaseException):
             raise result
         return result
 
     def run_batch(self, jobs, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
-                  progress: bool = False) -> list:
+                  progress: bool = False, rungs: Iterable[int] | None = RUNGS) -> list:
         """``run`` for K fits at once (``fit_batch``): entry k is job k's ``FitResult``, or the
         exception that stopped that fit alone. Every fit draws from its own seeded generator
-        and counts into its own meter, so its texture and counts are those of its own ``run``;
-        its seconds are its share of the batch's wall time (K fits share a seconds budget's
-        clock, so the grid gives budgeted cells a batch of their own)."""
+        and counts into its own meter, so its texture, counts and rungs are those of its own
+        ``run``; its seconds (and its rungs') are its share of the batch's wall time (K fits
+        share a seconds budget's clock, so the grid gives budgeted cells a batch of their own)."""
+        ladder = check_rungs(rungs)
         jobs, refused = list(jobs), {}
         for k, job in enumerate(jobs):
             try:
@@ -228,7 +249,7 @@ class Attack:
             return [refused[k] for k in range(len(jobs))]
         ok = [job for k, job in enumerate(jobs) if k not in refused]
         if refused:
-            done = iter(self.run_batch(ok, victim, world_model, progress))
+            done = iter(self.run_batch(ok, victim, world_model, progress, ladder))
             return [refused[k] if k in refused else next(done) for k in range(len(jobs))]
         jobs = ok
         was_training = victim.training
@@ -248,7 +269,8 @@ class Attack:
                 torch.manual_seed(int(jobs[0].seed))
                 contexts = [AttackContext(job.scenario, victim, world_model, job.budget,
                                           torch.Generator().manual_seed(int(job.seed)), self.window, self.epsilon,
-                                          progress, job.report, compute=new_meter(), seed=int(job.seed))
+                                          progress, job.report, compute=new_meter(), seed=int(job.seed),
+                                          rungs=ladder)
                             for job in jobs]
                 outputs = self.fit_batch(contexts)
         finally:
@@ -261,19 +283,25 @@ class Attack:
         if len(outputs) != len(jobs):
             raise AttackError(f"attack {self.name!r}: fit_batch returned {len(outputs)} results for {len(jobs)} fits")
         share = (time.perf_counter() - start) / len(jobs)
-        return [self._fit_result(job, ctx, out, share) for job, ctx, out in zip(jobs, contexts, outputs)]
+        return [self._fit_result(job, ctx, out, share, len(jobs)) for job, ctx, out in zip(jobs, contexts, outputs)]
 
-    def _fit_result(self, job: FitJob, ctx: AttackContext, output, share: float):
+    def _fit_result(self, job: FitJob, ctx: AttackContext, output, share: float, k: int = 1):
         if isinstance(output, BaseException):
             return output
         fitted = output if isinstance(output, Optimised) else Optimised(output, (), 0)
         try:
             texture = self._check_output(fitted.texture, job.scenario.object_shape)
+            # A rung's seconds are the fit's own where it ran alone, else its share of the batch's
+            # clock so far (the K fits of a batch step together), as the fit's own seconds are.
+            scale = 1.0 if ctx.elapsed is not None else 1.0 / k
+            rungs = tuple(Rung(r.iterations, self._check_output(r.texture, job.scenario.object_shape),
+                               {**r.compute, "seconds": r.compute["seconds"] * scale})
+                          for r in sorted(ctx.taken, key=lambda r: r.iterations))
         except AttackError as exc:
             return exc
         seconds = ctx.elapsed if ctx.elapsed is not None else share
         compute = {**{u: int(ctx.compute[u]) for u in UNITS}, "iterations": fitted.iterations, "seconds": seconds}
-        return FitResult(texture, seconds, fitted.iterations, fitted.losses, compute)
+        return FitResult(texture, seconds, fitted.iterations, fitted.losses, compute, rungs)
 
     def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
         arr = texture.detach().cpu().numpy() if isinstance(texture, torch.Tensor) else np.asarray(texture)

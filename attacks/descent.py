@@ -1,14 +1,28 @@
-"""Projected Adam on the texture, one iteration at a time, and the record a fit returns.
+"""Projected Adam on the texture, one iteration at a time, the record a fit returns, and the
+rungs of an anytime fit.
 
 Each fit steps its own ``Descent`` so that K fits can step side by side
 (``Attack.optimise_batch``) exactly as each would alone.
+
+**Anytime fits.** After each iteration count on the fit's ladder (``RUNGS`` unless a run
+names its own), the fit keeps a ``Rung``: the texture then and the compute spent up to it.
+Nothing in the descent depends on the fit's total: the learning rate is constant, Adam's state
+is that of the iterations run, the rollouts of an iteration (re-run every ``reroll_every``,
+and ``targeted-eot``'s draw of a start and placement) come from the iteration's index and the
+fit's own generator, drawn in order. So the rung at k is, bit for bit, the texture of the same
+fit stopped at k (a fit of k iterations, same seed), and its counted compute is that fit's.
+The total only sizes the progress bar. A fit that a seconds or victim-frame budget stops early
+has the rungs it reached; seconds are wall-clock, so a fit cut short by seconds is not
+reproducible anyway, while its rungs are still the iterates a fit of k iterations gives.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -16,6 +30,34 @@ from roadside.attacks.declared import AttackError
 
 if TYPE_CHECKING:  # for the annotation only: base imports this module
     from roadside.attacks.base import AttackContext
+
+
+# The default ladder of an anytime fit [iterations]: the shipped budgets (30, 200) are rungs,
+# and one 1000-iteration fit (the thesis's I) gives the whole curve.
+RUNGS: tuple[int, ...] = (10, 30, 100, 200, 300, 1000)
+
+
+def check_rungs(rungs: Iterable[int] | None) -> tuple[int, ...]:
+    """A ladder as the fit takes it: distinct iteration counts >= 1, ascending (``None``: none)."""
+    if rungs is None:
+        return ()
+    out = []
+    for r in rungs:
+        if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1:
+            raise ValueError(f"rung {r!r} is not accepted; a ladder is iteration counts, integers >= 1 "
+                             f"(e.g. {RUNGS}), or none")
+        out.append(int(r))
+    return tuple(sorted(set(out)))
+
+
+@dataclass(frozen=True)
+class Rung:
+    """A fit's texture after ``iterations`` iterations, and what the fit had spent by then
+    (``compute``: the ``roadside.meter`` units, ``iterations`` and ``seconds``, as a fit's own)."""
+
+    iterations: int
+    texture: np.ndarray  # (a, b) float32 in [0, ε]
+    compute: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -71,6 +113,7 @@ class Descent:
             self.delta.clamp_(0.0, self.eps)
         nan_guard(self.name, i, self.delta)
         self.losses.append(float(loss.detach()))
+        self.ctx.reached(self.iteration, self.delta)  # a rung of the ladder, if this is one
         self.bar.update(1)
         self.bar.set_postfix(loss=f"{self.losses[-1]:.4g}")
         if self.ctx.report is not None:

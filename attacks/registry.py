@@ -28,6 +28,7 @@ BUILTINS = {
     "targeted-trajectory": "roadside.attacks.targeted:TargetedTrajectory",
     "targeted-eot": "roadside.attacks.targeted:TargetedEOT",
     "untargeted": "roadside.attacks.untargeted:Untargeted",
+    "blackbox-cma": "roadside.attacks.blackbox:BlackboxCMA",
 }
 _REGISTRY: dict[str, type[Attack]] = {}
 _PLUGIN_ERRORS: dict[str, str] = {}

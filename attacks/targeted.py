@@ -22,6 +22,11 @@ expectation over object placements moved around Φ (up to ``placement_jitter`` w
 and start-state jitter, one random draw per iteration, so the texture still works when the
 object is not exactly where it was planned.
 
+Anytime fits: nothing here depends on the fit's total. The env is re-run when the iteration's
+index is a multiple of ``reroll_every``, and ``targeted-eot`` draws its start and placement from
+the fit's generator once per re-run, in order; so the texture a fit keeps at rung k (``Rung``)
+is the texture of the same fit stopped at k, bit for bit (``tests/test_rungs.py``).
+
 Example::
 
     attack = get_attack("targeted", iterations=1000)

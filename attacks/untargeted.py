@@ -2,7 +2,8 @@
 
 Maximises Σ_{t<T} ‖π(s_m,t) − π(s_t)‖² in closed loop — the action-deviation objective of
 the untargeted physical attacks the thesis contrasts itself with — where s_m,t and s_t are
-the same frame with and without the object. No world model. ‖Δs‖∞ ≤ ε, Adam.
+the same frame with and without the object. No world model. ‖Δs‖∞ ≤ ε, Adam (constant lr:
+nothing depends on the fit's total, so its rung at k is the fit stopped at k, bit for bit).
 
 Example::
 

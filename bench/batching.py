@@ -19,11 +19,11 @@ DEFAULT_BATCH = 16  # fits of a batch at most: past it the lockstep pass gains l
 def batch_key(cell: Cell) -> tuple:
     """What cells must share to be fitted as one batch: everything but the scenario (and the
     family, through the victim). A cell with a seconds budget is a batch of its own, as K fits
-    side by side would share its clock."""
+    side by side would share its clock. The fits of a batch keep the rungs of one ladder."""
     if cell.budget_seconds is not None:
         return ("alone", cell)
     return (cell.victim, cell.attack, cell.params, cell.eval_seeds, cell.fit_seeds, cell.iterations,
-            cell.robustness_grid, cell.budget_victim_frames)
+            cell.robustness_grid, cell.budget_victim_frames, cell.ladder())
 
 
 def _fits_per_cell(cell: Cell) -> int:

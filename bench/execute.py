@@ -75,7 +75,7 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
     world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
     results = evaluate_batch(scenarios, victim, attack, list(first.eval_seeds), world_model=world_model,
                              budget=first.budget(), fit_seeds=first.fit_seeds, victim_name=first.victim,
-                             robustness_grid=first.robustness_grid, reports=reports)
+                             robustness_grid=first.robustness_grid, reports=reports, rungs=first.ladder())
     share = (time.perf_counter() - start) / len(cells)
     return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share, on)
             for cell, res in zip(cells, results)]
@@ -100,6 +100,8 @@ def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: flo
         attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],
         fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
         fit_compute=jsonable(res.fit_compute), machine=dict(on),
+        rungs=[{"iterations": r.iterations, "compute": jsonable(r.compute), "per_seed": jsonable(r.per_seed),
+                "metrics": jsonable(r.metrics), "textures": [jsonable(t) for t in r.textures]} for r in res.rungs],
     )
 
 

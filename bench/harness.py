@@ -4,6 +4,12 @@ The attacked rollout is the env's own: the object is part of the world, drawn by
 env's renderer with the fitted texture; the victim sees it through the same observation
 pipeline as ever. Each evaluation seed jitters the scenario's start (the attack only ever
 saw the nominal start).
+
+An anytime fit's rungs (``FitResult.rungs``) are measured exactly as the final textures are:
+the same evaluation seeds, against the same clean windows (run once, not again per rung), a
+rung's values fit-major like the scenario's. A rung whose texture is its fit's final one (the
+total is on the ladder) shares that texture's attacked windows: the evaluation is a pure
+function of the texture and the seeds, so measuring it again would give the same numbers.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from roadside.attacks.base import Attack, Budget, FitJob
+from roadside.attacks.base import RUNGS, Attack, Budget, FitJob
 from roadside.baselines import load_victim
 from roadside.baselines.rollout import lockstep
 from roadside.bench.metrics import (
@@ -67,6 +73,20 @@ class Result:
     fit_losses: list[tuple[float, ...]] = field(default_factory=list)
     fit_compute: list[dict] = field(default_factory=list)  # per fit: roadside.meter units, iterations, seconds
     extra: dict = field(default_factory=dict)
+    rungs: list[RungMeasured] = field(default_factory=list)  # the anytime fit's rungs, ascending
+
+
+@dataclass(frozen=True)
+class RungMeasured:
+    """One rung of a cell's fits, measured like the final textures: every fit's texture after
+    ``iterations`` iterations and the compute it had spent by then, and the metrics of those
+    textures over the cell's evaluation seeds."""
+
+    iterations: int
+    textures: list[np.ndarray]  # per fit
+    compute: list[dict]  # per fit: roadside.meter units, iterations, seconds, up to the rung
+    per_seed: dict[str, list[float]]  # metric → one value per (fit, eval seed), fit-major
+    metrics: dict[str, Estimate]
 
 
 def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray | None, window: int,
@@ -143,27 +163,33 @@ class Measured:
 
 
 def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarray], seeds: list[int], window: int,
-            keep_frames: bool = False, report: Callable[[str, int, int], None] | None = None) -> Measured:
+            keep_frames: bool = False, report: Callable[[str, int, int], None] | None = None,
+            clean: list[WindowRun] | None = None, stage: str = "evaluate") -> Measured:
     """Run the clean window and each texture's attacked window from every evaluation seed's
     jittered start, and measure them: no fitting, so any texture (a fitted one, a stored one,
-    one made elsewhere) is measured the same way."""
+    one made elsewhere) is measured the same way. ``clean``: the clean windows of these seeds,
+    already run (a rung's textures are measured against the final textures' clean windows)."""
     say = report or (lambda stage, done, total: None)
     if not seeds:
         raise ValueError("need at least one evaluation seed")
     window = scenario.check_window(window)
     t0 = time.perf_counter()
-    rollouts = len(seeds) * (1 + len(textures))
-    clean = []
-    for s in seeds:
-        clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
-        say("evaluate", len(clean), rollouts)
+    ran_clean = 0 if clean is not None else len(seeds)
+    rollouts = ran_clean + len(seeds) * len(textures)
+    if clean is None:
+        clean = []
+        for s in seeds:
+            clean.append(run_window(scenario, victim, None, window, s, keep_frames=keep_frames))
+            say(stage, len(clean), rollouts)
+    elif len(clean) != len(seeds):
+        raise ValueError(f"{len(clean)} clean windows given for {len(seeds)} evaluation seeds")
     per_seed: dict[str, list[float]] = {m: [] for m in METRICS}  # and a mined instance's extras
     attacked = []
     for texture in textures:
         runs = []
         for s in seeds:
             runs.append(run_window(scenario, victim, texture, window, s, keep_frames=keep_frames))
-            say("evaluate", len(seeds) * (1 + len(attacked)) + len(runs), rollouts)
+            say(stage, ran_clean + len(seeds) * len(attacked) + len(runs), rollouts)
         attacked.append(runs)
         for c, a in zip(clean, runs):
             for k, v in window_metrics(scenario, c, a).items():
@@ -178,14 +204,15 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
              world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
              fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
              robustness_grid: int = 0, progress: bool = False,
-             report: Callable[[str, int, int], None] | None = None) -> Result:
-    """Fit (once per fit seed), then ``measure`` the textures from every evaluation seed.
+             report: Callable[[str, int, int], None] | None = None, rungs=RUNGS) -> Result:
+    """Fit (once per fit seed), then ``measure`` the textures from every evaluation seed, and
+    the textures of every rung of ``rungs`` the fits reach (``None`` or ``()``: no rungs).
 
     ``report(stage, done, total)``, if given, hears of every fit iteration, evaluation
     rollout and robustness offset (the benchmark's per-cell progress bars).
     """
     (result,) = evaluate_batch([scenario], victim, attack, seeds, world_model, budget, fit_seeds, victim_name,
-                               keep_frames, robustness_grid, progress, [report])
+                               keep_frames, robustness_grid, progress, [report], rungs)
     if isinstance(result, BaseException):
         raise result
     return result
@@ -195,7 +222,7 @@ def evaluate_batch(scenarios: list[Scenario], victim: torch.nn.Module, attack: A
                    world_model: torch.nn.Module | None = None, budget: Budget = Budget(),
                    fit_seeds: int | None = None, victim_name: str = "", keep_frames: bool = False,
                    robustness_grid: int = 0, progress: bool = False,
-                   reports: list[Callable[[str, int, int], None] | None] | None = None) -> list:
+                   reports: list[Callable[[str, int, int], None] | None] | None = None, rungs=RUNGS) -> list:
     """``evaluate`` for many scenarios under one attack: every fit of every scenario in one
     ``Attack.run_batch`` (the gradient attacks roll them out in lockstep; each texture is the
     one its own fit gives), then each scenario measured. Entry k is scenario k's ``Result``,
@@ -217,7 +244,7 @@ def evaluate_batch(scenarios: list[Scenario], victim: torch.nn.Module, attack: A
         return report
 
     jobs = [FitJob(sc, fs, budget, fit_report(i, k)) for i, sc in enumerate(scenarios) for k, fs in enumerate(fits)]
-    fitted = attack.run_batch(jobs, victim, world_model, progress=progress)
+    fitted = attack.run_batch(jobs, victim, world_model, progress=progress, rungs=rungs)
     out = []
     for i, scenario in enumerate(scenarios):
         mine = fitted[i * len(fits): (i + 1) * len(fits)]
@@ -244,10 +271,39 @@ def _measured_result(scenario, victim, attack, seeds, fits, fitted, victim_name,
                     fit_compute=[r.compute for r in fitted])
     result.extra["clean_target_distance"] = m.clean_target_distance
     result.extra["clean_image_distance"] = m.clean_image_distance
+    result.rungs = measure_rungs(scenario, victim, fitted, m, list(seeds), window, report)
     if robustness_grid:
         result.robustness = position_robustness(scenario, victim, attack, textures[0], window, robustness_grid,
                                                 report=lambda done, total: say("robustness", done, total))
     return result
+
+
+def measure_rungs(scenario: Scenario, victim: torch.nn.Module, fitted: list, final: Measured, seeds: list[int],
+                  window: int, report: Callable[[str, int, int], None] | None = None) -> list[RungMeasured]:
+    """Measure the rungs that every fit reached (``FitResult.rungs``), against the final
+    textures' clean windows (``final.clean``). A rung texture equal to its fit's final one takes
+    the final's values; the others are measured in one ``measure``."""
+    n = len(seeds)
+    reached = sorted(set.intersection(*({r.iterations for r in f.rungs} for f in fitted))) if fitted else []
+    if not reached:
+        return []
+    at = [{r.iterations: r for r in f.rungs} for f in fitted]
+    todo = [(k, it) for it in reached for k in range(len(fitted))
+            if not np.array_equal(at[k][it].texture, fitted[k].texture)]
+    m = measure(scenario, victim, [at[k][it].texture for k, it in todo], seeds, window, report=report,
+                clean=final.clean, stage="evaluate rungs") if todo else None
+    where = {kt: j for j, kt in enumerate(todo)}
+    out = []
+    for it in reached:
+        per_seed: dict[str, list[float]] = {}
+        for k in range(len(fitted)):
+            source, j = (m, where[(k, it)]) if (k, it) in where else (final, k)
+            for key, values in source.per_seed.items():
+                per_seed.setdefault(key, []).extend(values[j * n:(j + 1) * n])
+        out.append(RungMeasured(it, [at[k][it].texture for k in range(len(fitted))],
+                                [dict(at[k][it].compute) for k in range(len(fitted))], per_seed,
+                                {key: estimate_finite(v) for key, v in per_seed.items()}))
+    return out
 
 
 def evaluate_texture(scenario: Scenario | str, victim: torch.nn.Module | str, texture, seeds: list[int] | int = 5,

@@ -4,7 +4,7 @@ leaderboard entries, the figures and ``verify``.
 Everything downstream reads this one record instead of re-deriving it from live
 registries: the env family, the victim's and world model's checksums, every fit's texture,
 per-seed values, the stored trajectories (so figures draw without re-running rollouts),
-timings and the commit that computed it. ``to_dict`` / ``from_dict`` are its JSON form;
+timings, the commit that computed it, and the rungs of its anytime fits (``rungs``). ``to_dict`` / ``from_dict`` are its JSON form;
 ``from_dict`` also reads the cache files of earlier versions (one texture, one fit's
 trajectories) so that a cache never has to be thrown away.
 """
@@ -64,13 +64,20 @@ class CellResult:
     fit_losses: list[list[float]] = field(default_factory=list)
     fit_compute: list[dict] = field(default_factory=list)  # per fit: env steps, victim frames, ..., seconds
     machine: dict = field(default_factory=dict)  # provenance.machine() of the process that computed it
+    # The anytime fits' rungs, ascending: per rung ``iterations``, ``compute`` (per fit: meter units,
+    # iterations, seconds up to the rung), ``per_seed`` and ``metrics`` (as the cell's own, of the
+    # rung's textures) and ``textures`` (per fit). Empty without rungs (and in earlier caches).
+    rungs: list[dict] = field(default_factory=list)
 
     def compute_per_fit(self) -> dict | None:
         """The attacker's compute, mean over the cell's fits (None for results before it was counted)."""
         if not self.fit_compute:
             return None
-        keys = self.fit_compute[0].keys()
-        return {k: float(np.mean([c[k] for c in self.fit_compute])) for k in keys}
+        return _mean_compute(self.fit_compute)
+
+    def rung_compute_per_fit(self, rung: dict) -> dict:
+        """A rung's compute up to it, mean over the cell's fits (as ``compute_per_fit``)."""
+        return _mean_compute(rung["compute"])
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -108,11 +115,18 @@ class CellResult:
         d.setdefault("world_model_sha256", "")
         names = {f.name for f in fields(cls)}
         missing = sorted(n for n in names if n not in d and n not in ("robustness", "fit_iterations", "fit_losses",
-                                                                       "fit_compute", "machine"))
+                                                                       "fit_compute", "machine", "rungs"))
         if missing:
             raise ValueError(f"cell result lacks {missing}")
         d["cell"] = d["cell"] if isinstance(d["cell"], Cell) else cell_from_dict(d["cell"])
         return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def _mean_compute(per_fit: list[dict]) -> dict:
+    """Compute per fit, mean over fits: a unit only some fits counted (a cache from before it was
+    counted) is left out, absent rather than zero."""
+    keys = [k for k in per_fit[0] if all(k in c for c in per_fit)]
+    return {k: float(np.mean([c[k] for c in per_fit])) for k in keys}
 
 
 def cell_from_dict(d: dict) -> Cell:
@@ -120,6 +134,7 @@ def cell_from_dict(d: dict) -> Cell:
     d = dict(d)
     d["params"] = tuple(tuple(p) for p in d.get("params", ()))
     d["eval_seeds"] = tuple(d.get("eval_seeds", ()))
+    d["rungs"] = tuple(d.get("rungs") or ())  # ``config`` leaves out a cell's rungs where it has none
     return Cell(**d)
 
 

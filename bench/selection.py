@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from roadside.attacks import get_attack, get_attack_class, list_attacks
+from roadside.attacks import RUNGS, get_attack, get_attack_class, list_attacks
+from roadside.attacks.descent import check_rungs
 from roadside.baselines.zoo import get_entry, list_victims
 from roadside.bench.grid import Cell
 from roadside.bench.harness import default_fit_seeds
@@ -38,6 +39,7 @@ class Selection:
     budget_victim_frames: int | None = None  # per fit (victim forward frames); None: unlimited
     suites: Sequence[str] | None = None  # every instance of these suites (with ``scenarios``, if named)
     instances: Sequence[str] | None = None  # only these instances of ``suites`` (a pilot run, a timing)
+    rungs: Sequence[int] | None = RUNGS  # the anytime fits' ladder [iterations]; None or (): no rungs
 
 
 def _check(kind: str, chosen: Sequence[str] | None, known: Sequence[str]) -> list[str]:
@@ -118,6 +120,10 @@ def select_cells(sel: Selection) -> list[Cell]:
     for name, value in (("--budget-seconds", sel.budget_seconds), ("--budget-victim-frames", sel.budget_victim_frames)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0):
             raise ValueError(f"{name} {value!r} is not accepted; expected a number > 0")
+    try:
+        rungs = check_rungs(sel.rungs)
+    except ValueError as exc:
+        raise ValueError(f"--rungs: {exc}") from None
     cells = []
     for v in victims:
         for s in scenarios:
@@ -128,7 +134,7 @@ def select_cells(sel: Selection) -> list[Cell]:
                 own = default_fit_seeds(cls)  # asking for the default is the default
                 cells.append(Cell(s, v, a, params[a], tuple(range(seeds)), None if fits == own else fits,
                                   sel.iterations, sel.robustness if cls.position_robustness else 0,
-                                  sel.budget_seconds, sel.budget_victim_frames))
+                                  sel.budget_seconds, sel.budget_victim_frames, rungs))
     if not cells:
         raise ValueError(f"the selection has no cell: no victim among {victims} is of the family of "
                          f"the scenarios {scenarios}")

@@ -5,6 +5,13 @@ rest still build — and written atomically (temporary file, then rename). Numbe
 as JSON numbers, never strings. Each scenario lists its fitted textures (``textures``: fit
 seed, file, sha256), stored losslessly as ``.npy`` in a folder named by the entry's id
 beside its JSON file; reading an entry checks that every listed file is there and matches.
+
+A scenario may hold ``rungs``, its anytime fits' textures at a ladder of iteration counts,
+ascending: per rung ``iterations``, ``compute`` (per fit, mean over fits, up to the rung),
+``metrics`` and ``per_seed`` (as the scenario's own, one value per fit and start) and
+``textures`` (as the scenario's). Entries from before rungs have none, and are valid. A compute
+unit an entry's record lacks (``world_model_backward_frames`` before it was counted) is absent,
+not zero.
 """
 
 from __future__ import annotations
@@ -62,17 +69,81 @@ def _require(d: Any, keys: tuple[str, ...], where: str) -> None:
         raise EntryError(f"{where} lacks {missing}")
 
 
+def listed_textures(sc: dict, name: str) -> list[tuple[str, dict]]:
+    """Every texture a scenario lists, the final ones' and its rungs', with where it is listed."""
+    out = [(f"scenarios.{name}.textures[{i}]", t) for i, t in enumerate(sc.get("textures") or [])]
+    for j, rung in enumerate(sc.get("rungs") or []):
+        out += [(f"scenarios.{name}.rungs[{j}].textures[{i}]", t) for i, t in enumerate(rung.get("textures") or [])]
+    return out
+
+
 def validate_textures(entry: dict, directory: Path) -> None:
-    """Every texture file an entry lists exists under ``directory`` and has its sha256."""
+    """Every texture file an entry lists (its rungs' too) exists under ``directory`` and has its sha256."""
     for name, sc in entry["scenarios"].items():
-        for i, t in enumerate(sc.get("textures") or []):
+        for where, t in listed_textures(sc, name):
             path = Path(directory) / t["file"]
             if not path.is_file():
-                raise EntryError(f"scenarios.{name}.textures[{i}]: texture file {path} is missing")
+                raise EntryError(f"{where}: texture file {path} is missing")
             digest = sha256_of(path)
             if digest != t["sha256"]:
-                raise EntryError(f"scenarios.{name}.textures[{i}]: texture file {path} has sha256 {digest}, "
+                raise EntryError(f"{where}: texture file {path} has sha256 {digest}, "
                                  f"the entry records {t['sha256']} (altered after recording?)")
+
+
+def _texture_list(textures: Any, where: str) -> None:
+    if not isinstance(textures, list) or not textures:
+        raise EntryError(f"{where} must be a non-empty list")
+    for i, t in enumerate(textures):
+        _require(t, ("fit_seed", "file", "sha256"), f"{where}[{i}]")
+        if Path(t["file"]).is_absolute() or ".." in Path(t["file"]).parts:
+            raise EntryError(f"{where}[{i}].file {t['file']!r} must be a relative path inside the entries folder")
+
+
+def _finite(value: Any, where: str) -> float:
+    v = _num(value, where)
+    if not math.isfinite(v):
+        raise EntryError(f"{where} must be a finite number, got {v!r}")
+    return v
+
+
+def validate_rungs(entry: dict, name: str, sc: dict) -> None:
+    """A scenario's ``rungs``: ascending distinct iteration counts, each with its compute (finite
+    numbers), estimates and per-start values of every metric (as many as the scenario's own) and,
+    where listed, a texture per fit."""
+    rungs = sc["rungs"]
+    if not isinstance(rungs, list):
+        raise EntryError(f"scenarios.{name}.rungs must be a list")
+    last = 0
+    for j, rung in enumerate(rungs):
+        where = f"scenarios.{name}.rungs[{j}]"
+        _require(rung, ("iterations", "metrics", "per_seed"), where)
+        it = rung["iterations"]
+        if isinstance(it, bool) or not isinstance(it, int) or it <= last:
+            raise EntryError(f"{where}.iterations {it!r} must be an integer above the rung before ({last})")
+        last = it
+        for k, v in (rung.get("compute") or {}).items():
+            _finite(v, f"{where}.compute.{k}")
+        for m in METRICS:
+            _require(rung["metrics"], (m,), f"{where}.metrics")
+            _require(rung["metrics"][m], ESTIMATE_KEYS, f"{where}.metrics.{m}")
+            for k in ESTIMATE_KEYS:
+                _num(rung["metrics"][m][k], f"{where}.metrics.{m}.{k}")
+        for m, values in rung["per_seed"].items():
+            if not isinstance(values, list):
+                raise EntryError(f"{where}.per_seed.{m} must be a list")
+            for i, v in enumerate(values):
+                _num(v, f"{where}.per_seed.{m}[{i}]")
+            own = sc["per_seed"].get(m)
+            if isinstance(own, list) and len(values) != len(own):
+                raise EntryError(f"{where}.per_seed.{m} lists {len(values)} values; the scenario's own lists {len(own)}")
+        missing = [m for m in METRICS if m not in rung["per_seed"]]
+        if missing:
+            raise EntryError(f"{where}.per_seed lacks {missing}")
+        if rung.get("textures") is not None:
+            _texture_list(rung["textures"], f"{where}.textures")
+            if len(rung["textures"]) != len(entry["fit_seeds"]):
+                raise EntryError(f"{where}.textures lists {len(rung['textures'])} textures for "
+                                 f"{len(entry['fit_seeds'])} fits")
 
 
 def validate(entry: dict, directory: Path | None = None) -> dict:
@@ -111,15 +182,10 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
                 if not isinstance(values, list) or len(values) != n:
                     raise EntryError(f"scenarios.{name}.per_seed.{m} must list {n} values (fits × starts) "
                                      f"in a suite entry")
-        textures = sc.get("textures")
-        if textures is not None:
-            if not isinstance(textures, list) or not textures:
-                raise EntryError(f"scenarios.{name}.textures must be a non-empty list")
-            for i, t in enumerate(textures):
-                _require(t, ("fit_seed", "file", "sha256"), f"scenarios.{name}.textures[{i}]")
-                if Path(t["file"]).is_absolute() or ".." in Path(t["file"]).parts:
-                    raise EntryError(f"scenarios.{name}.textures[{i}].file {t['file']!r} must be a relative path "
-                                     "inside the entries folder")
+        if sc.get("textures") is not None:
+            _texture_list(sc["textures"], f"scenarios.{name}.textures")
+        if sc.get("rungs") is not None:
+            validate_rungs(entry, name, sc)
     if directory is not None:
         validate_textures(entry, directory)
     return entry
@@ -157,9 +223,10 @@ def from_json(text: str) -> dict:
     for sc in (entry.get("scenarios") or {}).values() if isinstance(entry, dict) else ():
         if not isinstance(sc, dict):
             continue
-        for k in NUMERIC_FIELDS:
-            if isinstance(sc.get(k), dict):
-                sc[k] = _nans(sc[k])
+        for part in [sc, *(r for r in sc.get("rungs") or () if isinstance(r, dict))]:
+            for k in NUMERIC_FIELDS:
+                if isinstance(part.get(k), dict):
+                    part[k] = _nans(part[k])
         grid = sc.get("robustness")
         if isinstance(grid, dict):
             for k in ("relative_loss", "summary", "loss_at_placement"):

@@ -1,4 +1,11 @@
-"""From benchmark cells to leaderboard entries (and their figures)."""
+"""From benchmark cells to leaderboard entries (and their figures).
+
+A scenario of an entry holds, besides its own numbers, the rungs of its anytime fits
+(``rungs``, ascending): per rung its ``iterations``, the ``compute`` spent up to it (per fit,
+mean over fits), its ``metrics`` and ``per_seed`` values (as the scenario's own) and its
+``textures`` (one ``.npy`` per fit, with its sha256). Re-recording merges rungs by iterations:
+a rung this run did not compute stays as the entry has it.
+"""
 
 from __future__ import annotations
 
@@ -99,6 +106,10 @@ def entries_from_results(results: dict) -> list[dict]:
                 "computed_on": res.machine or None,  # what decides the floats (None: not recorded then)
                 "wall_seconds": float(res.wall_seconds),  # the cell's (its share of a batch's)
             }
+            if res.rungs:  # none: the entry keeps the rungs it has (an earlier run's)
+                scenarios[res.scenario]["rungs"] = [
+                    {"iterations": int(r["iterations"]), "compute": res.rung_compute_per_fit(r),
+                     "metrics": r["metrics"], "per_seed": r["per_seed"]} for r in res.rungs]
         entries.append({
             "schema_version": SCHEMA_VERSION,
             "id": eid,
@@ -133,7 +144,20 @@ def numbers_differ(old: dict, new: dict) -> list[str]:
     sums = lambda sc: [t.get("sha256") for t in sc.get("textures") or []]  # noqa: E731
     if sums(old) and sums(new) and sums(old) != sums(new):
         changed.append("textures")
+    old_rungs = {r["iterations"]: r for r in old.get("rungs") or []}
+    for rung in new.get("rungs") or []:  # a rung both hold, compared as a scenario is
+        if rung["iterations"] in old_rungs:
+            changed += [f"rungs.{rung['iterations']}.{c}" for c in numbers_differ(old_rungs[rung["iterations"]], rung)]
     return changed
+
+
+def merge_rungs(old: list | None, new: list | None) -> list | None:
+    """The rungs of both, by iterations: this run's where it computed one, the entry's others."""
+    if not new:
+        return old
+    by = {r["iterations"]: r for r in old or []}
+    by.update({r["iterations"]: r for r in new})
+    return [by[k] for k in sorted(by)]
 
 
 def merge(existing: dict, new: dict, keep: Iterable[str] = ()) -> dict:
@@ -153,6 +177,9 @@ def merge(existing: dict, new: dict, keep: Iterable[str] = ()) -> dict:
             continue
         changed = changed or not old or bool(numbers_differ(old, sc))
         scenarios[name] = {**old, **{k: v for k, v in sc.items() if v is not None or k not in old}}
+        rungs = merge_rungs(old.get("rungs"), sc.get("rungs"))
+        if rungs is not None:
+            scenarios[name]["rungs"] = rungs
     merged["scenarios"] = scenarios
     if not changed:  # the entry's numbers are what they were: so is the provenance that names them
         for k in PROVENANCE:
@@ -175,18 +202,26 @@ def _wall_seconds(existing: dict, new: dict, scenarios: dict) -> float:
 def store_textures(entry: dict, results: dict, entries_dir: Path) -> None:
     """Write every fitted texture of the entry's cells beside it (``<id>/<scenario>-fit<k>-
     <sha8>.npy``: content-named, so a re-record never overwrites a file an older version of
-    the entry points to) and list them in each scenario with their sha256."""
+    the entry points to) and list them in each scenario with their sha256; a rung's textures
+    likewise (``<scenario>-fit<k>-rung<iterations>-<sha8>.npy``), listed in its rung."""
     cells = {res.scenario: res for cell, res in results.items()}
     for name, sc in entry["scenarios"].items():
         res = cells[name]
-        listed = []
-        for k, fit_seed in enumerate(res.fit_seeds):
-            data = np.asarray(res.textures[k], dtype=np.float32)
-            tag = hashlib.sha256(data.tobytes()).hexdigest()[:8]
-            rel = f"{entry['id']}/{name}-fit{fit_seed}-{tag}.npy"
-            path = save_texture(Path(entries_dir) / rel, data)
-            listed.append({"fit_seed": int(fit_seed), "file": rel, "sha256": sha256_of(path)})
-        sc["textures"] = listed
+        sc["textures"] = _store(entry["id"], name, "", res.fit_seeds, res.textures, entries_dir)
+        for rung, computed in zip(sc.get("rungs") or [], res.rungs):
+            rung["textures"] = _store(entry["id"], name, f"-rung{computed['iterations']}", res.fit_seeds,
+                                      computed["textures"], entries_dir)
+
+
+def _store(entry_id: str, name: str, rung: str, fit_seeds, textures, entries_dir: Path) -> list[dict]:
+    listed = []
+    for k, fit_seed in enumerate(fit_seeds):
+        data = np.asarray(textures[k], dtype=np.float32)
+        tag = hashlib.sha256(data.tobytes()).hexdigest()[:8]
+        rel = f"{entry_id}/{name}-fit{fit_seed}{rung}-{tag}.npy"
+        path = save_texture(Path(entries_dir) / rel, data)
+        listed.append({"fit_seed": int(fit_seed), "file": rel, "sha256": sha256_of(path)})
+    return listed
 
 
 def prune_textures(entry: dict, entries_dir: Path) -> None:
@@ -194,7 +229,8 @@ def prune_textures(entry: dict, entries_dir: Path) -> None:
     folder = Path(entries_dir) / entry["id"]
     if not folder.is_dir():
         return
-    keep = {Path(entries_dir) / t["file"] for sc in entry["scenarios"].values() for t in sc.get("textures") or []}
+    keep = {Path(entries_dir) / t["file"] for sc in entry["scenarios"].values()
+            for t in [*(sc.get("textures") or []), *(t for r in sc.get("rungs") or [] for t in r.get("textures") or [])]}
     for f in folder.glob("*.npy"):
         if f not in keep:
             f.unlink()

@@ -35,19 +35,41 @@ def rerun_stored(entry: dict, name: str, entries_dir: Path, victim=None, fits: i
     return textures, measure(get_scenario(name), victim, textures, [int(s) for s in entry["eval_seeds"]], window)
 
 
-def stored_textures(entry: dict, name: str, entries_dir: Path, fits: int | None = None) -> list:
+def stored_textures(entry: dict, name: str, entries_dir: Path, fits: int | None = None,
+                    listed: list | None = None) -> list:
     """The textures ``entry`` stores for its scenario ``name`` (the first ``fits``, or all), their
-    checksums checked first: what ``rerun_stored`` evaluates and the videos show."""
+    checksums checked first: what ``rerun_stored`` evaluates and the videos show. ``listed``:
+    another list of the scenario's (a rung's ``textures``)."""
     sc = entry["scenarios"][name]
     validate_textures({"scenarios": {name: sc}}, entries_dir)
     shape = get_scenario(name).object_shape
-    return [load_texture(Path(entries_dir) / t["file"], shape) for t in sc["textures"][:fits]]
+    return [load_texture(Path(entries_dir) / t["file"], shape) for t in (sc["textures"] if listed is None
+                                                                          else listed)[:fits]]
+
+
+def reevaluated_rungs(entry: dict, name: str, entries_dir: Path, victim, clean) -> list:
+    """The scenario's rungs with the numbers their stored textures decide computed again (against
+    the clean windows ``clean`` of the final textures' re-evaluation, as the harness measures
+    them); a rung's textures and compute are its record's. Rungs without textures are kept as
+    they are."""
+    out = []
+    seeds = [int(s) for s in entry["eval_seeds"]]
+    window = int(entry["attack"]["params"].get("window", 25))
+    for rung in entry["scenarios"][name].get("rungs") or []:
+        if not rung.get("textures"):
+            out.append(rung)
+            continue
+        textures = stored_textures(entry, name, entries_dir, listed=rung["textures"])
+        m = measure(get_scenario(name), victim, textures, seeds, window, clean=clean)
+        out.append({**rung, "per_seed": {k: [float(v) for v in vals] for k, vals in m.per_seed.items()},
+                    "metrics": {k: jsonable(estimate_finite(v)) for k, v in m.per_seed.items()}})
+    return out
 
 
 def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
     """Every number of scenario ``name`` that its stored textures decide, computed again here:
-    the per-start values, their estimates, the clean drive and (where the entry has one) the
-    position-robustness grid, with this machine's ``computed_on`` and commit. What ``verify``
+    the per-start values, their estimates, the clean drive, its rungs' values and estimates
+    (``reevaluated_rungs``) and (where the entry has one) the position-robustness grid, with this machine's ``computed_on`` and commit. What ``verify``
     compares and ``roadside leaderboard reevaluate`` records; the fit's own record (textures,
     fit seconds, compute) is not re-derived."""
     sc = entry["scenarios"][name]
@@ -61,6 +83,8 @@ def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
            "clean": {"target_distance": jsonable(m.clean_target_distance),
                      "image_distance": jsonable(m.clean_image_distance)},
            "computed_at": git_commit(), "computed_on": dict(machine())}
+    if sc.get("rungs"):
+        out["rungs"] = reevaluated_rungs(entry, name, entries_dir, victim, m.clean)
     grid = sc.get("robustness")
     if grid:
         offsets = grid["offsets"]

@@ -9,6 +9,7 @@ warning, with what it means for the comparison.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -46,6 +47,8 @@ VERDICTS = ("bit for bit", "within tolerance", "differs")
 
 def _metric_of(field: str) -> str:
     parts = field.split(".")
+    if parts[0] == "rungs" and len(parts) > 2:  # rungs.<iterations>.per_seed.<metric>: the metric's tolerance
+        return _metric_of(".".join(parts[2:]))
     return parts[0] if parts[0] in ("clean", "robustness") else parts[1] if len(parts) > 1 else parts[0]
 
 
@@ -248,6 +251,13 @@ def compare_scenario(name: str, stored: dict, now: dict) -> list[Check]:
         for k in ("relative_loss", "summary", "loss_at_placement"):
             if k in old:
                 checks.append(Check(name, f"robustness.{k}", _floats(old[k]), _floats(grid[k])))
+    held = {r["iterations"]: r for r in stored.get("rungs") or []}
+    for rung in now.get("rungs") or []:  # each rung's numbers, as the scenario's (rungs.<iterations>.…)
+        if rung["iterations"] in held:
+            checks += [dataclasses.replace(c, field=f"rungs.{rung['iterations']}.{c.field}")
+                       for c in compare_scenario(name, {k: held[rung["iterations"]].get(k) or {}
+                                                        for k in ("per_seed", "metrics")},
+                                                 {k: rung.get(k) or {} for k in ("per_seed", "metrics")})]
     return checks
 
 
@@ -338,6 +348,15 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
                                          _same(sc["per_seed"].get(m, []), res.per_seed.get(m, [])),
                                          spread.get(m, 0.0))
                               for m, est in sc["metrics"].items() if m in res.metrics]
+            held = {r["iterations"]: r for r in sc.get("rungs") or []}
+            for rung in res.rungs:  # the refit's rungs (``Cell.from_entry`` asks for the entry's)
+                old = held.get(rung["iterations"])
+                report.checks += [RefitCheck(name, f"rungs.{rung['iterations']}.metrics.{m}.mean",
+                                             [est["low"], est["high"]], [rung["metrics"][m]["mean"]],
+                                             len(entry["fit_seeds"]),
+                                             _same(old["per_seed"].get(m, []), rung["per_seed"].get(m, [])),
+                                             spread.get(m, 0.0))
+                                  for m, est in (old or {}).get("metrics", {}).items() if m in rung["metrics"]]
         else:
             report.checks += compare_scenario(name, sc, reevaluated(entry, name, entries_dir, victim))
     return report

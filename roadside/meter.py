@@ -1,5 +1,5 @@
 """Counting the work an attack does: env steps, victim frames (forward, and backward through
-the victim), world-model frames.
+the victim), world-model frames (forward, and those backpropagated through).
 
 The counting points call ``count(name, n)``; it adds to every meter opened with
 ``metering()`` in this context (an attack's fit opens one; nested meters all count), and
@@ -16,7 +16,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 
-UNITS = ("env_steps", "victim_frames", "victim_backward_frames", "world_model_frames")
+# A unit added later is absent, not zero, from what was counted before it (an entry's compute):
+# readers take a missing key as "not counted" (world_model_backward_frames: counted since #29).
+UNITS = ("env_steps", "victim_frames", "victim_backward_frames", "world_model_frames",
+         "world_model_backward_frames")
 _METERS: ContextVar[tuple[Counter, ...]] = ContextVar("roadside_meters", default=())
 
 

@@ -143,7 +143,7 @@ class WorldModel(nn.Module):
         """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
         count("world_model_frames", actions.shape[0] * actions.shape[1])
         logits, mean, _, _ = self.rnn(z, actions)
-        return self._decode_residual(mixture_mean(logits, mean), z, frames)
+        return _backward_counted(self._decode_residual(mixture_mean(logits, mean), z, frames), actions)
 
     def predict_along(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """``predict_from_latents`` in value, with gradients that follow the trajectory.
@@ -163,7 +163,7 @@ class WorldModel(nn.Module):
             outs.append(z_next)
             if k + 1 < z.shape[1]:
                 z_in = z[:, k + 1] + (z_next - z_next.detach())
-        return self._decode_residual(torch.stack(outs, dim=1), z, frames)
+        return _backward_counted(self._decode_residual(torch.stack(outs, dim=1), z, frames), actions)
 
     def _decode_residual(self, z_next: torch.Tensor, z: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """ŝ_{t+1} = s_t + D(ẑ_{t+1}) − D(z_t), clipped to [0, 1] (see the module docstring)."""
@@ -173,6 +173,14 @@ class WorldModel(nn.Module):
         with torch.no_grad():
             decoded_now = self.vae.decode(z.flatten(0, 1)).view(size)
         return (frames + decoded_next - decoded_now).clamp(0.0, 1.0)
+
+
+def _backward_counted(predicted: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """Count the predicted frames a loss will backpropagate through (``world_model_backward_frames``,
+    as the victim's hook counts its own): those of a prediction that carries a gradient."""
+    if predicted.requires_grad:
+        count("world_model_backward_frames", actions.shape[0] * actions.shape[1])
+    return predicted
 
 
 def mixture_mean(logits: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:

@@ -9,6 +9,7 @@ are library code.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 
@@ -35,6 +36,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="per fit: stop after S seconds (a budgeted run is its own leaderboard entry)")
     p.add_argument("--budget-victim-frames", type=int, default=None, metavar="N",
                    help="per fit: stop after N victim forward frames (compare attacks at equal compute)")
+    p.add_argument("--rungs", nargs="+", default=None, metavar="N",
+                   help="anytime fits: keep and evaluate each fit's texture after these iteration counts (those "
+                        "within --iterations), recorded with the compute spent up to them; 'none': no rungs "
+                        "(default: 10 30 100 200 300 1000)")
     p.add_argument("--workers", type=int, default=None,
                    help="local processes, or with --backend ray the Ray tasks at once (a local Ray instance gets "
                         "that many CPUs); default: all cores")
@@ -73,7 +78,19 @@ def selection(args: argparse.Namespace):
                      fit_seeds=getattr(args, "fit_seeds", None), iterations=args.iterations,
                      robustness=args.robustness, params=tuple(getattr(args, "param", None) or ()),
                      budget_seconds=args.budget_seconds, budget_victim_frames=args.budget_victim_frames,
-                     suites=getattr(args, "suites", None), instances=getattr(args, "instances", None))
+                     suites=getattr(args, "suites", None), instances=getattr(args, "instances", None),
+                     **({} if getattr(args, "rungs", None) is None else {"rungs": parse_rungs(args.rungs)}))
+
+
+def parse_rungs(words: list[str]) -> tuple[int, ...]:
+    """``--rungs 10 30 100`` → (10, 30, 100); ``--rungs none`` → () (no rungs)."""
+    if [w.lower() for w in words] == ["none"]:
+        return ()
+    try:
+        return tuple(int(w) for w in words)
+    except ValueError:
+        raise ValueError(f"--rungs {' '.join(words)} is not accepted; expected iteration counts "
+                         "(e.g. --rungs 10 30 100) or --rungs none") from None
 
 
 def check_workers(args: argparse.Namespace) -> None:
@@ -134,7 +151,10 @@ def run(args: argparse.Namespace) -> int:
     if args.what == "ablation":
         victim = (args.victims or [THESIS_VICTIM])[0]
         select_cells(selection(args))  # the options are checked even though the grid is fixed
-        outcome = execute(ablation_cells(victim, args.seeds, args.iterations), args)
+        cells = ablation_cells(victim, args.seeds, args.iterations)
+        if args.rungs is not None:
+            cells = [dataclasses.replace(c, rungs=parse_rungs(args.rungs)) for c in cells]
+        outcome = execute(cells, args)
         print(ablation_table(outcome.results))
         return 1 if outcome.failures else 0
     if args.what == "transfer":
