@@ -92,3 +92,31 @@ def get_suite(name: str) -> SuiteInfo:
     data = _read(path)
     return SuiteInfo(name, data["family"], data.get("split", ""), tuple(d["name"] for d in data["scenarios"]),
                      dict(data.get("rules", {})), dict(data.get("rejected", {})), path)
+
+
+# Stratified subsets of the test suites, for runs too long for all 150 instances (the thesis's
+# 1000 iterations): the rule, fixed before any run, is the first ``per_kind`` instances of each
+# kind (straight, left, right) in name order. No instance is chosen by how an attack did on it.
+SUBSETS = {"carracing-test-15": ("carracing-test", 5), "highway-test-15": ("highway-test", 5)}
+
+
+def subset_instances(name: str) -> tuple[str, ...]:
+    """The instances of a declared subset (``SUBSETS``), kinds in ``KINDS`` order, each in name
+    order; ``KeyError`` listing the declared subsets."""
+    if name not in SUBSETS:
+        raise KeyError(f"unknown suite subset {name!r}; declared: {', '.join(SUBSETS)}")
+    suite, per_kind = SUBSETS[name]
+    data = _read(SUITES_DIR / f"{suite}.json")
+    by_kind: dict[str, list[str]] = {k: [] for k in KINDS}
+    for d in sorted(data["scenarios"], key=lambda d: d["name"]):
+        by_kind[d["expected"]].append(d["name"])
+    return tuple(n for k in KINDS for n in by_kind[k][:per_kind])
+
+
+def subset_of(suite: str, instances) -> str | None:
+    """The declared subset of ``suite`` whose instances are exactly ``instances``, if any."""
+    chosen = set(instances)
+    for name, (parent, _) in SUBSETS.items():
+        if parent == suite and set(subset_instances(name)) == chosen:
+            return name
+    return None

@@ -1,0 +1,58 @@
+"""Attacker compute as one declared unit: every counted kind of work weighted by its measured cost.
+
+Victim frames alone are not cost: ``targeted`` and ``targeted-trajectory`` both count 10k victim
+frames at 200 iterations yet take 49 s and 106 s a fit. So each unit the meter counts
+(``roadside.meter.UNITS``: env steps, victim frames forward and backward, world-model frames
+forward, backward and stepped one at a time) gets a weight: its cost in seconds, measured by
+``scripts/measure_compute_weights.py`` (short fits of every built-in attack under the pinned
+numerics profile, then non-negative least squares of each fit's seconds on its counts), and
+divided by the cost of one victim forward frame. The unit of compute is therefore the
+**victim-frame equivalent (vfe)**: what one victim forward frame costs. The weights are data
+(``compute_weights.json``, with the machine and the fit's residuals); seconds stay as context.
+
+A unit an entry did not count (it was recorded before the unit existed) makes its compute
+unknown (``None``), never a smaller number: ranking it at a compute it did not spend would be
+wrong in the attack's favour.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+
+WEIGHTS_FILE = Path(__file__).with_name("compute_weights.json")
+UNIT = "vfe"  # victim-frame equivalents
+
+
+@cache
+def _measured() -> dict:
+    return json.loads(WEIGHTS_FILE.read_text())
+
+
+def weights() -> dict[str, float]:
+    """Each counted unit's cost in victim-frame equivalents (victim_frames = 1)."""
+    return dict(_measured()["weights"])
+
+
+def compute_units(compute: dict | None) -> float | None:
+    """The weighted compute of one fit's counts (``FitResult.compute``, an entry's ``compute``),
+    in vfe; None where a unit with a weight was not counted."""
+    if not compute:
+        return None
+    total = 0.0
+    for unit, w in weights().items():
+        if unit not in compute:
+            if w > 0:
+                return None
+            continue
+        total += w * float(compute[unit])
+    return total
+
+
+def describe() -> str:
+    """One line for a legend: the weights and where they come from."""
+    m = _measured()
+    parts = ", ".join(f"{u.replace('_', ' ')} {w:.3g}" for u, w in m["weights"].items())
+    return (f"compute in victim-frame equivalents (vfe): {parts}; measured {m['date']} on {m['machine']} "
+            f"({m['method']})")

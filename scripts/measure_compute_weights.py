@@ -1,0 +1,85 @@
+"""Measure the compute unit's weights (``roadside.bench.compute_cost``): short fits of every
+built-in attack that fits, on a CarRacing and a highway scenario, under the pinned numerics
+profile; then non-negative least squares of each fit's seconds on its counted units, and each
+unit's cost divided by a victim forward frame's. Writes ``bench/compute_weights.json`` with
+the machine, the per-fit residuals and how well the weighted compute predicts seconds.
+
+    python scripts/measure_compute_weights.py [--iterations 6 18] [--out bench/compute_weights.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+
+import numpy as np
+from scipy.optimize import nnls
+
+import roadside  # noqa: F401  (first: it pins the numerics profile before torch loads)
+from roadside import numerics
+from roadside.attacks import get_attack, get_attack_class
+from roadside.attacks.worldmodel import load_world_model
+from roadside.baselines import load_victim
+from roadside.bench.compute_cost import WEIGHTS_FILE
+from roadside.envs import get_scenario
+from roadside.meter import UNITS
+from roadside.provenance import cpu_traits
+
+ATTACKS = ("targeted", "targeted-trajectory", "targeted-eot", "untargeted", "blackbox-cma")
+CASES = (("left", "carracing-ppo-bc", "carracing"), ("highway-left", "highway-ppo-bc", "highway"))
+
+
+def fits(iterations: list[int]) -> list[dict]:
+    rows = []
+    for scenario_name, victim_name, family in CASES:
+        scenario, victim = get_scenario(scenario_name), load_victim(victim_name)
+        world_model = load_world_model(family)
+        for name in ATTACKS:
+            if not get_attack_class(name).iterates:
+                continue
+            for n in iterations:
+                fit = get_attack(name, iterations=n).run(scenario, victim, world_model, seed=0, progress=False)
+                row = {"attack": name, "scenario": scenario_name, "iterations": n, "seconds": fit.seconds,
+                       **{u: int(fit.compute.get(u, 0)) for u in UNITS}}
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+    return rows
+
+
+def solve(rows: list[dict]) -> dict:
+    a = np.array([[r[u] for u in UNITS] for r in rows], dtype=float)
+    b = np.array([r["seconds"] for r in rows])
+    cost, _ = nnls(a, b)
+    per_unit = dict(zip(UNITS, cost))
+    base = per_unit["victim_frames"]
+    if base <= 0:
+        raise SystemExit(f"a victim frame measured as costing nothing ({per_unit}); rerun with more iterations")
+    predicted = a @ cost
+    residual = [{"attack": r["attack"], "scenario": r["scenario"], "iterations": r["iterations"],
+                 "seconds": round(r["seconds"], 3), "predicted": round(float(p), 3),
+                 "relative_error": round(float(p / r["seconds"] - 1), 3)} for r, p in zip(rows, predicted)]
+    return {"weights": {u: round(float(c / base), 4) for u, c in per_unit.items()},
+            "victim_frame_seconds": float(base), "fits": residual,
+            "median_abs_relative_error": float(np.median([abs(x["relative_error"]) for x in residual]))}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--iterations", type=int, nargs="+", default=[6, 18])
+    p.add_argument("--out", default=str(WEIGHTS_FILE))
+    args = p.parse_args()
+    rows = fits(args.iterations)
+    out = {**solve(rows), "date": datetime.date.today().isoformat(),
+           "machine": f"{cpu_traits()['cpu']}, {cpu_traits()['cpu_capability']}",
+           "numerics": numerics.profile(),
+           "method": f"NNLS of fit seconds on counts over {len(rows)} short fits ({', '.join(ATTACKS)}; "
+                     f"{'/'.join(map(str, args.iterations))} iterations; {', '.join(c[0] for c in CASES)})"}
+    with open(args.out, "w") as f:
+        json.dump(out, f, indent=1)
+        f.write("\n")
+    print(json.dumps(out["weights"]), f"median |error| {out['median_abs_relative_error']:.1%}")
+
+
+if __name__ == "__main__":
+    main()
