@@ -71,12 +71,12 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-test", "untargeted", "highway-ppo-bc", "--iterations", "200", label="@200"),
     _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "200", label="@200"),
     # anytime curves (issue #29): rungs 10, 30, 100, 200, 300 of one 300-iteration fit (blackbox-cma: 10, 30,
-    # 100 and 120 generations, 30k victim frames), on the stratified subsets of roadside.envs.suites.SUBSETS
+    # 100 and 120 generations, 30k victim frames), on the stratified subsets of roadside.envs.suites.SUBSETS;
+    # `random` there is its full-suite entry's restriction to the subset (its draws do not depend on the run)
     *(_run(suite, attack, victim, *budget, "--instances", *subset_instances(f"{suite}-15"), label=f" on {suite}-15",
            estimate=estimate)
       for suite, victim in (("carracing-test", "carracing-ppo-bc"), ("highway-test", "highway-ppo-bc"))
-      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "2 min"),
-                                       ("targeted", ("--iterations", "300"), "12 min"),
+      for attack, budget, estimate in (("targeted", ("--iterations", "300"), "12 min"),
                                        ("targeted-trajectory", ("--iterations", "300"), "15 min"),
                                        ("untargeted", ("--iterations", "300"), "9 min"),
                                        ("blackbox-cma", ("--iterations", "120"), "13 min"))),
