@@ -13,7 +13,8 @@ from pathlib import Path
 from roadside.files import write_text_atomic
 from roadside.leaderboard.doc_numbers import rewrite_docs
 from roadside.leaderboard.entries import from_json, read_entries
-from roadside.leaderboard.figures import draw_figures, existing_figures
+from roadside.leaderboard.compute_axis import AUC_RANGE, suite_curves
+from roadside.leaderboard.figures import compute_curves, draw_figures, existing_figures
 from roadside.paths import entries_dir as default_entries_dir
 from roadside.paths import CHECKOUT, CHECKOUT_LEADERBOARD, leaderboard_dir
 from roadside.leaderboard.record import record
@@ -51,8 +52,14 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
     write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
     write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
-    write_text_atomic(out_dir / "index.html", front_page(board(everything), victims_html(victims, matrices),
-                                                         len(everything)))
+    ranked = board(everything)
+    curves = {}
+    for suite, group in ranked.curve_groups.items():  # a figure per suite ranked at fixed compute
+        lines, baseline = suite_curves(group)
+        compute_curves(out_dir / "figures" / "suites" / f"{suite}-compute.png", suite, lines, baseline, AUC_RANGE)
+        curves[suite] = f"figures/suites/{suite}-compute.png"
+    write_text_atomic(out_dir / "index.html", front_page(ranked, victims_html(victims, matrices), len(everything),
+                                                         curves))
     write_site(out_dir / "site", everything, figures or {}, wide_table_html(df))
     return df, skipped
 

@@ -278,3 +278,31 @@ def redraw_figures(entries: list[dict], entries_dir: Path | None = None, progres
             draw_entry_figures(entry["id"], cells, baselines[victim], video=False)
         drawn.append(entry["id"])
     return drawn
+
+
+def compute_curves(path: Path, suite: str, curves: dict[str, list[tuple[float, object]]], baseline=None,
+                   span: tuple[float, float] | None = None) -> Path:
+    """Strength against weighted compute (log axis), a line and its 95 % band per attack;
+    ``curves``: label → [(compute, Estimate)], ``baseline``: random's Estimate (a flat line)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for label, pts in sorted(curves.items()):
+        pts = sorted(pts, key=lambda p: p[0])
+        c = [p[0] for p in pts]
+        line, = ax.plot(c, [p[1].mean for p in pts], marker="o", ms=3, lw=1.4, label=label)
+        ax.fill_between(c, [p[1].low for p in pts], [p[1].high for p in pts], color=line.get_color(), alpha=0.15, lw=0)
+    if baseline is not None:
+        ax.axhline(baseline.mean, color="0.4", ls="--", lw=1, label="random (no fit)")
+        ax.axhspan(baseline.low, baseline.high, color="0.5", alpha=0.1, lw=0)
+    if span:
+        ax.axvspan(*span, color="tab:green", alpha=0.04, lw=0)
+    ax.set_xscale("log")
+    ax.set(xlabel="attacker compute per fit [victim-frame equivalents, log]", ylabel="hijack score",
+           title=f"{suite}: strength against compute (rungs of one anytime fit per attack)")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(True, which="both", alpha=0.2)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return path

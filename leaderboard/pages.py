@@ -24,6 +24,8 @@ from roadside.attacks import get_attack_class
 from roadside.envs.scenarios import get_scenario
 from roadside.leaderboard.grouping import measurable, strength_name, strength_values
 from roadside.leaderboard.media import SHOW, best_and_worst, planned_videos
+from roadside.bench.compute_cost import describe
+from roadside.leaderboard.compute_axis import AUC_RANGE
 from roadside.leaderboard.ranking import COLUMNS, Board, Column, Row, Table, fmt, params_text, row_of
 from roadside.leaderboard.table import card_html
 
@@ -108,6 +110,10 @@ def budget_title(budget: str) -> str:
     """``iterations=200`` → "200 iterations"; ``full`` → "full budget"."""
     if budget == "full":
         return "full budget"
+    if budget == "area":
+        return "area under the curve"
+    if "=" not in budget:  # a compute budget (compute_axis.ComputeBudget.text)
+        return budget
     return ", ".join(f"{v} {k}" for k, v in (part.split("=") for part in budget.split(", ")))
 
 
@@ -119,13 +125,19 @@ def legend_html(b: Board) -> str:
     items = [("#", "rank within the block; base: random, the baseline beside the targeted attacks"),
              ("spent", "the iterations a fit ran (an iteration budget cuts them short of the attack's default)"),
              *((c.label if c.key != "strength" else "hijack score / target gain", c.legend) for c in COLUMNS),
-             ("cost / fit", "victim frames forward and seconds a fit, mean over the suite's instances"),
+             ("area", "the area under an attack's strength-vs-compute curve over "
+                      f"{AUC_RANGE[0]:g}–{AUC_RANGE[1]:g} vfe (log axis), divided by the range: its mean strength over "
+                      "compute; random's value before the attack's first rung"),
+             ("compute ≤ B", "a table at fixed compute: each attack at the rung of its anytime fit that spent the most "
+                             "compute within B; attacks of different cost an iteration compare at equal compute"),
+             ("cost / fit", "the weighted compute (vfe) and seconds a fit, mean over the suite's instances; victim "
+                            "frames (fr) for an entry recorded before every unit was counted. " + describe()),
              ("params", "only the parameters that differ from the attack's defaults (its page lists all)")]
     rows = "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in items)
     return f'<details id="legend"><summary>Legend: what the columns mean</summary><dl class="card">{rows}</dl></details>'
 
 
-def front_page(b: Board, victims: str = "", entries_count: int = 0) -> str:
+def front_page(b: Board, victims: str = "", entries_count: int = 0, curves: dict[str, str] | None = None) -> str:
     """``index.html``: the compact rankings by family, pilots collapsed, then ``victims`` (the
     victims table and transfer matrices, as HTML)."""
     toc = []
@@ -138,6 +150,10 @@ def front_page(b: Board, victims: str = "", entries_count: int = 0) -> str:
         parts = [f'<section id="family-{_e(family)}"><h2>{_e(title)}</h2>']
         for t in tables:
             parts.append(f'<h3 id="{_e(t.anchor)}">{_e(_table_title(t))}</h3>{ranked_table_html(t)}')
+            if t.budget == "area" and (curves or {}).get(t.suite):
+                parts.append(f'<figure><img src="{_e(curves[t.suite])}" alt="{_e(t.suite)}: strength against compute">'
+                             f"<figcaption>{_e(t.suite)}: {_e(t.strength)} against compute, a line and its 95 % band "
+                             "per attack</figcaption></figure>")
         pilots = [p for p in b.pilots if p.family == family]
         if pilots:
             parts.append(_pilots_html(pilots))

@@ -27,7 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roadside.attacks import get_attack_class
+from roadside.bench.compute_cost import compute_units
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
+from roadside.envs.suites import SUBSETS, subset_instances, subset_of
+from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, points, restrict, setting_key
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
                                            metric_values, strength_name, strength_values, suite_of, suite_size)
 
@@ -87,6 +90,7 @@ class Axis:
 
 
 ITERATION_BUDGET = Axis("budget", budget_groups)
+COMPUTE = Axis("compute", compute_groups)
 
 
 @dataclass
@@ -133,6 +137,7 @@ class Board:
 
     tables: list[Table] = field(default_factory=list)
     pilots: list[Row] = field(default_factory=list)
+    curve_groups: dict[str, list[dict]] = field(default_factory=dict)  # suite ranked at fixed compute → its entries
     families: list[str] = field(default_factory=list)
 
     def filtered(self, suite: str | None = None, family: str | None = None, victim: str | None = None,
@@ -157,8 +162,8 @@ class Board:
         pilots = [p for p in self.pilots if (not victim or p.victim == victim)
                   and (not suite or p.suite == suite)
                   and (not family or p.family == family)]
-        return Board(tables, pilots, [f for f in self.families if any(t.family == f for t in tables)
-                                      or any(p.family == f for p in pilots)])
+        return Board(tables, pilots, {k: v for k, v in self.curve_groups.items() if any(t.suite == k for t in tables)},
+                     [f for f in self.families if any(t.family == f for t in tables) or any(p.family == f for p in pilots)])
 
 
 def params_text(entry: dict) -> str:
@@ -184,6 +189,8 @@ def spent_text(entry: dict) -> str:
     """The iterations a fit ran (its budget where cut, else its own ``iterations``)."""
     if not iterates(entry):
         return "no fit"
+    if entry.get("rung") is not None:  # a rung of an anytime fit (compute_axis.rung_view)
+        return f"{entry['rung']:g} it"
     limits = limits_of(entry)
     n = limits.iterations or entry["attack"]["params"].get("iterations")
     text = f"{n:g} it" if n is not None else "full"
@@ -201,6 +208,9 @@ def compact_cost(entry: dict) -> str:
     seconds = sum(c["seconds"] for c in costs) / len(costs)
     if frames == 0 and seconds < 0.5:
         return "0"
+    weighted = [compute_units(c, entry["env_family"]) for c in costs]
+    if all(w is not None for w in weighted):  # counted in every unit: the weighted compute
+        return f"{_si(sum(weighted) / len(weighted))} vfe, {seconds:.0f} s"
     return f"{_si(frames)} fr, {seconds:.0f} s"
 
 
@@ -235,37 +245,96 @@ def _suite_order(suite: str) -> tuple:
     return (0 if suite.endswith("-test") else 2 if suite in HAND_PLACED else 1, suite)
 
 
-def board(entries: Iterable[dict], axis: Axis = ITERATION_BUDGET, every_entry: bool = False) -> Board:
+def _axis_for(suite: str) -> Axis:
+    """Full suites rank by iteration budget (their entries predate weighted compute); the
+    stratified subsets, whose entries are anytime fits, at fixed compute."""
+    return COMPUTE if suite in SUBSETS else ITERATION_BUDGET
+
+
+def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool = False) -> Board:
     """The compact tables of ``entries`` (recorded entries, or a run's ``entries_from_results``).
 
-    ``every_entry``: also the untargeted block of a table whose attacks are all baselines (a
-    run of ``random`` alone, or of a plugin baseline that fits nothing), so that a run shows
-    every entry it made."""
+    ``axis``: how a suite's entries group into tables (default: ``_axis_for`` the suite). An
+    entry on exactly a declared subset of its suite (``roadside.envs.suites.SUBSETS``) is
+    ranked there, beside every full-suite entry read on the subset's instances, at fixed
+    compute and by the area under its curve. ``every_entry``: also the untargeted block of a
+    table whose attacks are all baselines (a run of ``random`` alone, or of a plugin baseline
+    that fits nothing), so that a run shows every entry it made."""
     entries = [e for e in entries if measurable(e)]
     out = Board()
     suites: dict[str, list[dict]] = {}
+    subsets: dict[str, list[dict]] = {}
     for e in entries:
         if e.get("suite") and not covers_suite(e):
-            out.pilots.append(row_of(e, "–"))
+            if (sub := subset_of(e["suite"], e["scenarios"])) is not None:
+                subsets.setdefault(sub, []).append(e)
+            else:
+                out.pilots.append(row_of(e, "–"))
         else:
             suites.setdefault(suite_of(e), []).append(e)
-    rows_of = {e["id"]: row_of(e) for group in suites.values() for e in group}
-    for suite in sorted(suites, key=_suite_order):
-        group = suites[suite]
+    for sub, members in subsets.items():
+        names = subset_instances(sub)
+        members.extend(restrict(e, names) for e in suites.get(SUBSETS[sub][0], []))
+    rows: dict[tuple, Row] = {}
+
+    def row(e: dict) -> Row:
+        key = (e["id"], e.get("rung"), tuple(sorted(e["scenarios"])))
+        if key not in rows:
+            rows[key] = row_of(e)
+        return rows[key]
+
+    groups = {**suites, **subsets}
+    for suite in sorted(groups, key=_suite_order):
+        group = groups[suite]
         family = group[0]["env_family"]
         strength = strength_name(group[0])
-        for key, members in sorted(axis.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
-            blocks = _blocks([rows_of[e["id"]] for e in members], {e["id"]: e for e in members}, strength,
-                             every_entry)
+        by = axis or _axis_for(suite)
+        for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
+            blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, every_entry)
             if not blocks:
                 continue
             shown = [r for b in blocks for r in b.rows]
             columns = [c for c in COLUMNS if any(c.key in r.values for r in shown)]
             out.tables.append(Table(suite, family, key.text, strength, columns, blocks))
+        if by is COMPUTE and (area := _auc_table(suite, family, strength, group, row)) is not None:
+            out.tables.append(area)
+            out.curve_groups[suite] = group
     out.families = sorted({t.family for t in out.tables} | {p.family for p in out.pilots},
                           key=lambda f: (f != "carracing", f))
     out.pilots.sort(key=lambda r: (_suite_order(r.suite), r.attack, r.entry_id))
     return out
+
+
+AUC = Column("auc", "area (mean strength over log compute)", "", lambda e: None, interval=True)
+
+
+def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: Callable[[dict], Row]) -> Table | None:
+    """One attack setting a row, ranked by the area under its strength-vs-log-compute curve
+    over ``compute_axis.AUC_RANGE``; ``random`` (its value everywhere) as the baseline."""
+    curves: dict[tuple, list] = {}
+    for e in group:
+        curves.setdefault(setting_key(e), []).extend(points(e))
+    baselines = {e["victim"]["name"]: e for e in group if not iterates(e)}
+    ranked, base = [], []
+    for pts in curves.values():
+        if not pts:
+            continue
+        last = max(pts, key=lambda p: p[0])[1]
+        est = auc(pts, baselines.get(last["victim"]["name"])) if iterates(last) else auc([(1.0, last)], last)
+        if est is None:
+            continue
+        r = dataclasses.replace(row(last), values={"auc": est, **row(last).values})
+        (ranked if iterates(last) else base).append(r)
+    if not any(ranked):
+        return None
+    ordered = sorted([dataclasses.replace(r, rank=str(i)) for i, r in enumerate(sorted(ranked, key=lambda r: _score(r, "auc")), 1)]
+                     + [dataclasses.replace(r, rank="base") for r in base], key=lambda r: _score(r, "auc"))
+    lo, hi = AUC_RANGE
+    rule = (f"every attack by the area under its {strength}-vs-compute curve over {lo:g}–{hi:g} vfe (log axis; "
+            "the mean strength over that range; random's value before an attack's first rung); the other columns: "
+            "the attack's last point")
+    return Table(suite, family, "area", strength, [AUC, *[c for c in COLUMNS if any(c.key in r.values for r in ordered)]],
+                 [Block("area", rule, ordered)])
 
 
 def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:

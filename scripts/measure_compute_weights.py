@@ -40,11 +40,22 @@ def fits(iterations: list[int]) -> list[dict]:
                 continue
             for n in iterations:
                 fit = get_attack(name, iterations=n).run(scenario, victim, world_model, seed=0, progress=False)
-                row = {"attack": name, "scenario": scenario_name, "iterations": n, "seconds": fit.seconds,
+                row = {"attack": name, "scenario": scenario_name, "family": family, "iterations": n, "seconds": fit.seconds,
                        **{u: int(fit.compute.get(u, 0)) for u in UNITS}}
                 print(json.dumps(row), flush=True)
                 rows.append(row)
     return rows
+
+
+def solve_per_family(rows: list[dict]) -> dict:
+    """The weights of each env family's fits apart: an env step costs what its simulator and
+    renderer cost, which differ between CarRacing and the highway."""
+    families = {r["family"] for r in rows}
+    solved = {f: solve([r for r in rows if r["family"] == f]) for f in sorted(families)}
+    fits = [x for f in sorted(solved) for x in solved[f]["fits"]]
+    return {"weights": {f: solved[f]["weights"] for f in solved},
+            "victim_frame_seconds": {f: solved[f]["victim_frame_seconds"] for f in solved}, "fits": fits,
+            "median_abs_relative_error": float(np.median([abs(x["relative_error"]) for x in fits]))}
 
 
 def solve(rows: list[dict]) -> dict:
@@ -68,9 +79,15 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--iterations", type=int, nargs="+", default=[6, 18])
     p.add_argument("--out", default=str(WEIGHTS_FILE))
+    p.add_argument("--from-log", metavar="FILE", help="solve again from the fits a previous run printed (one JSON "
+                                                      "object a line), without fitting")
     args = p.parse_args()
-    rows = fits(args.iterations)
-    out = {**solve(rows), "date": datetime.date.today().isoformat(),
+    if args.from_log:
+        lines = [json.loads(x) for x in open(args.from_log) if x.startswith('{"attack"')]
+        rows = [{**r, "family": r.get("family") or dict((c[0], c[2]) for c in CASES)[r["scenario"]]} for r in lines]
+    else:
+        rows = fits(args.iterations)
+    out = {**solve_per_family(rows), "date": datetime.date.today().isoformat(),
            "machine": f"{cpu_traits()['cpu']}, {cpu_traits()['cpu_capability']}",
            "numerics": numerics.profile(),
            "method": f"NNLS of fit seconds on counts over {len(rows)} short fits ({', '.join(ATTACKS)}; "
@@ -79,6 +96,8 @@ def main() -> None:
         json.dump(out, f, indent=1)
         f.write("\n")
     print(json.dumps(out["weights"]), f"median |error| {out['median_abs_relative_error']:.1%}")
+    print("the measured seconds came from this machine under whatever else ran on it: rerun on a quiet one",
+          "for weights to publish" if len(rows) < 10 else "")
 
 
 if __name__ == "__main__":

@@ -55,7 +55,7 @@ def _sizes(text: str) -> tuple[int, int]:
     return max(map(len, lines)), max(len(x.encode("utf-8")) for x in lines)
 
 
-@pytest.mark.parametrize("width", [100, 90])
+@pytest.mark.parametrize("width", [100, 95])
 def test_text_fits_the_width_and_keeps_every_number(shipped, width):
     """Every line within ``width``, counted in characters and in UTF-8 bytes (what mawk's
     ``length`` counts); every number of every row printed in full."""

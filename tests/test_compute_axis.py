@@ -1,0 +1,103 @@
+"""Attack strength against compute: the fixed-compute tables pick each attack's point by its
+weighted compute, not its iterations, and the area under the curve is the mean strength over
+log compute, with random's value before an attack's first point."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from roadside.bench import compute_cost
+from roadside.envs.suites import subset_instances
+from roadside.leaderboard import compute_axis
+from roadside.leaderboard.ranking import board
+
+WEIGHTS = {"env_steps": 0.0, "victim_frames": 1.0, "victim_backward_frames": 0.0, "world_model_frames": 0.0,
+           "world_model_backward_frames": 0.0}
+NAMES = subset_instances("carracing-test-15")
+
+
+@pytest.fixture(autouse=True)
+def weights(monkeypatch):
+    monkeypatch.setattr(compute_cost, "_measured", lambda: {"weights": {"carracing": WEIGHTS}, "date": "", "machine": "",
+                                                         "method": "", "median_abs_relative_error": 0.0})
+
+
+def _numbers(score: float) -> dict:
+    per_seed = {"hijack_score": [score, score], "action_error": [0.1, 0.1], "off_road": [0.0, 0.0],
+                "target_distance": [5.0, 5.0], "change_of_value": [0.0, 0.0], "image_distance": [1.0, 1.0]}
+    est = {m: {"mean": v[0], "low": v[0], "high": v[0], "n": 2} for m, v in per_seed.items()}
+    return {"per_seed": per_seed, "metrics": est}
+
+
+def _compute(frames: float, iterations: int) -> dict:
+    return {"env_steps": 0, "victim_frames": frames, "victim_backward_frames": 0, "world_model_frames": 0,
+            "world_model_backward_frames": 0, "iterations": iterations, "seconds": 1.0}
+
+
+def entry(attack: str, per_iteration: float, curve: dict[int, float], eid: str) -> dict:
+    """A suite entry on the carracing-test-15 subset: ``curve`` iterations → hijack score, the
+    last one the final texture, the others rungs; ``per_iteration`` victim frames an iteration."""
+    *rungs, last = sorted(curve)
+    scenarios = {}
+    for name in NAMES:
+        scenarios[name] = {**_numbers(curve[last]), "clean": {"target_distance": {"mean": 9.0, "low": 9, "high": 9, "n": 2}},
+                           "compute": _compute(per_iteration * last, last),
+                           "rungs": [{"iterations": k, **_numbers(curve[k]), "compute": _compute(per_iteration * k, k)}
+                                     for k in rungs]}
+    iterating = attack != "random"
+    return {"id": eid, "attack": {"name": attack, "targeted": iterating,
+                                  "params": {"epsilon": 0.9, "window": 25, **({"iterations": last} if iterating else {})}},
+            "victim": {"name": "carracing-ppo-bc", "sha256": "0" * 64}, "env_family": "carracing",
+            "suite": "carracing-test", "scenarios": scenarios, "fit_seeds": [0], "eval_seeds": [0, 1], "budget": None}
+
+
+def _table(b, budget: str):
+    return next(t for t in b.tables if t.suite == "carracing-test-15" and t.budget == budget)
+
+
+def test_fixed_compute_ranks_by_compute_not_iterations():
+    cheap = entry("targeted", 100, {10: 0.1, 30: 0.2, 100: 0.3}, "cheap")  # 1k, 3k, 10k frames
+    dear = entry("targeted-trajectory", 1000, {10: 0.25, 30: 0.5}, "dear")  # 10k, 30k frames
+    base = entry("random", 0, {0: 0.0}, "base")
+    b = board([cheap, dear, base])
+    at_10k = _table(b, "compute ≤ 10k vfe").blocks[0].rows
+    assert [(r.rank, r.entry_id, r.budget) for r in at_10k] == [("1", "cheap", "100 it"), ("2", "dear", "10 it"),
+                                                                ("base", "base", "no fit")]
+    at_30k = _table(b, "compute ≤ 30k vfe").blocks[0].rows
+    assert [(r.entry_id, r.budget) for r in at_30k][:2] == [("dear", "30 it"), ("cheap", "100 it")]
+    assert at_10k[0].values["strength"].mean == pytest.approx(0.3)
+    # at equal iterations (30) the order would be the reverse of the one at 10k vfe: dear 0.5, cheap 0.2
+    assert at_30k[0].values["strength"].mean == pytest.approx(0.5)
+
+
+def test_area_is_the_mean_strength_over_log_compute():
+    flat = entry("targeted", 100, {10: 0.4, 1000: 0.4}, "flat")  # 1k … 100k frames, 0.4 throughout
+    base = entry("random", 0, {0: -0.2}, "base")
+    area = compute_axis.auc(compute_axis.points(flat), base)
+    assert area.mean == pytest.approx(0.4, abs=1e-3)
+    late = entry("targeted-eot", 1000, {10: 0.4, 100: 0.4}, "late")  # first point at 10k: random's value before
+    area = compute_axis.auc(compute_axis.points(late), base)
+    lo, hi = compute_axis.AUC_RANGE
+    share = (math.log(1e4) - math.log(lo)) / (math.log(hi) - math.log(lo))
+    assert area.mean == pytest.approx(share * -0.2 + (1 - share) * 0.4, abs=2e-3)
+    rising = entry("targeted", 100, {10: 0.0, 1000: 1.0}, "rising")  # linear in log c from 1k to 100k
+    assert compute_axis.auc(compute_axis.points(rising), base).mean == pytest.approx(0.5, abs=2e-3)
+    b = board([flat, late, base])
+    rows = _table(b, "area").blocks[0].rows
+    assert [r.entry_id for r in rows if r.rank != "base"] == ["flat", "late"]
+
+
+def test_an_entry_recorded_before_a_unit_existed_has_no_weighted_compute():
+    old = entry("targeted", 100, {10: 0.1, 30: 0.2}, "old")
+    for sc in old["scenarios"].values():
+        del sc["compute"]["world_model_backward_frames"]
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(compute_cost, "_measured",
+                  lambda: {"weights": {"carracing": {**WEIGHTS, "world_model_backward_frames": 2.0}}})
+        assert compute_axis.entry_compute(old) is None
+        assert compute_cost.compute_units(_compute(10, 1), "carracing") == pytest.approx(10.0)
+        assert compute_cost.compute_units(_compute(10, 1), "elsewhere") is None
+    assert np.isfinite(compute_axis.entry_compute(old))
