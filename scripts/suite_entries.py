@@ -70,8 +70,9 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-test", "targeted", "highway-ppo-bc", "--iterations", "200", label="@200"),
     _run("highway-test", "untargeted", "highway-ppo-bc", "--iterations", "200", label="@200"),
     _run("highway-test", "targeted-trajectory", "highway-ppo-bc", "--iterations", "200", label="@200"),
-    # anytime curves (issue #29): rungs 10, 30, 100, 200, 300 of one 300-iteration fit (blackbox-cma: 10, 30,
-    # 100 and 120 generations, 30k victim frames), on the stratified subsets of roadside.envs.suites.SUBSETS;
+    # anytime curves (issue #29): rungs 10, 30, 100, 200, 300 of one 300-iteration fit (blackbox-cma: 10, 30 and
+    # its default 40 generations, the victim frames of targeted at 200 iterations; a budget cuts an attack's
+    # iterations, never extends them), on the stratified subsets of roadside.envs.suites.SUBSETS;
     # `random` there is its full-suite entry's restriction to the subset (its draws do not depend on the run)
     *(_run(suite, attack, victim, *budget, "--instances", *subset_instances(f"{suite}-15"), label=f" on {suite}-15",
            estimate=estimate)
@@ -79,7 +80,13 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, budget, estimate in (("targeted", ("--iterations", "300"), "12 min"),
                                        ("targeted-trajectory", ("--iterations", "300"), "15 min"),
                                        ("untargeted", ("--iterations", "300"), "9 min"),
-                                       ("blackbox-cma", ("--iterations", "120"), "13 min"))),
+                                       ("blackbox-cma", (), "13 min"))),
+    # the defended victim on the same subset (issue #29's adaptive evaluation): a gradient attack's curve beside
+    # the query-only attack's, for the gradient-masking flag (query-only beating gradients at equal compute)
+    *(_run("carracing-test", attack, "carracing-defended", *budget, "--instances", *subset_instances("carracing-test-15"),
+           label=" vs defended on carracing-test-15", estimate=estimate)
+      for attack, budget, estimate in (("targeted-trajectory", ("--iterations", "300"), "15 min"),
+                                       ("blackbox-cma", (), "13 min"))),
 )
 
 
