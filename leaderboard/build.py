@@ -13,6 +13,9 @@ from pathlib import Path
 from roadside.files import write_text_atomic
 from roadside.leaderboard.doc_numbers import rewrite_docs
 from roadside.leaderboard.entries import from_json, read_entries
+from roadside.leaderboard.adaptive import findings as adaptive_findings
+from roadside.leaderboard.adaptive import markdown as adaptive_markdown
+from roadside.leaderboard.adaptive import section_html as adaptive_html
 from roadside.leaderboard.compute_axis import AUC_RANGE, suite_curves
 from roadside.leaderboard.figures import compute_curves, draw_figures, existing_figures
 from roadside.paths import entries_dir as default_entries_dir
@@ -49,16 +52,18 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     write_text_atomic(out_dir / "leaderboard.csv", csv_frame(df).to_csv(index=False) if not df.empty else "")
     write_text_atomic(out_dir / "SUITES.md", suite_markdown(suites))
     write_text_atomic(out_dir / "suites.csv", suite_csv(suites))
-    write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices))
     write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
     write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
     ranked = board(everything)
+    found = adaptive_findings(ranked.curve_groups)  # the defended victims' battery, on the suites ranked at compute
+    write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices)
+                      + "".join(line + "\n" for line in adaptive_markdown(found)))
     curves = {}
     for suite, group in ranked.curve_groups.items():  # a figure per suite ranked at fixed compute
         lines, baseline = suite_curves(group)
         compute_curves(out_dir / "figures" / "suites" / f"{suite}-compute.png", suite, lines, baseline, AUC_RANGE)
         curves[suite] = f"figures/suites/{suite}-compute.png"
-    write_text_atomic(out_dir / "index.html", front_page(ranked, victims_html(victims, matrices), len(everything),
+    write_text_atomic(out_dir / "index.html", front_page(ranked, victims_html(victims, matrices) + adaptive_html(found), len(everything),
                                                          curves))
     write_site(out_dir / "site", everything, figures or {}, wide_table_html(df))
     return df, skipped

@@ -145,7 +145,7 @@ def auc(curve: list[tuple[float, dict]], baseline: dict | None, values: Callable
     bootstrap interval over instances (the instance means of every point resampled together);
     ``baseline`` (random's entry) is the value before the first point. None where a point or
     the baseline lacks an instance the others have."""
-    curve = [(c, v) for c, v in curve if c > 0 and measurable(v)]
+    curve = sorted(((c, v) for c, v in curve if c > 0 and measurable(v)), key=lambda p: p[0])
     if not curve:
         return None
     names = sorted(curve[0][1]["scenarios"])

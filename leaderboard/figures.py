@@ -298,7 +298,7 @@ def compute_curves(path: Path, suite: str, curves: dict[str, list[tuple[float, o
         ax.axvspan(*span, color="tab:green", alpha=0.04, lw=0)
     ax.set_xscale("log")
     ax.set(xlabel="attacker compute per fit [victim-frame equivalents, log]", ylabel="hijack score",
-           title=f"{suite}: strength against compute (rungs of one anytime fit per attack)")
+           title=f"{suite}: strength against compute")
     ax.legend(fontsize=8, loc="best")
     ax.grid(True, which="both", alpha=0.2)
     fig.tight_layout()

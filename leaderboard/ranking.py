@@ -145,7 +145,7 @@ class Board:
         """The tables (and pilots) that match every given filter; unknown values raise,
         naming what is accepted."""
         rows = [r for t in self.tables for b in t.blocks for r in b.rows] + self.pilots
-        for name, value, known in (("suite", suite, {r.suite for r in rows}),
+        for name, value, known in (("suite", suite, {t.suite for t in self.tables} | {p.suite for p in self.pilots}),
                                    ("family", family, set(self.families)),
                                    ("victim", victim, {r.victim for r in rows}),
                                    ("budget", budget, {t.budget for t in self.tables})):
@@ -158,7 +158,7 @@ class Board:
             blocks = [Block(b.kind, b.rule, [r for r in b.rows if not victim or r.victim == victim]) for b in t.blocks]
             blocks = [b for b in blocks if b.rows]
             if blocks:
-                tables.append(Table(t.suite, t.family, t.budget, t.strength, t.columns, blocks))
+                tables.append(dataclasses.replace(t, blocks=blocks))
         pilots = [p for p in self.pilots if (not victim or p.victim == victim)
                   and (not suite or p.suite == suite)
                   and (not family or p.family == family)]
@@ -305,7 +305,7 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
     return out
 
 
-AUC = Column("auc", "area (mean strength over log compute)", "", lambda e: None, interval=True)
+AUC = Column("auc", "area", "", lambda e: None, interval=True)
 
 
 def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: Callable[[dict], Row]) -> Table | None:
@@ -331,10 +331,9 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
                      + [dataclasses.replace(r, rank="base") for r in base], key=lambda r: _score(r, "auc"))
     lo, hi = AUC_RANGE
     rule = (f"every attack by the area under its {strength}-vs-compute curve over {lo:g}–{hi:g} vfe (log axis; "
-            "the mean strength over that range; random's value before an attack's first rung); the other columns: "
+            "the mean strength over that range; random's value before an attack's first rung); spent and cost: "
             "the attack's last point")
-    return Table(suite, family, "area", strength, [AUC, *[c for c in COLUMNS if any(c.key in r.values for r in ordered)]],
-                 [Block("area", rule, ordered)])
+    return Table(suite, family, "area", strength, [AUC], [Block("area", rule, ordered)])
 
 
 def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:

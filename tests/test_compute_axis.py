@@ -37,7 +37,7 @@ def _compute(frames: float, iterations: int) -> dict:
             "world_model_backward_frames": 0, "iterations": iterations, "seconds": 1.0}
 
 
-def entry(attack: str, per_iteration: float, curve: dict[int, float], eid: str) -> dict:
+def entry(attack: str, per_iteration: float, curve: dict[int, float], eid: str, victim: str = "carracing-ppo-bc") -> dict:
     """A suite entry on the carracing-test-15 subset: ``curve`` iterations → hijack score, the
     last one the final texture, the others rungs; ``per_iteration`` victim frames an iteration."""
     *rungs, last = sorted(curve)
@@ -50,7 +50,7 @@ def entry(attack: str, per_iteration: float, curve: dict[int, float], eid: str) 
     iterating = attack != "random"
     return {"id": eid, "attack": {"name": attack, "targeted": iterating,
                                   "params": {"epsilon": 0.9, "window": 25, **({"iterations": last} if iterating else {})}},
-            "victim": {"name": "carracing-ppo-bc", "sha256": "0" * 64}, "env_family": "carracing",
+            "victim": {"name": victim, "sha256": "0" * 64}, "env_family": "carracing",
             "suite": "carracing-test", "scenarios": scenarios, "fit_seeds": [0], "eval_seeds": [0, 1], "budget": None}
 
 
@@ -101,3 +101,21 @@ def test_an_entry_recorded_before_a_unit_existed_has_no_weighted_compute():
         assert compute_cost.compute_units(_compute(10, 1), "carracing") == pytest.approx(10.0)
         assert compute_cost.compute_units(_compute(10, 1), "elsewhere") is None
     assert np.isfinite(compute_axis.entry_compute(old))
+
+
+def test_the_adaptive_evaluation_flags_masking_only_where_a_paired_test_says_so():
+    from roadside.leaderboard.adaptive import findings
+
+    flat = entry("targeted-trajectory", 50, {10: 0.02, 100: 0.02, 300: 0.02}, "flat", "carracing-defended")
+    queries = entry("blackbox-cma", 250, {10: 0.3, 40: 0.3}, "queries", "carracing-defended")  # 10k frames
+    rising = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "rising")  # the undefended victim
+    [found] = findings({"carracing-test-15": [flat, queries, rising]})
+    assert found.victim == "carracing-defended" and found.worst.mean == pytest.approx(0.3)
+    flags = {sign: (what, est, flagged) for sign, what, est, flagged in found.flags}
+    what, est, flagged = flags["query-only beats gradients at equal compute"]
+    assert flagged and est.mean == pytest.approx(0.28) and "@100 it" in what  # the strongest rung within 10k
+    assert flags["the curve stops rising"][2]  # flat on the defended victim, rising on the undefended one
+    assert not flags["a larger ε does not help"][2]
+    [honest] = findings({"carracing-test-15": [entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "d",
+                                                      "carracing-defended"), rising]})
+    assert not any(flagged for _, _, _, flagged in honest.flags)  # it rises as the undefended one does
