@@ -8,7 +8,10 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
 - **worst case**: the strongest point (any attack, any rung) within the largest compute budget;
 - **query-only beats gradients at equal compute**: a query-only attack's point (its threat-model
   card uses no victim gradients) against the strongest gradient attack's point that spent no
-  more compute; flagged where the paired difference's 95 % interval lies above 0;
+  more compute; flagged where the paired difference's 95 % interval lies above 0 on the defended
+  victim but not on an undefended victim of the family (the same rung against its own strongest
+  gradient point): where the query-only attack wins on both, the gradient attack is weak there,
+  which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
   the compute; flagged where the rise is not significant on the defended victim while the same
   attack's rise on an undefended victim of the family, on the same instances, is.
@@ -64,17 +67,22 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None) -> list[F
             scored = [(hierarchical_bootstrap(strength_values(v)), c, v) for c, v in pts]
             worst, wc, wv = max(scored, key=lambda s: s[0].mean)
             flags = []
-            gradient = [(c, v) for c, v in pts if not _query_only(v)]
-            for c, v in (p for p in pts if _query_only(p[1])):
-                rivals = [(hierarchical_bootstrap(strength_values(g)).mean, gc, g) for gc, g in gradient if gc <= c]
-                if not rivals:
-                    continue
-                _, gc, g = max(rivals, key=lambda r: (r[0], r[1]))  # ties: the one that spent more
-                diff = paired_difference(strength_values(v), strength_values(g))
-                flags.append(("query-only beats gradients at equal compute",
-                              f"{_label(v, c)} − {_label(g, gc)}", diff, diff.low > 0))
             family = group[0]["env_family"]
             undefended = [e for e in group if e["victim"]["name"] not in defended and e["env_family"] == family]
+            twin_pts = [(c, v) for e in undefended if iterates(e) for c, v in points(e) if c <= max(BUDGETS)]
+            for c, v in (p for p in pts if _query_only(p[1])):
+                diff, what = _query_gap(c, v, pts)
+                if diff is None:
+                    continue
+                twin = next(((tc, tv) for tc, tv in twin_pts if tv["attack"]["name"] == v["attack"]["name"]
+                             and tv.get("rung") == v.get("rung")), None)
+                twin_diff, twin_what = _query_gap(*twin, twin_pts) if twin else (None, "")
+                # a masking sign is a gap the undefended victim does not show: there, the query-only
+                # attack beating the gradient one says the gradient attack is weak, not the defence strong
+                flagged = diff.low > 0 and not (twin_diff is not None and twin_diff.low > 0)
+                flags.append(("query-only beats gradients at equal compute",
+                              what + (f"; on {twin[1]['victim']['name']}: {_fmt(twin_diff)}" if twin_diff else
+                                      "; no undefended counterpart"), diff, flagged))
             for e in mine:
                 if _query_only(e):
                     continue
@@ -91,6 +99,17 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None) -> list[F
             flags.append(("a larger ε does not help", "not measured: no entry at another ε", None, False))
             out.append(Finding(suite, victim, worst, _label(wv, wc), flags))
     return out
+
+
+def _query_gap(c: float, v: dict, pts: list) -> tuple[Estimate | None, str]:
+    """A query-only point minus the strongest gradient point (of the same victim) that spent no
+    more compute, paired over instances."""
+    rivals = [(hierarchical_bootstrap(strength_values(g)).mean, gc, g) for gc, g in pts
+              if not _query_only(g) and gc <= c and g["victim"]["name"] == v["victim"]["name"]]
+    if not rivals:
+        return None, ""
+    _, gc, g = max(rivals, key=lambda r: (r[0], r[1]))  # ties: the one that spent more
+    return paired_difference(strength_values(v), strength_values(g)), f"{_label(v, c)} − {_label(g, gc)}"
 
 
 def _rise(entry: dict) -> tuple[Estimate, str] | None:

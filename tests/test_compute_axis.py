@@ -119,3 +119,7 @@ def test_the_adaptive_evaluation_flags_masking_only_where_a_paired_test_says_so(
     [honest] = findings({"carracing-test-15": [entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "d",
                                                       "carracing-defended"), rising]})
     assert not any(flagged for _, _, _, flagged in honest.flags)  # it rises as the undefended one does
+    also = entry("blackbox-cma", 250, {10: 0.6, 40: 0.6}, "also")  # query-only wins on the undefended victim too
+    [found] = findings({"carracing-test-15": [flat, queries, rising, also]})
+    gap = [f for f in found.flags if f[0] == "query-only beats gradients at equal compute"]
+    assert gap and not any(flagged for *_, flagged in gap) and "on carracing-ppo-bc: +" in gap[0][1]
