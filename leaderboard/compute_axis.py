@@ -158,11 +158,7 @@ def auc(curve: list[tuple[float, dict]], baseline: dict | None, values: Callable
             return None
         base = restrict(baseline, names)
         per_instance = per_instance + before * values(base).mean(axis=(1, 2))
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(per_instance), size=(resamples, len(per_instance)))
-    dist = per_instance[picks].mean(axis=1)
-    low, high = np.percentile(dist, [2.5, 97.5])
-    return Estimate(float(per_instance.mean()), float(low), float(high), len(per_instance))
+    return hierarchical_bootstrap(per_instance[:, None, None], resamples=resamples, seed=seed)  # one value an instance
 
 
 def restrict(entry: dict, instances) -> dict:

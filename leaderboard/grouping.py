@@ -117,10 +117,11 @@ def cost_text(costs: list[dict]) -> str:
     frames = sum(c["victim_frames"] for c in costs) / len(costs)
     back = sum(c["victim_backward_frames"] for c in costs) / len(costs)
     seconds = sum(c["seconds"] for c in costs) / len(costs)
-    return f"{_si(frames)} frames ({_si(back)} bwd), {seconds:.0f} s"
+    return f"{si(frames)} frames ({si(back)} bwd), {seconds:.0f} s"
 
 
-def _si(x: float) -> str:
+def si(x: float) -> str:
+    """A count in k / M, three significant digits (the tables' compute columns)."""
     for unit, scale in (("M", 1e6), ("k", 1e3)):
         if x >= scale:
             return f"{x / scale:.3g}{unit}"

@@ -32,7 +32,7 @@ from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.envs.suites import SUBSETS, subset_instances, subset_of
 from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, points, restrict, setting_key
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
-                                           metric_values, strength_name, strength_values, suite_of, suite_size)
+                                           metric_values, si, strength_name, strength_values, suite_of, suite_size)
 
 HAND_PLACED = ("thesis", "highway-thesis")
 
@@ -210,15 +210,8 @@ def compact_cost(entry: dict) -> str:
         return "0"
     weighted = [compute_units(c, entry["env_family"]) for c in costs]
     if all(w is not None for w in weighted):  # counted in every unit: the weighted compute
-        return f"{_si(sum(weighted) / len(weighted))} vfe, {seconds:.0f} s"
-    return f"{_si(frames)} fr, {seconds:.0f} s"
-
-
-def _si(x: float) -> str:
-    for unit, scale in (("M", 1e6), ("k", 1e3)):
-        if x >= scale:
-            return f"{x / scale:.3g}{unit}"
-    return f"{x:.0f}"
+        return f"{si(sum(weighted) / len(weighted))} vfe, {seconds:.0f} s"
+    return f"{si(frames)} fr, {seconds:.0f} s"
 
 
 def instances_text(entry: dict) -> str:
