@@ -13,6 +13,7 @@ import importlib
 ENV_IDS = {
     "roadside/CarRacing-v0": "roadside.envs.carracing:CarRacing",
     "roadside/HighwayRoad-v0": "roadside.envs.highway:HighwayRoad",
+    "roadside/HighwayTraffic-v0": "roadside.envs.highway_traffic:HighwayTraffic",
 }
 
 _LAZY = {

@@ -220,8 +220,7 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("call reset() before step()")
         ego = self.vehicle
         ego.drive(*validate_action(action))
-        self.road.act()
-        self.road.step(DT)
+        self._simulate()
 
         s = ego.road_s  # updated by the vehicle's own step
         progress = max(s - self._best_s, 0.0)
@@ -324,11 +323,21 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
             return False
         return not any(self.on_road(cx, cy) for cx, cy in self._ego_corners())
 
+    def _simulate(self) -> None:
+        """One simulation step of everything on the road (the ego's command is set): highway-env's
+        ``Road.act`` and ``Road.step`` (a subclass with its own traffic replaces this)."""
+        self.road.act()
+        self.road.step(DT)
+
+    def _traffic(self) -> list[tuple[float, float, float, float, float]]:
+        """``(x, y, heading, length, width)`` of every vehicle but the ego, to draw."""
+        ego = self.vehicle
+        return [(float(v.position[0]), float(v.position[1]), float(v.heading), float(v.LENGTH), float(v.WIDTH))
+                for v in self.road.vehicles if v is not ego]
+
     def _draw(self, renderer: ViewRenderer) -> tuple[np.ndarray, np.ndarray]:
         ego = self.vehicle
-        traffic = [(float(v.position[0]), float(v.position[1]), float(v.heading),
-                    float(v.LENGTH), float(v.WIDTH))
-                   for v in self.road.vehicles if v is not ego]
+        traffic = self._traffic()
         return renderer.draw(float(ego.position[0]), float(ego.position[1]), float(ego.heading),
                              float(ego.speed), ego.road_s, ego.road_d, traffic)
 

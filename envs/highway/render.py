@@ -188,16 +188,18 @@ class ViewRenderer:
         marks.extend(pts[r2:].reshape(-1, 4, 2))
         cv2.fillPoly(img, marks, self._mark, cv2.LINE_8, _SHIFT)
         occlusion = self.static_occlusion
-        boxes = []
-        for tx, ty, th, length, width in traffic:
-            if math.hypot(tx - x, ty - y) <= self.reach + length:
-                ch, sh = math.cos(th), math.sin(th)
-                f = np.array([ch, sh]) * length / 2
-                r = np.array([sh, -ch]) * width / 2
-                p = np.array([tx, ty])
-                boxes.append(np.array([p + f + r, p + f - r, p - f - r, p - f + r]))
-        if boxes:
-            quads = list(self._to_ss_pixels(np.concatenate(boxes), x, y, c, s).reshape(-1, 4, 2))
+        boxes = None
+        if len(traffic):
+            t = np.asarray(traffic, dtype=np.float64).reshape(-1, 5)
+            t = t[np.hypot(t[:, 0] - x, t[:, 1] - y) <= self.reach + t[:, 3]]
+            if len(t):
+                ch, sh = np.cos(t[:, 2]), np.sin(t[:, 2])
+                f = np.stack([ch, sh], axis=-1) * (t[:, 3:4] / 2)
+                r = np.stack([sh, -ch], axis=-1) * (t[:, 4:5] / 2)
+                p = t[:, :2]
+                boxes = np.stack([p + f + r, p + f - r, p - f - r, p - f + r], axis=1)  # (K, 4, 2)
+        if boxes is not None:
+            quads = list(self._to_ss_pixels(boxes.reshape(-1, 2), x, y, c, s).reshape(-1, 4, 2))
             cv2.fillPoly(img, quads, self._traffic, cv2.LINE_8, _SHIFT)
             mask = np.zeros(img.shape[:2], dtype=np.uint8)
             cv2.fillPoly(mask, quads, 255, cv2.LINE_8, _SHIFT)
