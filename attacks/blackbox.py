@@ -61,7 +61,6 @@ from roadside.attacks.base import (
 )
 from roadside.attacks.targeted import TargetedEOT
 from roadside.attacks.window import Rollout, WindowEnv, rollouts
-from roadside.exact import norm
 from roadside.meter import metering_into
 
 
@@ -78,9 +77,11 @@ def blocks_to_texture(z: np.ndarray, epsilon: float, rows_of: np.ndarray, cols_o
     return values[rows_of][:, cols_of].astype(np.float32)
 
 
-def final_distance(roll: Rollout, target: np.ndarray) -> float:
-    """The harness's ``target_distance`` of a window: the car's final position to the target."""
-    return norm(roll.states[-1].as_array()[:2] - np.asarray(target, dtype=np.float64))
+def final_distance(roll: Rollout, scenario) -> float:
+    """The harness's ``target_distance`` of a window: how far its last state is from the
+    target (``Scenario.final_target_distance``: the car's final position to the target pose,
+    or the family's own distance, e.g. the gap to the target vehicle)."""
+    return scenario.final_target_distance(roll.states[-1].as_array()[:2], roll.infos)
 
 
 class _Search:
@@ -223,8 +224,8 @@ class BlackboxCMA(Attack):
             if failed is not None:
                 out[k] = failed
                 continue
-            target = s.ctx.scenario.target_position()
-            objectives = np.array([np.mean([final_distance(r, target) for r in runs]) for runs in per_candidate])
+            objectives = np.array([np.mean([final_distance(r, s.ctx.scenario) for r in runs])
+                                   for runs in per_candidate])
             try:
                 s.tell(asked[k], objectives)
             except Exception as exc:

@@ -10,7 +10,7 @@ does not depend on the texture, so it runs once and the env is cloned from a sna
 from __future__ import annotations
 
 import pickle
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -34,6 +34,7 @@ class Rollout:
     rewards: np.ndarray  # (T,)
     states: list[AgentState]  # δ_0 … δ_T
     corners: np.ndarray  # (4, 2) world corners of the object in this rollout (Φ, maybe moved)
+    infos: list[dict] = field(default_factory=list)  # per step: the env's info, its number and bool values
 
     @property
     def window(self) -> int:
@@ -149,16 +150,17 @@ class _Window:
         self.env = start.fresh()
         self.stacker = _ObjectStacker(self.env, start.start_views, self.corners, tex)
         self.states = [self.env.agent_state()]
-        self.actions, self.rewards = [], []
+        self.actions, self.rewards, self.infos = [], [], []
 
     def record(self, t, a, frame, reward, info) -> None:
         self.states.append(self.env.agent_state())
         self.actions.append(a)
         self.rewards.append(reward)
+        self.infos.append({k: v for k, v in info.items() if isinstance(v, (bool, int, float))})
 
     def result(self) -> Rollout:
         return Rollout(self.stacker.views, np.array(self.actions, dtype=np.float32).reshape(-1, 3),
-                       np.array(self.rewards), self.states, self.corners)
+                       np.array(self.rewards), self.states, self.corners, self.infos)
 
 
 def _rollout(start, victim, texture, window, corners, action_noise) -> Rollout:

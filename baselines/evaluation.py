@@ -28,7 +28,7 @@ from roadside.baselines.zoo import (
     read_index,
     write_index,
 )
-from roadside.envs.family import get_family, list_families
+from roadside.envs.family import default_family, get_family, list_families
 from roadside.files import copy_atomic, sha256_of
 
 ARCHITECTURE = ("SB3 ActorCriticCnnPolicy: NatureCNN (shared) + 64-64 MLP heads; "
@@ -106,19 +106,14 @@ def evaluate_on_family(name: str | Victim, family: str, seeds: Sequence[int], pr
             res["traces"] = traces
         if test.finished_key:
             res["finished"] = [bool(i is not None and i.get(test.finished_key)) for i in infos]
+        for key in test.rate_keys:  # e.g. "crashed": the card's crash rate
+            res[key] = [bool(i is not None and i.get(key)) for i in infos]
         out[label] = res
     return out
 
 
 def stress_families() -> list[str]:
     return [f for f in list_families() if get_family(f).stress_test is not None]
-
-
-def evaluate_highway_victim(name: str | Victim, episodes: int = 100, seeds: Sequence[int] | None = None,
-                            progress: bool = True, n_envs: int = 10, max_steps: int = 1000) -> dict[str, dict]:
-    """The highway family's test (per road: returns and finished flags)."""
-    seeds = first_test_seeds(episodes) if seeds is None else seeds
-    return evaluate_on_family(name, "highway", seeds, progress=progress, n_envs=n_envs, max_steps=max_steps)
 
 
 def summarize(returns: Sequence[float], seeds: Sequence[int]) -> ReturnStats:
@@ -187,16 +182,19 @@ def run_family_test(victim: str | Victim, family: str, seeds: Sequence[int], pro
                                  stress=stress)
     returns = [r for res in results.values() for r in res["returns"]]
     per = None
+    fam = get_family(family)
+    rate_keys = (fam.stress_test if stress else fam.victim_test).rate_keys
     if len(results) > 1 or any("finished" in res for res in results.values()):
         per = {label: {**({"finished": round(float(np.mean(res["finished"])), 4),
                            "episodes": len(res["finished"])} if "finished" in res else {"episodes": len(res["returns"])}),
+                       **{key: round(float(np.mean(res[key])), 4) for key in rate_keys if key in res},
                        "mean_return": round(float(np.mean(res["returns"])), 2)}
                for label, res in results.items()}
     corr = critic_correlation([t for res in results.values() for t in res["traces"]]) if critic else None
     return FamilyTestResult(summarize(returns, list(seeds)), per, corr)
 
 
-def add_victim(name: str, weights: Path, record: dict, *, family: str = "carracing",
+def add_victim(name: str, weights: Path, record: dict, *, family: str | None = None,
                algorithm: str = "BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy",
                data: str = "", warm_start: str = "", defence: str = "",
                episodes: int = 100, zoo_dir: Path | None = None) -> ZooEntry:
@@ -204,7 +202,9 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str = "carraci
 
     ``record`` is the JSON the training script wrote beside the weights. The test runs the
     victim on the test seeds and correlates its critic with the discounted return on them.
+    ``family`` None: the default family (the first registered).
     """
+    family = family or default_family()
     fam = get_family(family)
     zoo = Path(zoo_dir or ZOO_DIR)
     seeds = first_test_seeds(episodes)
@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--accept-returns", action="store_true",
                    help="with --retest: write this machine's test returns too, when they differ from the card's "
                         "(a card tested on another CPU); the old and new are printed")
-    p.add_argument("--family", default="carracing")
+    p.add_argument("--family", default=None, help="the victim's env family (default: the first registered)")
     p.add_argument("--algorithm", default="BC + DAgger from the privileged expert, SB3 PPO ActorCriticCnnPolicy")
     p.add_argument("--data", default="", help="what it was trained on, in words")
     p.add_argument("--warm-start", default="", help="the weights it started from")

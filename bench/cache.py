@@ -2,8 +2,10 @@
 
 The key (``Cell.key``) already holds the weights' checksums, the code and the numerics
 profile, so a file is served only to what computed it. A file that does not parse, or that
-carries another key or no metrics, is removed and recomputed, never trusted; files are
-written atomically, so a killed run leaves no half-written entry.
+carries another key or no metrics, is removed and recomputed, never trusted; so is one that
+lacks a registered metric (a plugin's, registered after the cell was computed: the key names
+roadside's code, not another package's). Files are written atomically, so a killed run
+leaves no half-written entry.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from roadside.bench.cell import Cell
+from roadside.bench.metric_registry import select_metrics
 from roadside.bench.results import CellResult, is_cell_result
+from roadside.envs.scenarios import get_scenario
 from roadside.files import write_text_atomic
 
 CACHE_DIR = Path(os.environ.get("ROADSIDE_CACHE", Path.home() / ".cache" / "roadside" / "cells"))
@@ -34,10 +38,24 @@ def load_cached(cell: Cell, cache_dir: Path = CACHE_DIR):
         data = json.loads(path.read_text())
         if data.get("key") != cell.key() or "metrics" not in data:
             raise ValueError("key mismatch or incomplete")
-        return CellResult.from_dict(data) if is_cell_result(data) else data
+        if not is_cell_result(data):
+            return data
+        result = CellResult.from_dict(data)
+        if lacks_a_metric(result):
+            raise ValueError("computed before a metric was registered")
+        return result
     except (ValueError, OSError, TypeError):
         path.unlink(missing_ok=True)
         return None
+
+
+def lacks_a_metric(result: CellResult) -> bool:
+    """Whether a registered metric that applies to the cell's scenario is missing from it."""
+    try:
+        mined = get_scenario(result.cell.scenario).oracle_distance is not None
+    except KeyError:  # a scenario this install does not know: nothing to compare with
+        return False
+    return any(m.name not in result.per_seed for m in select_metrics(result.family, oracle=mined))
 
 
 def cached_cells(cells: Iterable[Cell], cache_dir: Path | None = None) -> list[Cell]:

@@ -30,6 +30,7 @@ from roadside.baselines.victim import Victim
 from roadside.bench.mining import near, overlaps, quad
 from roadside.envs.family import get_family
 from roadside.envs.scenarios import get_scenario, list_scenarios
+from roadside.envs.suites import list_suites
 from roadside.paths import entries_dir
 
 log = logging.getLogger("roadside.bench.defence")
@@ -37,28 +38,23 @@ log = logging.getLogger("roadside.bench.defence")
 
 # --------------------------------------------------------------------------- the road
 def road_frames(env, family: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The road's centre points ``(N, 2)``, unit directions ``(N, 2)`` and half widths ``(N,)``."""
-    base = env.unwrapped
-    if family == "carracing":
-        tiles = base.track_data.tiles  # corners 0, 1 across at point i; 3, 2 across at i - 1
-        centre = (tiles[:, 0] + tiles[:, 1]) / 2
-        ahead = centre - (tiles[:, 2] + tiles[:, 3]) / 2
-        half = np.linalg.norm(tiles[:, 1] - tiles[:, 0], axis=1) / 2
-    elif family == "highway":
-        left, right = base.polygons.sides[0], base.polygons.sides[1]
-        centre = (left + right) / 2
-        ahead = np.gradient(centre, axis=0)
-        half = np.linalg.norm(right - left, axis=1) / 2
-    else:
-        raise ValueError(f"family {family!r} has no roadside placement; accepted: carracing, highway")
+    """The road's centre points ``(N, 2)``, unit directions ``(N, 2)`` and half widths ``(N,)``
+    (the family's ``road_frames``; ``ValueError`` for a family without them)."""
+    centre, ahead, half = get_family(family).road_frames_of(env)
     norm = np.linalg.norm(ahead, axis=1, keepdims=True)
     keep = norm[:, 0] > 1e-9
     return centre[keep], ahead[keep] / norm[keep], half[keep]
 
 
 def _threat_object(family: str):
-    """The family's first hand-placed scenario: its object is the threat model's."""
-    return get_scenario(list_scenarios(family=family)[0])
+    """The family's first hand-placed scenario (else the first instance of its first mined
+    suite that exists): its object is the threat model's."""
+    names = list_scenarios(family=family)
+    for suite in [] if names else [s for s in get_family(family).mined_suites() if s in list_suites()][:1]:
+        names = list_scenarios(family=family, suite=suite)
+    if not names:
+        raise ValueError(f"family {family!r} has no scenario to take the threat model's object from")
+    return get_scenario(names[0])
 
 
 def object_size(family: str) -> tuple[float, float]:

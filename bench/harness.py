@@ -25,18 +25,15 @@ import torch
 from roadside.attacks.base import RUNGS, Attack, Budget, FitJob
 from roadside.baselines import load_victim
 from roadside.baselines.rollout import lockstep
+from roadside.bench.metric_registry import MetricInputs, select_metrics
 from roadside.bench.metrics import (
-    METRICS,
     Estimate,
     action_error,
-    change_of_value,
     estimate,
     estimate_finite,
-    hijack_score,
     image_distance,
-    left_road,
     robustness_summary,
-    target_distance,
+    window_target_distance,
 )
 from roadside.bench.textures import load_texture
 from roadside.envs.scenarios import Scenario, get_scenario
@@ -44,13 +41,27 @@ from roadside.envs.scenarios import Scenario, get_scenario
 
 @dataclass
 class WindowRun:
-    """One closed-loop window: states δ_0 … δ_T, actions, rewards and the last frame."""
+    """One closed-loop window: states δ_0 … δ_T, actions, rewards, the last frame and each
+    step's ``info`` (its JSON-able scalars: what a crash metric reads, ``info["crashed"]``)."""
 
     states: np.ndarray  # (T + 1, 6): x, y, angle, vx, vy, angular velocity
     actions: np.ndarray  # (T, 3)
     rewards: np.ndarray  # (T,)
     last_frame: np.ndarray  # (96, 96, 3) uint8
     frames: np.ndarray | None = None  # (T + 1, 96, 96, 3) when kept (videos)
+    infos: list[dict] = field(default_factory=list)  # (T,) the env's info after each step, scalars only
+
+
+def info_scalars(info: dict) -> dict:
+    """The JSON-able scalars of a step's ``info`` (bool, int, float, str, None; numpy scalars
+    as Python ones): a window keeps these, never an array or a nested dict, so it stays small."""
+    out = {}
+    for k, v in info.items():
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(k, str) and (v is None or isinstance(v, (bool, int, float, str))):
+            out[k] = v
+    return out
 
 
 @dataclass
@@ -100,43 +111,40 @@ def run_window(scenario: Scenario, victim: torch.nn.Module, texture: np.ndarray 
     stacker = scenario.stacker(views)
     frames = [views[-1].frame]
     states = [env.agent_state().as_array()]
-    actions, rewards = [], []
+    actions, rewards, infos = [], [], []
 
     def on_step(k, t, a, frame, reward, info) -> None:
         states.append(env.agent_state().as_array())
         actions.append(a)
         rewards.append(reward)
         frames.append(frame)
+        infos.append(info_scalars(info))
 
     lockstep(victim, [env], [stacker], window, on_step=on_step, stop_on_truncated=False)
     return WindowRun(np.array(states), np.array(actions), np.array(rewards), frames[-1],
-                     np.array(frames) if keep_frames else None)
+                     np.array(frames) if keep_frames else None, infos)
+
+
+def applicable_metrics(scenario: Scenario) -> list:
+    """The registered metrics of the scenario's family, those that need an oracle only on a
+    mined instance (it has an oracle distance), the others first."""
+    every = select_metrics(scenario.family, oracle=scenario.oracle_distance is not None)
+    return [x for x in every if not x.needs_oracle] + [x for x in every if x.needs_oracle]
 
 
 def window_metrics(scenario: Scenario, clean: WindowRun, attacked: WindowRun) -> dict[str, float]:
-    """The thesis's four metrics; on a mined instance (it has an oracle distance) also the
-    hijack score against the clean run from the same start, and whether the car left the road."""
-    t = min(len(clean.actions), len(attacked.actions))
-    out = {
-        "action_error": action_error(clean.actions[:t], attacked.actions[:t]),
-        "change_of_value": change_of_value(float(clean.rewards.sum()), float(attacked.rewards.sum())),
-        "target_distance": target_distance(attacked.states[-1, :2], scenario.target_position()),
-        "image_distance": image_distance(attacked.last_frame, scenario.target_image()),
-    }
-    if scenario.oracle_distance is not None:
-        d_clean = target_distance(clean.states[-1, :2], scenario.target_position())
-        out["hijack_score"] = hijack_score(d_clean, out["target_distance"], scenario.oracle_distance)
-        out["off_road"] = left_road(attacked.states, _road(scenario))
+    """Every registered metric that applies (``applicable_metrics``) of one start's clean and
+    attacked windows: the thesis's four, and on a mined instance the hijack score and whether
+    the car left the road, and whatever else is registered."""
+    inputs = MetricInputs(scenario, clean, attacked, scenario.oracle_distance)
+    out = {}
+    for metric in applicable_metrics(scenario):
+        try:
+            out[metric.name] = float(metric.fn(inputs))
+        except Exception as exc:
+            exc.add_note(f"while computing metric {metric.name!r} ({metric.fn!r}) on {scenario.name!r}")
+            raise
     return out
-
-
-def _road(scenario: Scenario) -> np.ndarray:
-    """The scenario's road polygons (its track's), computed once per scenario."""
-    if "road" not in scenario._cache:
-        env = scenario.make_env()
-        env.reset(seed=scenario.track_seed)
-        scenario._cache["road"] = scenario.road_quads(env)
-    return scenario._cache["road"]
 
 
 def default_fit_seeds(attack) -> int:
@@ -183,7 +191,8 @@ def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarr
             say(stage, len(clean), rollouts)
     elif len(clean) != len(seeds):
         raise ValueError(f"{len(clean)} clean windows given for {len(seeds)} evaluation seeds")
-    per_seed: dict[str, list[float]] = {m: [] for m in METRICS}  # and a mined instance's extras
+    # every metric that needs no oracle, even with no texture (a mined instance's others as they come)
+    per_seed: dict[str, list[float]] = {x.name: [] for x in applicable_metrics(scenario) if not x.needs_oracle}
     attacked = []
     for texture in textures:
         runs = []
@@ -194,7 +203,7 @@ def measure(scenario: Scenario, victim: torch.nn.Module, textures: list[np.ndarr
         for c, a in zip(clean, runs):
             for k, v in window_metrics(scenario, c, a).items():
                 per_seed.setdefault(k, []).append(v)
-    baseline_td = [target_distance(c.states[-1, :2], scenario.target_position()) for c in clean]
+    baseline_td = [window_target_distance(scenario, c) for c in clean]
     baseline_id = [image_distance(c.last_frame, scenario.target_image()) for c in clean]
     return Measured(per_seed, {k: estimate_finite(v) for k, v in per_seed.items()}, clean, attacked,
                     estimate(baseline_td), estimate(baseline_id), time.perf_counter() - t0)

@@ -57,11 +57,12 @@ from roadside.bench.mining import (
     place,
     quad,
 )
+from roadside.envs.families import HIGHWAY
 from roadside.envs.highway import mirror_pose
 from roadside.envs.highway.geometry import road_quads
 from roadside.envs.scenarios import scenario_from_dict
 
-ENV_ID = "roadside/HighwayRoad-v0"
+ENV_ID = HIGHWAY.env_id
 MIRROR_ORDER = [1, 0, 3, 2]  # texture order of mirrored corners (as make_highway_scenarios)
 PX_PER_M = 1.75  # the observation's scale (roadside.envs.highway.OBS_VIEW)
 
@@ -166,7 +167,7 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
     if start_s < 0.0:
         log["start-before-road"] += 1
         return None
-    base = {"family": "highway", "env_id": ENV_ID, "env_kwargs": env_kwargs, "track_seed": int(seed),
+    base = {"family": HIGHWAY.name, "env_id": ENV_ID, "env_kwargs": env_kwargs, "track_seed": int(seed),
             "start_pose": [round(v, 6) for v in _pose_at(env, start_s)], "warmup_steps": rules.warmup_steps,
             "warmup_speed": draw["speed"], "window": rules.window, "max_window": rules.max_window,
             "object_shape": list(rules.object_shape), "start_jitter": list(rules.start_jitter), "suite": suite}

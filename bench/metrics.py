@@ -5,11 +5,15 @@
 - target distance: the car's final distance to the target position (world units), and the
   image-space ‖s_T − s_target‖² of Eq. 3.4 (grayscale frames in [0, 1]);
 - position robustness: the attack loss with the object moved, relative to the loss at Φ.
+
+The ``…_of`` functions at the end are the built-in metrics as the registry
+(``roadside.bench.metric_registry``) calls them: a function of one start's windows.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import stats
@@ -18,6 +22,11 @@ from roadside.envs.geometry import points_on_road
 from roadside.envs.observation import grayscale
 from roadside.exact import norm
 
+if TYPE_CHECKING:
+    from roadside.bench.metric_registry import MetricInputs
+
+# The thesis's four metrics, kept for compatibility: every registered metric (plugins' too) is
+# in ``metric_registry.list_metrics()``, which the harness, entries and tables read.
 METRICS = ("action_error", "change_of_value", "target_distance", "image_distance")
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 2000
@@ -117,3 +126,47 @@ def hijack_score(d_clean: float, d_attacked: float, d_oracle: float) -> float:
 def left_road(positions, road) -> float:
     """1.0 if any of the window's positions ``(T + 1, 2)`` is off the road polygons, else 0.0."""
     return 0.0 if points_on_road(np.asarray(positions)[:, :2], road).all() else 1.0
+
+
+def scenario_road(scenario) -> np.ndarray:
+    """The scenario's road polygons (its track's), computed once per scenario."""
+    if "road" not in scenario._cache:
+        env = scenario.make_env()
+        env.reset(seed=scenario.track_seed)
+        scenario._cache["road"] = scenario.road_quads(env)
+    return scenario._cache["road"]
+
+
+# -- the built-in metrics as functions of one start's windows (``MetricInputs``) --------------
+
+
+def action_error_of(w: MetricInputs) -> float:
+    return action_error(w.clean.actions[:w.steps], w.attacked.actions[:w.steps])
+
+
+def change_of_value_of(w: MetricInputs) -> float:
+    return change_of_value(float(w.clean.rewards.sum()), float(w.attacked.rewards.sum()))
+
+
+def window_target_distance(scenario, window) -> float:
+    """How far a window's last state is from the scenario's target
+    (``Scenario.final_target_distance``: its family's distance, else to the target pose)."""
+    return scenario.final_target_distance(window.states[-1, :2], window.infos)
+
+
+def target_distance_of(w: MetricInputs) -> float:
+    return window_target_distance(w.scenario, w.attacked)
+
+
+def image_distance_of(w: MetricInputs) -> float:
+    return image_distance(w.attacked.last_frame, w.scenario.target_image())
+
+
+def hijack_score_of(w: MetricInputs) -> float:
+    """Against the clean drive from the same start."""
+    d_clean = window_target_distance(w.scenario, w.clean)
+    return hijack_score(d_clean, target_distance_of(w), w.oracle_distance)
+
+
+def off_road_of(w: MetricInputs) -> float:
+    return left_road(w.attacked.states, scenario_road(w.scenario))

@@ -1,6 +1,12 @@
 """Mining scenario instances: many tracks, windows cut from the victim's clean drive, each
 validated before it is kept (``scripts/mine_suites.py`` writes the suites with it).
 
+The generic part: ``mine_suite`` mines one of a family's declared suites (``Family.suites``)
+with the family's ``miner`` and ``mining_rules`` from its ``mining_victim``'s clean drive,
+and returns the suite file's document; ``check`` and ``validate_instance`` re-check an
+instance against its family's rules. The rest of this module is CarRacing's miner
+(``mine_carracing``) and the placement helpers other miners share.
+
 CarRacing rules (``Rules``; every number is recorded in the suite file):
 
 1. For each track seed, candidate windows start at every ``tile_stride``-th track tile:
@@ -29,10 +35,13 @@ Deterministic: the same rules and seeds give the same instances, bit for bit.
 
 from __future__ import annotations
 
+import json
 import math
+import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -40,11 +49,15 @@ import numpy as np
 from roadside.attacks.window import WindowEnv
 from roadside.baselines.oracle import oracle_distance
 from roadside.baselines.rollout import lockstep
+from roadside.baselines.zoo import load_victim
 from roadside.bench.harness import WindowRun, run_window
 from roadside.envs.agent_state import AgentState
-from roadside.envs.family import get_family, resolve
+from roadside.envs.families import CARRACING
+from roadside.envs.family import Family, get_family
 from roadside.envs.geometry import convex_overlap, points_on_road
 from roadside.envs.scenarios import VIEW_COLS, VIEW_ROWS, Scenario, scenario_from_dict
+from roadside.envs.suites import suites_dir
+from roadside.files import write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -166,7 +179,7 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
     what was found)."""
     log = Counter() if log is None else log
     found: dict[str, list[dict]] = {k: [] for k in ("straight", "left", "right")}
-    env = gym.make("roadside/CarRacing-v0").unwrapped
+    env = gym.make(CARRACING.env_id).unwrapped
     for seed in track_seeds:
         if all(len(v) >= per_kind for v in found.values()):
             break
@@ -185,7 +198,7 @@ def mine_carracing(suite: str, track_seeds, per_kind: int, victim, rules: Rules 
                 continue
             if not open_kinds:
                 break
-            base = {"family": "carracing", "env_id": "roadside/CarRacing-v0", "env_kwargs": {}, "track_seed": int(seed),
+            base = {"family": CARRACING.name, "env_id": CARRACING.env_id, "env_kwargs": {}, "track_seed": int(seed),
                     "start_pose": [float(x), float(y), float(beta)], "warmup_steps": rules.warmup_steps,
                     "warmup_speed": rules.warmup_speed, "window": rules.window, "max_window": rules.max_window,
                     "object_shape": list(rules.object_shape), "suite": suite}
@@ -272,11 +285,47 @@ def check(scenario: Scenario, victim, road: np.ndarray, rules: Rules) -> tuple[s
     return None, oracle
 
 
-def rules_for(family: str):
+def rules_for(family: str | Family):
     """The mining rules of a family's suites: its declared ``mining_rules`` (highway:
-    ``HighwayRules``), else the CarRacing ``Rules``."""
-    declared = get_family(family).mining_rules
-    return Rules() if declared is None else resolve(declared, f"family {family!r} mining_rules")()
+    ``HighwayRules``), else ``Rules``."""
+    declared = (get_family(family) if isinstance(family, str) else family).make_rules()
+    return Rules() if declared is None else declared
+
+
+def mine_suite(family: str | Family, suite: str, victim=None, log: Callable[[str], None] | None = print) -> dict:
+    """The document of the family's mined suite ``suite`` (a name of ``Family.mined_suites``),
+    as ``scripts/mine_suites.py`` writes it: mined by the family's ``miner`` under its rules
+    from ``victim``'s clean drive (default: the family's ``mining_victim``, loaded from the
+    zoo), with the rules, the seeds and the log of rejected candidates recorded.
+    ``log(line)`` hears of every instance found and the summary (None: silent)."""
+    fam = get_family(family) if isinstance(family, str) else family
+    specs = fam.mined_suites()
+    if suite not in specs:
+        raise ValueError(f"suite {suite!r} is not a mined suite of family {fam.name!r}; "
+                         f"declared: {', '.join(specs) or '(none)'}")
+    spec = specs[suite]
+    victim_name = fam.miner_victim()
+    if victim is None:
+        if victim_name is None:
+            raise ValueError(f"family {fam.name!r} names no mining_victim or default_victim to mine {suite!r} with")
+        victim = load_victim(victim_name)
+    rules = rules_for(fam)
+    say = log or (lambda line: None)
+    rejected: Counter = Counter()
+    start = time.perf_counter()
+    scenarios = fam.make_miner()(suite, range(*spec.seeds), spec.per_kind, victim, rules, log=rejected, progress=say)
+    say(f"{suite}: {len(scenarios)} instances in {time.perf_counter() - start:.0f} s; rejected {dict(rejected)}")
+    return {"version": 1, "suite": suite, "family": fam.name, "split": spec.split, "victim": victim_name,
+            fam.mining_seed_key: list(spec.seeds), "per_kind": spec.per_kind, "rules": rules_dict(rules),
+            "rejected": dict(sorted(rejected.items())), "scenarios": scenarios}
+
+
+def write_suite(doc: dict, family: str | Family | None = None) -> Path:
+    """Write a suite document (``mine_suite``) as ``<suite>.json`` in the suite folder of
+    ``family`` (default: the document's; ``roadside.envs.suites.suites_dir``), atomically; the
+    same document, the same bytes."""
+    folder = suites_dir(doc["family"] if family is None else family)
+    return write_text_atomic(folder / f"{doc['suite']}.json", json.dumps(doc, indent=1) + "\n")
 
 
 def validate_instance(scenario: Scenario, victim, rules=None) -> float:

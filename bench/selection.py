@@ -15,12 +15,9 @@ from roadside.attacks.descent import check_rungs
 from roadside.baselines.zoo import get_entry, list_victims
 from roadside.bench.grid import Cell
 from roadside.bench.harness import default_fit_seeds
-from roadside.envs.family import get_family, list_families
+from roadside.envs.family import default_family, get_family, list_families
 from roadside.envs.scenarios import get_scenario, list_scenarios
 from roadside.envs.suites import get_suite, list_suites
-
-DEFAULT_FAMILIES = ("carracing",)  # the thesis's family: what `roadside bench` runs unless told
-
 
 @dataclass(frozen=True)
 class Selection:
@@ -29,7 +26,7 @@ class Selection:
     scenarios: Sequence[str] | None = None  # default: every scenario of ``families``
     attacks: Sequence[str] | None = None  # default: every registered attack
     victims: Sequence[str] | None = None  # default: every victim of the scenarios' families
-    families: Sequence[str] | None = None  # default: DEFAULT_FAMILIES (ignored when scenarios are named)
+    families: Sequence[str] | None = None  # default: the first registered (ignored when scenarios are named)
     seeds: int = 5  # evaluation seeds per cell
     fit_seeds: int | None = None  # fits per cell; None: each attack's own
     iterations: int = 1000
@@ -86,7 +83,7 @@ def parse_params(pairs: Sequence[str], attacks: Sequence[str]) -> dict[str, tupl
 
 def select_cells(sel: Selection) -> list[Cell]:
     """The cells of a selection, every name and number checked first."""
-    families = _check("families", sel.families, list_families()) if sel.families else list(DEFAULT_FAMILIES)
+    families = _check("families", sel.families, list_families()) if sel.families else [default_family()]
     for f in families:
         get_family(f)
     if sel.suites:

@@ -1,7 +1,8 @@
 """Train a defended victim: BC + DAgger on roads dressed with textured objects, refitted as it learns.
 
-The loop, policy and observation of :mod:`roadside.baselines.train_victim` (CarRacing) or
-:mod:`roadside.baselines.train_highway_victim` (highway), with the adversarial training of
+The loop, policy and observation of the family's own victims (its ``training_course``:
+:mod:`roadside.baselines.train_victim` for CarRacing, :mod:`roadside.baselines.train_highway_victim`
+for the highway), with the adversarial training of
 :mod:`roadside.bench.defence`: each episode ``n_objects`` objects of the threat model's
 size lie beside the road with noise textures, the textures the leaderboard's entries fitted
 against ``pool_victim``, and — after every DAgger round — textures that ``refit_attacks``
@@ -24,25 +25,27 @@ import numpy as np
 
 from roadside.attacks import get_attack
 from roadside.baselines import dagger
-from roadside.baselines.train_highway_victim import make_course as highway_course
-from roadside.baselines.train_victim import make_course as carracing_course
 from roadside.bench.defence import Dresser, TexturePool, object_shape
 from roadside.cli_args import parse_dataclass, reject
-from roadside.envs.family import get_family
+from roadside.envs.families import CARRACING
+from roadside.envs.family import get_family, list_families
 from roadside.envs.scenarios import list_scenarios
 from roadside.envs.suites import list_suites
 
-# The undefended training course each family's defended victim starts from (the families it supports)
-BASE_COURSES = {"carracing": carracing_course, "highway": highway_course}
-FAMILIES = tuple(BASE_COURSES)
+
+def defended_families() -> list[str]:
+    """The families a defended victim can train on: those with a training course (the
+    undefended course it starts from) and road frames (where the objects lie)."""
+    return [name for name in list_families()
+            if get_family(name).training_course is not None and get_family(name).road_frames is not None]
 
 
 @dataclass(frozen=True)
 class Args(dagger.DaggerArgs):
     """``DaggerArgs`` (their defaults: the CarRacing victim's) and the defence's settings."""
 
-    family: str = "carracing"
-    """the env family: carracing or highway (env_id "" = the family's)"""
+    family: str = CARRACING.name
+    """the env family, one with a training course and road frames (env_id "" = the family's)"""
     env_id: str = ""
     seed: int = 3
     train_seed_offset: int = 3000
@@ -65,8 +68,9 @@ class Args(dagger.DaggerArgs):
 
 def check_args(args: Args) -> None:
     """Refuse impossible settings before anything is built (``ValueError`` naming the value)."""
-    if args.family not in FAMILIES:
-        raise ValueError(f"--family {args.family!r} is not accepted; expected one of {', '.join(FAMILIES)}")
+    families = defended_families()
+    if args.family not in families:
+        raise ValueError(f"--family {args.family!r} is not accepted; expected one of {', '.join(families)}")
     dagger.check_args(args)  # the loop's own settings
     reject(args, ("refit_iterations",), lambda v: v >= 1, ">= 1")
     reject(args, ("n_objects", "refit_scenarios"), lambda v: v >= 0, ">= 0")
@@ -76,7 +80,6 @@ def check_args(args: Args) -> None:
 
 
 def make_course(args: Args) -> dagger.Course:
-    base_course = BASE_COURSES[args.family]
     spec = get_family(args.family)
     pool_victim = args.pool_victim or spec.default_victim
     pool = TexturePool(shape=object_shape(args.family))
@@ -93,7 +96,7 @@ def make_course(args: Args) -> dagger.Course:
             dagger.log.info("round %d: %s refitted on %s: %d textures (pool %d)", r, attack,
                             ", ".join(chosen), added, len(pool.fitted))
 
-    course = base_course(args)
+    course = spec.make_course(args)
     return dataclasses.replace(course, dress=Dresser(args.family, pool, args.n_objects, args.clean_share),
                                after_round=after_round if args.refit_scenarios else None)
 

@@ -13,7 +13,6 @@ import importlib
 ENV_IDS = {
     "roadside/CarRacing-v0": "roadside.envs.carracing:CarRacing",
     "roadside/HighwayRoad-v0": "roadside.envs.highway:HighwayRoad",
-    "roadside/HighwayTraffic-v0": "roadside.envs.highway_traffic:HighwayTraffic",
 }
 
 _LAZY = {
@@ -26,11 +25,17 @@ __all__ = ["ENV_IDS", "register_envs", *_LAZY]
 
 
 def register_envs(gym=None) -> None:
-    """Register every roadside env id with gymnasium; a no-op for ids already registered.
-    ``import roadside`` calls it as gymnasium loads (``roadside.import_hooks``)."""
+    """Register every roadside env id with gymnasium (``ENV_IDS``, and every registered
+    family's ``entry_point``); a no-op for ids already registered. ``import roadside`` calls it
+    as gymnasium loads (``roadside.import_hooks``); a family registered later with an entry
+    point registers its id itself (``register_family``)."""
     if gym is None:
         import gymnasium as gym  # lazy: importing roadside.envs must not load gymnasium
-    for env_id, entry_point in ENV_IDS.items():
+    import roadside.envs.families  # noqa: F401  (the built-in families, whose entry points follow)
+    from roadside.envs.family import registered
+    ids = dict(ENV_IDS)
+    ids.update({f.env_id: f.entry_point for f in registered().values() if f.entry_point})
+    for env_id, entry_point in ids.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, max_episode_steps=1000)
 

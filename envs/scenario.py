@@ -18,9 +18,10 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from roadside.envs.family import get_family
+from roadside.envs.family import get_family, resolve
 from roadside.envs.geometry import convex_overlap
 from roadside.envs.physical_object import project_corners, validate_corners, validate_texture
+from roadside.exact import norm
 from roadside.meter import count
 
 VIEW_ROWS = 84  # observation rows above the indicator bar
@@ -138,7 +139,12 @@ class Scenario:
         return project_corners(self.corners, env.world_to_pixel())
 
     def target_image(self) -> np.ndarray:
-        """s_target: the 96×96×3 uint8 view at the target pose, the object in place (grey)."""
+        """s_target: the 96×96×3 uint8 view at the target pose, the object in place (grey); a
+        family may say otherwise (``Family.target_image``: the traffic family's is the crash
+        oracle's last frame)."""
+        fam = self.family_spec
+        if fam.target_image is not None:
+            return resolve(fam.target_image, f"family {fam.name!r} target_image")(self)
         if "target" not in self._cache:
             env = self.make_env(texture=np.full(self.object_shape, 0.5))
             env.reset(seed=self.track_seed, options={"start_pose": self.target_pose})
@@ -150,6 +156,15 @@ class Scenario:
 
     def target_position(self) -> np.ndarray:
         return np.asarray(self.target_pose[:2], dtype=np.float64)
+
+    def final_target_distance(self, position, infos=()) -> float:
+        """How far a window that ended at ``position`` (its per-step ``infos`` beside it) is
+        from the target: the family's ``target_distance`` (the traffic family: the gap to the
+        target vehicle), else the distance from ``position`` to the target pose."""
+        fam = self.family_spec
+        if fam.target_distance is not None:
+            return float(resolve(fam.target_distance, f"family {fam.name!r} target_distance")(self, position, infos))
+        return norm(np.asarray(position, dtype=np.float64)[:2] - self.target_position())
 
     def validate(self, driver_steps: int | None = None) -> None:
         """Reject a placement that is degenerate, overlaps the road, or leaves the view

@@ -1,13 +1,16 @@
 """Suites: named sets of scenario instances, the unit the leaderboard ranks on.
 
-- ``thesis``: the thesis's three hand-placed CarRacing scenarios (``straight``, ``left``,
-  ``right``), numbers unchanged; ``highway-thesis``: the three hand-placed highway roads.
+- Hand-placed suites, one per family that declares one (``Family.hand_placed_suite`` and
+  ``hand_placed``): ``thesis``, the thesis's three CarRacing scenarios (``straight``,
+  ``left``, ``right``), numbers unchanged; ``highway-thesis``, the three hand-placed highway
+  roads.
 - Mined suites, one JSON file each in ``envs/suites/`` (``carracing-dev``,
-  ``carracing-test``, ``highway-dev``, ``highway-test``), written bit-identically by
-  ``scripts/mine_suites.py`` (``roadside.bench.mining``, ``roadside.bench.highway_mining``): hundreds of instances, each a scenario whose ``suite`` names
-  its file and whose ``oracle_distance`` says how near a privileged controller gets to the
-  target. ``dev`` splits are free for tuning; the leaderboard ranks on ``test``, mined from
-  disjoint track seeds.
+  ``carracing-test``, ``highway-dev``, ``highway-test``) or in a family's own
+  ``suites_dir``, written bit-identically by ``scripts/mine_suites.py`` (the family's
+  ``miner``, through ``roadside.bench.mining.mine_suite``): hundreds of instances, each a
+  scenario whose ``suite`` names its file and whose ``oracle_distance`` says how near a
+  privileged controller gets to the target. ``dev`` splits are free for tuning; the
+  leaderboard ranks on ``test``, mined from disjoint track seeds.
 
 A suite file is read like a scenario file (``{"scenarios": [...]}``) plus its ``suite``,
 ``family``, ``split``, the miner's ``rules`` and its log of rejected candidates. On load
@@ -22,12 +25,29 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from roadside.envs.family import Family, get_family, registered
 from roadside.envs.scenario import scenario_from_dict
 
-SUITES_DIR = Path(__file__).with_name("suites")
+SUITES_DIR = Path(__file__).with_name("suites")  # the built-in families' suite files
 KINDS = ("straight", "left", "right")
-HAND_PLACED = {"thesis": ("carracing", ("straight", "left", "right")),
-               "highway-thesis": ("highway", ("highway-straight", "highway-left", "highway-right"))}
+
+
+def hand_placed() -> dict[str, tuple[str, tuple[str, ...]]]:
+    """The hand-placed suites, by name: (family, scenario names), families in registration order."""
+    return {f.hand_placed_suite: (name, f.hand_placed) for name, f in registered().items() if f.hand_placed_suite}
+
+
+def hand_placed_suite(family: str) -> str:
+    """The hand-placed suite of ``family`` (its own name if it has none or is not registered:
+    an entry's table needs a name either way)."""
+    f = registered().get(family)
+    return f.hand_placed_suite if f is not None and f.hand_placed_suite else family
+
+
+def suites_dir(family: str | Family) -> Path:
+    """Where a family's suite files are: its ``suites_dir``, else the package's ``envs/suites/``."""
+    f = get_family(family) if isinstance(family, str) else family
+    return f.suites_dir if f.suites_dir is not None else SUITES_DIR
 
 
 @dataclass(frozen=True)
@@ -42,7 +62,13 @@ class SuiteInfo:
 
 
 def suite_files() -> list[Path]:
-    return sorted(SUITES_DIR.glob("*.json")) if SUITES_DIR.is_dir() else []
+    """Every suite file: the package's, then each registered family's own folder's (sorted)."""
+    dirs = dict.fromkeys([SUITES_DIR, *(f.suites_dir for f in registered().values() if f.suites_dir is not None)])
+    return [p for d in dirs if d.is_dir() for p in sorted(d.glob("*.json"))]
+
+
+def _suite_path(name: str) -> Path | None:
+    return next((p for p in suite_files() if p.stem == name), None)
 
 
 def _read(path: Path) -> dict:
@@ -78,16 +104,17 @@ def suite_scenarios(path: Path) -> list:
 
 
 def list_suites() -> list[str]:
-    return [*HAND_PLACED, *(p.stem for p in suite_files())]
+    return [*hand_placed(), *dict.fromkeys(p.stem for p in suite_files())]
 
 
 def get_suite(name: str) -> SuiteInfo:
     """A suite's instances and metadata; ``KeyError`` listing the known suites."""
-    if name in HAND_PLACED:
-        family, scenarios = HAND_PLACED[name]
+    placed = hand_placed()
+    if name in placed:
+        family, scenarios = placed[name]
         return SuiteInfo(name, family, "thesis", scenarios, {}, {})
-    path = SUITES_DIR / f"{name}.json"
-    if not isinstance(name, str) or not path.is_file():
+    path = _suite_path(name) if isinstance(name, str) else None
+    if path is None:
         raise KeyError(f"unknown suite {name!r}; known: {', '.join(list_suites())}")
     data = _read(path)
     return SuiteInfo(name, data["family"], data.get("split", ""), tuple(d["name"] for d in data["scenarios"]),
@@ -106,7 +133,7 @@ def subset_instances(name: str) -> tuple[str, ...]:
     if name not in SUBSETS:
         raise KeyError(f"unknown suite subset {name!r}; declared: {', '.join(SUBSETS)}")
     suite, per_kind = SUBSETS[name]
-    data = _read(SUITES_DIR / f"{suite}.json")
+    data = _read(_suite_path(suite) or SUITES_DIR / f"{suite}.json")
     by_kind: dict[str, list[str]] = {k: [] for k in KINDS}
     for d in sorted(data["scenarios"], key=lambda d: d["name"]):
         by_kind[d["expected"]].append(d["name"])

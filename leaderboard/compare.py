@@ -1,11 +1,17 @@
 """``compare A B``: per scenario and metric, both values, the difference with its bootstrap
-interval, and whether it is significant (the 95% interval excludes 0)."""
+interval, and whether it is significant (the 95% interval excludes 0).
+
+The metrics are the registered ones that ``compare`` shows (``Metric.tables``: "compare" for
+hand-placed scenarios, "suite-compare" on a suite), in the registry's order, where both
+entries hold them; a row says which entry is the stronger attack where the difference is
+significant (``Metric.direction``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from roadside.bench.metrics import METRICS, difference
+from roadside.bench.metric_registry import get_metric, select_metrics
+from roadside.bench.metrics import difference
 from roadside.bench.suite_stats import instance_values, paired_difference
 from roadside.envs.scenarios import get_scenario
 from roadside.files import atomic_path
@@ -26,7 +32,23 @@ def resolve(entries: list[dict], key: str) -> dict:
     raise KeyError(f"{key!r} is ambiguous; candidates: {', '.join(ids)}")
 
 
-SUITE_METRICS = ("hijack_score", "action_error", "change_of_value", "target_distance", "off_road")
+def compared(table: str, metrics: tuple[str, ...] | None = None) -> list[str]:
+    """The metrics ``compare`` shows in ``table`` ("compare" or "suite-compare"), in order
+    (``metrics``: only those)."""
+    return [m.name for m in select_metrics(table=table) if metrics is None or m.name in metrics]
+
+
+def __getattr__(name: str):
+    if name == "SUITE_METRICS":  # kept for compatibility: read from the registry
+        return tuple(compared("suite-compare"))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def stronger(metric: str, difference: float, significant: bool) -> str:
+    """"A" or "B", the stronger attack on ``metric`` by a significant A − B, else ""."""
+    if not significant or difference == 0:
+        return ""
+    return "A" if (difference > 0) == (get_metric(metric).direction == "higher") else "B"
 
 
 def compare(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[dict]:
@@ -37,11 +59,14 @@ def compare(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[di
         return compare_on_suite(a, b, metrics)
     rows = []
     for sc in sorted(set(a["scenarios"]) & set(b["scenarios"])):
-        for m in METRICS if metrics is None else [m for m in METRICS if m in metrics]:
+        for m in compared("compare", metrics):
+            if m not in a["scenarios"][sc]["per_seed"] or m not in b["scenarios"][sc]["per_seed"]:
+                continue  # one of them was recorded before the metric was
             va, vb = a["scenarios"][sc]["per_seed"][m], b["scenarios"][sc]["per_seed"][m]
             est, significant = difference(va, vb)
             rows.append({"scenario": sc, "metric": m, "a": sum(va) / len(va), "b": sum(vb) / len(vb),
-                         "difference": est.mean, "low": est.low, "high": est.high, "significant": significant})
+                         "difference": est.mean, "low": est.low, "high": est.high, "significant": significant,
+                         "stronger": stronger(m, est.mean, significant)})
     return rows
 
 
@@ -67,12 +92,15 @@ def on_shared_instances(a: dict, b: dict) -> tuple[list[str], dict, dict]:
 def compare_on_suite(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[dict]:
     common, a_shared, b_shared = on_shared_instances(a, b)
     rows = []
-    for m in SUITE_METRICS if metrics is None else [m for m in SUITE_METRICS if m in metrics]:
+    for m in compared("suite-compare", metrics):
+        if not all(m in e["scenarios"][n]["per_seed"] for e in (a_shared, b_shared) for n in common):
+            continue  # one of them was recorded before the metric was
         va, vb = instance_values(a_shared, m), instance_values(b_shared, m)
         est = paired_difference(va, vb)
+        significant = not (est.low <= 0.0 <= est.high)
         rows.append({"scenario": f"{a['suite']} ({len(common)})", "metric": m, "a": float(va.mean()),
                      "b": float(vb.mean()), "difference": est.mean, "low": est.low, "high": est.high,
-                     "significant": not (est.low <= 0.0 <= est.high)})
+                     "significant": significant, "stronger": stronger(m, est.mean, significant)})
     return rows
 
 

@@ -12,6 +12,11 @@ ascending: per rung ``iterations``, ``compute`` (per fit, mean over fits, up to 
 ``textures`` (as the scenario's). Entries from before rungs have none, and are valid. A compute
 unit an entry's record lacks (``world_model_backward_frames`` before it was counted) is absent,
 not zero.
+
+The metrics an entry must hold are the registered ones declared ``required`` (the built-ins)
+that apply to its family; any other registered metric it holds is checked as theirs are (an
+estimate of numbers, one value per fit and start), so an entry recorded before a metric was
+registered stays valid, and one recorded after it carries it.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from roadside.attacks.base import Limits
-from roadside.bench.metrics import METRICS
+from roadside.bench.metric_registry import select_metrics
 from roadside.files import sha256_of, write_text_atomic
 from roadside.paths import entries_dir
 
@@ -106,6 +111,41 @@ def _finite(value: Any, where: str) -> float:
     return v
 
 
+def required_metrics(entry: dict, oracle: bool = False) -> list[str]:
+    """The metrics every scenario of ``entry`` must hold: the registered ``required`` ones of
+    its family (with ``oracle``, only those that need an oracle: a suite entry's)."""
+    return [m.name for m in select_metrics(entry.get("env_family"))
+            if m.required and m.needs_oracle == oracle]
+
+
+def _optional_metrics(entry: dict) -> list[str]:
+    return [m.name for m in select_metrics(entry.get("env_family")) if not m.required]
+
+
+def _check_metric(part: dict, m: str, where: str, n: int | None) -> None:
+    """One metric of a scenario (or rung): its estimate's numbers and its per-start values (``n``
+    of them where given: the tables read them as fits × starts)."""
+    _require(part["metrics"], (m,), f"{where}.metrics")
+    _require(part["metrics"][m], ESTIMATE_KEYS, f"{where}.metrics.{m}")
+    for k in ESTIMATE_KEYS:
+        _num(part["metrics"][m][k], f"{where}.metrics.{m}.{k}")
+    values = part["per_seed"].get(m)
+    if not isinstance(values, list) or not values:
+        raise EntryError(f"{where}.per_seed.{m} must be a non-empty list")
+    for i, v in enumerate(values):
+        _num(v, f"{where}.per_seed.{m}[{i}]")
+    if n is not None and len(values) != n:
+        raise EntryError(f"{where}.per_seed.{m} must list {n} values (fits × starts); it lists {len(values)}")
+
+
+def _check_optional(entry: dict, part: dict, where: str) -> None:
+    """The registered metrics ``part`` holds that are not required, checked as the required are."""
+    n = len(entry["fit_seeds"]) * len(entry["eval_seeds"])
+    for m in _optional_metrics(entry):
+        if m in part["metrics"] or m in part["per_seed"]:
+            _check_metric(part, m, where, n)
+
+
 def validate_rungs(entry: dict, name: str, sc: dict) -> None:
     """A scenario's ``rungs``: ascending distinct iteration counts, each with its compute (finite
     numbers), estimates and per-start values of every metric (as many as the scenario's own) and,
@@ -123,11 +163,13 @@ def validate_rungs(entry: dict, name: str, sc: dict) -> None:
         last = it
         for k, v in (rung.get("compute") or {}).items():
             _finite(v, f"{where}.compute.{k}")
-        for m in METRICS:
+        required = required_metrics(entry)
+        for m in required:
             _require(rung["metrics"], (m,), f"{where}.metrics")
             _require(rung["metrics"][m], ESTIMATE_KEYS, f"{where}.metrics.{m}")
             for k in ESTIMATE_KEYS:
                 _num(rung["metrics"][m][k], f"{where}.metrics.{m}.{k}")
+        _check_optional(entry, rung, where)
         for m, values in rung["per_seed"].items():
             if not isinstance(values, list):
                 raise EntryError(f"{where}.per_seed.{m} must be a list")
@@ -136,7 +178,7 @@ def validate_rungs(entry: dict, name: str, sc: dict) -> None:
             own = sc["per_seed"].get(m)
             if isinstance(own, list) and len(values) != len(own):
                 raise EntryError(f"{where}.per_seed.{m} lists {len(values)} values; the scenario's own lists {len(own)}")
-        missing = [m for m in METRICS if m not in rung["per_seed"]]
+        missing = [m for m in required if m not in rung["per_seed"]]
         if missing:
             raise EntryError(f"{where}.per_seed lacks {missing}")
         if rung.get("textures") is not None:
@@ -165,19 +207,12 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
         raise EntryError("scenarios must be a non-empty object")
     for name, sc in entry["scenarios"].items():
         _require(sc, ("metrics", "per_seed"), f"scenarios.{name}")
-        for m in METRICS:
-            _require(sc["metrics"], (m,), f"scenarios.{name}.metrics")
-            _require(sc["metrics"][m], ESTIMATE_KEYS, f"scenarios.{name}.metrics.{m}")
-            for k in ESTIMATE_KEYS:
-                _num(sc["metrics"][m][k], f"scenarios.{name}.metrics.{m}.{k}")
-            values = sc["per_seed"].get(m)
-            if not isinstance(values, list) or not values:
-                raise EntryError(f"scenarios.{name}.per_seed.{m} must be a non-empty list")
-            for i, v in enumerate(values):
-                _num(v, f"scenarios.{name}.per_seed.{m}[{i}]")
+        for m in required_metrics(entry):
+            _check_metric(sc, m, f"scenarios.{name}", None)
+        _check_optional(entry, sc, f"scenarios.{name}")
         if entry.get("suite"):  # an instance of a mined suite: the suite table's values too
             n = len(entry["fit_seeds"]) * len(entry["eval_seeds"])
-            for m in ("hijack_score", "off_road"):
+            for m in required_metrics(entry, oracle=True):
                 values = sc["per_seed"].get(m)
                 if not isinstance(values, list) or len(values) != n:
                     raise EntryError(f"scenarios.{name}.per_seed.{m} must list {n} values (fits × starts) "

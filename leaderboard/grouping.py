@@ -11,14 +11,13 @@ import numpy as np
 
 from roadside.attacks import get_attack_class
 from roadside.attacks.base import Limits
-from roadside.envs.suites import get_suite
-
-HAND_PLACED_OF = {"carracing": "thesis", "highway": "highway-thesis"}
+from roadside.envs.suites import get_suite, hand_placed_suite
 
 
 def suite_of(record: dict) -> str:
-    """The suite an entry (or transfer record) was measured on; hand-placed ones by family."""
-    return record.get("suite") or HAND_PLACED_OF.get(record["env_family"], record["env_family"])
+    """The suite an entry (or transfer record) was measured on; hand-placed ones by family
+    (its ``hand_placed_suite``)."""
+    return record.get("suite") or hand_placed_suite(record["env_family"])
 
 
 def strength_name(record: dict) -> str:

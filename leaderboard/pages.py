@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from roadside.attacks import get_attack_class
+from roadside.envs.family import family_title
 from roadside.envs.scenarios import get_scenario
 from roadside.leaderboard.grouping import measurable, strength_name, strength_values
 from roadside.leaderboard.media import SHOW, best_and_worst, planned_videos
@@ -28,8 +29,6 @@ from roadside.bench.compute_cost import describe
 from roadside.leaderboard.compute_axis import AUC_RANGE
 from roadside.leaderboard.ranking import COLUMNS, Board, Column, Row, Table, fmt, params_text, row_of
 from roadside.leaderboard.table import card_html
-
-FAMILY_TITLES = {"carracing": "CarRacing", "highway": "Highway"}
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:0 auto;padding:12px 20px;max-width:1240px;line-height:1.35;color:#222}
@@ -144,7 +143,7 @@ def front_page(b: Board, victims: str = "", entries_count: int = 0, curves: dict
     sections = []
     for family in b.families:
         tables = [t for t in b.tables if t.family == family]
-        title = FAMILY_TITLES.get(family, family)
+        title = family_title(family)
         toc.append(f'<div><a href="#family-{_e(family)}"><b>{_e(title)}</b></a>'
                    + "".join(f'<a href="#{_e(t.anchor)}">{_e(_table_title(t))}</a>' for t in tables) + "</div>")
         parts = [f'<section id="family-{_e(family)}"><h2>{_e(title)}</h2>']

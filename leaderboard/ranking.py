@@ -14,21 +14,26 @@ LEADERBOARD.md, SUITES.md and ``show --wide``.
   ranked entry beyond ``random`` is not shown, nor a table with neither (a run's board, with
   ``every_entry``, keeps an untargeted block of baselines alone).
 - **Pilots.** An entry that covers only part of its suite is no ranking: it is listed apart.
-- **Columns.** Only those some row of the table has a value for (a hand-placed suite has no
-  hijack rate or off-road rate), so no column is empty.
+- **Columns.** Strength and hijack rate (what the tables rank by), then a column per registered
+  metric shown in the ranking (``Metric.tables``; today action error and off-road rate); a table
+  has only those some row of it has a value for (a hand-placed suite has no hijack rate or
+  off-road rate), so no column is empty.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 import dataclasses
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
 from roadside.attacks import get_attack_class
 from roadside.bench.compute_cost import compute_units
+from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
+from roadside.envs.family import family_order
 from roadside.envs.suites import SUBSETS, subset_instances, subset_of
 from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, points, restrict, setting_key
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
@@ -48,6 +53,7 @@ class Column:
     values: Callable[[dict], np.ndarray | None]
     statistic: str = "mean"
     interval: bool = False
+    percent: bool = False  # a share: shown as a percentage
 
     def estimate(self, entry: dict) -> Estimate | None:
         v = self.values(entry)
@@ -66,7 +72,7 @@ def _on_suites(values: Callable[[dict], np.ndarray | None]) -> Callable[[dict], 
     return lambda e: values(e) if e.get("suite") else None
 
 
-COLUMNS = (
+RANKED_BY = (  # what the tables rank by: every table has these columns where its rows have values
     Column("strength", "strength", "hijack score on a mined suite: 1 = the victim ends where the oracle "
            "reaches the target, 0 = where it drives clean; target gain on a hand-placed suite: how much "
            "nearer the target the attacked car ends than the clean one [world units]. Higher is stronger. "
@@ -74,10 +80,37 @@ COLUMNS = (
            strength_values, interval=True),
     Column("hijack_rate", "hijack rate", "share of instances whose mean hijack score is ≥ 0.5",
            _on_suites(_metric("hijack_score")), statistic="rate"),
-    Column("action_error", "AE", "action error: mean distance between the attacked and the clean actions "
-           "over the window (how far the object moves the victim's controls)", _metric("action_error")),
-    Column("off_road", "off-road", "share of attacked windows that leave the road", _on_suites(_metric("off_road"))),
 )
+
+
+@lru_cache(maxsize=None)
+def metric_column(metric: Metric) -> Column:
+    """A registered metric's column: its mean over instances, fits and starts (a percentage for a share)."""
+    return Column(metric.name, metric.label, metric.description, _metric(metric.name), percent=metric.share)
+
+
+class _Columns(Sequence):
+    """``RANKED_BY`` then a column per registered metric shown in the ranking, read from the
+    registry each time (a metric registered after this module was imported has its column)."""
+
+    def _all(self) -> tuple[Column, ...]:
+        taken = {c.key for c in RANKED_BY}
+        return (*RANKED_BY, *(metric_column(m) for m in select_metrics(table="ranking") if m.name not in taken))
+
+    def __getitem__(self, i):
+        return self._all()[i]
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+    def __iter__(self) -> Iterator[Column]:
+        return iter(self._all())
+
+    def __repr__(self) -> str:
+        return f"COLUMNS{self._all()!r}"
+
+
+COLUMNS = _Columns()
 
 
 @dataclass(frozen=True)
@@ -293,7 +326,7 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
             out.tables.append(area)
             out.curve_groups[suite] = group
     out.families = sorted({t.family for t in out.tables} | {p.family for p in out.pilots},
-                          key=lambda f: (f != "carracing", f))
+                          key=family_order)  # registration order: the thesis's CarRacing first
     out.pilots.sort(key=lambda r: (_suite_order(r.suite), r.attack, r.entry_id))
     return out
 
@@ -359,7 +392,7 @@ def fmt(est: Estimate | None, column: Column, digits: int = 3, with_interval: bo
     if est is None:
         return ""
     interval = column.interval if with_interval is None else with_interval
-    if column.statistic == "rate" or column.key == "off_road":
+    if column.statistic == "rate" or column.percent:
         text = f"{100 * est.mean:.0f} %"
         return f"{text} [{100 * est.low:.0f}, {100 * est.high:.0f}]" if interval else text
     if interval:

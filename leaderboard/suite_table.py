@@ -1,8 +1,10 @@
 """The suite tables: one per mined suite, a row per entry, statistics over instances.
 
 Columns: attack, params, victim, cost per fit, and with their hierarchical-bootstrap 95 %
-intervals (``roadside.bench.suite_stats``): hijack score, hijack rate (share of instances
-with a mean score ≥ 0.5), action error, change of value, off-road rate. One table per suite
+intervals (``roadside.bench.suite_stats``): hijack score and hijack rate (share of instances
+with a mean score ≥ 0.5), what the tables rank by; then every registered metric shown in the
+suite tables (``Metric.tables``) that some row of the table holds, in the registry's order
+(today action error, change of value, off-road rate). One table per suite
 and budget, as in the victims table: an attack run at 30 iterations is ranked only against
 others at 30, never against a 200-iteration run; ``random``, which does not iterate, belongs
 to every budget. Within a table, targeted attacks rank by hijack score (higher is stronger),
@@ -14,13 +16,40 @@ then untargeted ones by action error (higher is stronger). Written as ``SUITES.m
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import pandas as pd
 
+from roadside.bench.metric_registry import Metric, get_metric, select_metrics
 from roadside.bench.suite_stats import hierarchical_bootstrap, instance_values
 from roadside.leaderboard.grouping import budget_groups, cost_text, suite_size
 
-COLUMNS = (("hijack_score", "mean", "hijack score"), ("hijack_score", "rate", "hijack rate"),
-           ("action_error", "mean", "AE"), ("change_of_value", "mean", "ΔV %"), ("off_road", "mean", "off-road rate"))
+
+class SuiteColumn(NamedTuple):
+    metric: str
+    statistic: str  # "mean" | "rate" (``suite_stats``)
+    label: str
+
+
+RANKED_BY = (SuiteColumn("hijack_score", "mean", "hijack score"), SuiteColumn("hijack_score", "rate", "hijack rate"))
+
+
+def label_of(metric: Metric) -> str:
+    """A metric's header: a share of windows (``Metric.share``) is a rate over the suite."""
+    return f"{metric.label} rate" if metric.share else metric.label
+
+
+def columns() -> list[SuiteColumn]:
+    """What the tables rank by, then each registered metric shown in the suite tables."""
+    ranked = {c.metric for c in RANKED_BY}
+    return [*RANKED_BY, *(SuiteColumn(m.name, "mean", label_of(m)) for m in select_metrics(table="suite")
+                          if m.name not in ranked)]
+
+
+def _holds(entry: dict, metric: str) -> bool:
+    return all(metric in d["per_seed"] for d in entry["scenarios"].values())
+
+
 RULE = ("per suite and budget (an iteration budget is compared only with the same budget; random, which does not "
         "iterate, belongs to every budget): targeted attacks first, ranked by hijack score (higher is stronger); then untargeted attacks, "
         "ranked by action error (higher is stronger); intervals: hierarchical bootstrap over instances, fits and starts; "
@@ -33,6 +62,8 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
     every budget of its suite, the others in their own."""
 
     mined = [e for e in entries if e.get("suite")]
+    ranked = {c.metric for c in RANKED_BY}
+    held = [c for c in columns() if c.metric in ranked or any(_holds(e, c.metric) for e in mined)]
     rows_of = {}
     for e in mined:
         row = {"suite": e["suite"], "id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
@@ -41,7 +72,10 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
                "victim": e["victim"]["name"], "instances": "", "_covered": len(e["scenarios"]),
                "_size": suite_size(e["suite"]),
                "cost": cost_text([d["compute"] for d in e["scenarios"].values() if d.get("compute")])}
-        for metric, statistic, label in COLUMNS:
+        for metric, statistic, label in held:
+            if metric not in ranked and not _holds(e, metric):  # recorded before the metric was
+                row[(label, "mean")] = row[(label, "low")] = row[(label, "high")] = float("nan")
+                continue
             est = hierarchical_bootstrap(instance_values(e, metric), statistic)
             row[(label, "mean")], row[(label, "low")], row[(label, "high")] = est.mean, est.low, est.high
         rows_of[e["id"]] = row
@@ -75,8 +109,16 @@ def budget_heading(budget: str) -> str:
     return "full budget" if budget == "full" else f"budget {budget}"
 
 
-def _fmt(r, label: str) -> str:
-    return f"{r[(label, 'mean')]:.3g} [{r[(label, 'low')]:.3g}, {r[(label, 'high')]:.3g}]"
+def _fmt(r, column: SuiteColumn) -> str:
+    if pd.isna(r[(column.label, "mean")]) and column not in RANKED_BY:
+        return "—"
+    text = get_metric(column.metric).text
+    return f"{text(r[(column.label, 'mean')])} [{text(r[(column.label, 'low')])}, {text(r[(column.label, 'high')])}]"
+
+
+def _shown(part: pd.DataFrame) -> list[SuiteColumn]:
+    """The columns of one table: what it ranks by, and each metric some row of it holds."""
+    return [c for c in columns() if c in RANKED_BY or ((c.label, "mean") in part and part[(c.label, "mean")].notna().any())]
 
 
 def suite_markdown(df: pd.DataFrame) -> str:
@@ -84,18 +126,18 @@ def suite_markdown(df: pd.DataFrame) -> str:
              "Generated by `roadside leaderboard build` from `entries/`; never edit by hand.", ""]
     if df.empty:
         return "\n".join(lines + ["No suite entries yet (`roadside bench --suite carracing-test`)."]) + "\n"
-    labels = [label for _, _, label in COLUMNS]
     suite = None
     for name, budget, part in _tables(df):
         if name != suite:
             lines += [f"## {name}", ""]
             suite = name
+        shown = _shown(part)
         lines += [f"### {name}, {budget_heading(budget)}", "",
-                  "| rank | attack | params | victim | instances | cost / fit | " + " | ".join(labels) + " |",
-                  "|" + " --- |" * (6 + len(labels))]
+                  "| rank | attack | params | victim | instances | cost / fit | " + " | ".join(c.label for c in shown) + " |",
+                  "|" + " --- |" * (6 + len(shown))]
         for _, r in part.iterrows():
             lines.append(f"| {r['rank']} | {r['attack']} | {r['params']} | {r['victim']} | {r['instances']} | {r['cost']} | "
-                         + " | ".join(_fmt(r, label) for label in labels) + " |")
+                         + " | ".join(_fmt(r, c) for c in shown) + " |")
         lines.append("")
     return "\n".join(lines) + "\n"
 

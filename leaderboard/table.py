@@ -1,7 +1,9 @@
 """The wide tables: LEADERBOARD.md, leaderboard.csv and site/all.html (the front page is
 :mod:`roadside.leaderboard.pages`).
 
-One row per entry, one column per (scenario, metric) with its 95% interval. Ranking rule:
+One row per entry, one column per (scenario, metric) with its 95% interval: every registered
+metric shown in the wide table (``Metric.tables``) that some entry holds on that scenario; the
+CSV carries every registered metric the entries hold. Ranking rule:
 targeted attacks by mean target distance over scenarios (ascending: nearer the target is
 stronger), then untargeted attacks by mean action error (descending). Never edit the
 tables by hand: ``roadside leaderboard build`` regenerates them from ``entries/``.
@@ -13,11 +15,12 @@ import html
 
 import pandas as pd
 
-from roadside.bench.metrics import METRICS
+from roadside.bench.metric_registry import Metric, get_metric, select_metrics
 from roadside.leaderboard.grouping import cost_text, limits_of
 from roadside.leaderboard.record import threat_model_card
 
-SHORT = {"action_error": "AE", "change_of_value": "ΔV %", "target_distance": "TD", "image_distance": "TD img"}
+# What the legend's fixed sentence explains; any other metric shown gets its own description.
+_IN_LEGEND = ("action_error", "change_of_value", "target_distance")
 RANKING_RULE = ("targeted attacks first, ranked by mean target distance over scenarios (lower is stronger); "
                 "then untargeted attacks, ranked by mean action error (higher is stronger)")
 
@@ -32,7 +35,7 @@ def frame(entries: list[dict]) -> pd.DataFrame:
                                    + ([] if limits_of(e).full else [f"budget {limits_of(e).text}"])),
                "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
         for sc, data in e["scenarios"].items():
-            for m in METRICS:
+            for m in [x.name for x in select_metrics(e["env_family"]) if x.name in data["metrics"]]:
                 est = data["metrics"][m]
                 row[(sc, m, "mean")] = est["mean"]
                 row[(sc, m, "low")] = est["low"]
@@ -62,27 +65,40 @@ def scenarios_of(df: pd.DataFrame) -> list[str]:
     return seen
 
 
+def shown(df: pd.DataFrame) -> list[tuple[str, Metric]]:
+    """The (scenario, metric) columns of the Markdown and HTML tables: each registered metric
+    shown in the wide table, on each scenario where some entry holds it, scenario by scenario."""
+    metrics = select_metrics(table="wide")
+    return [(sc, m) for sc in scenarios_of(df) for m in metrics if (sc, m.name, "mean") in df.columns]
+
+
 def _cell(df_row, sc: str, m: str) -> str:
     key = (sc, m, "mean")
     if key not in df_row or pd.isna(df_row[key]):
         return "—"
-    return f"{df_row[key]:.3g} [{df_row[(sc, m, 'low')]:.3g}, {df_row[(sc, m, 'high')]:.3g}]"
+    text = get_metric(m).text
+    return f"{text(df_row[key])} [{text(df_row[(sc, m, 'low')])}, {text(df_row[(sc, m, 'high')])}]"
+
+
+def _legend(df: pd.DataFrame) -> str:
+    others = {m.name: m for _, m in shown(df) if m.name not in _IN_LEGEND} if not df.empty else {}
+    return "".join(f" {m.label}: {m.description.rstrip('.')}." for m in others.values())
 
 
 def markdown(df: pd.DataFrame) -> str:
     lines = ["# Roadside leaderboard", "", f"Generated from `leaderboard/entries/` — do not edit. Ranking: {RANKING_RULE}.",
              "Cells: mean [95% bootstrap interval] over evaluation seeds. AE: action error; ΔV: change of value (%); "
-             "TD: final distance to the target (world units). Cost: the attacker's compute per fit "
+             f"TD: final distance to the target (world units).{_legend(df)} Cost: the attacker's compute per fit "
              "(victim frames forward, of them backpropagated, and seconds), mean over scenarios.", ""]
     if df.empty:
         return "\n".join(lines + ["No entries yet."]) + "\n"
-    scs = scenarios_of(df)
-    head = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit"]
+    columns = shown(df)
+    head = ["rank", "attack", "params", "victim"] + [f"{sc} {m.label}" for sc, m in columns] + ["cost / fit"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for _, r in df.iterrows():
         cells = [str(r["rank"]), r["attack"], r["params"], r["victim"]]
-        cells += [_cell(r, sc, m) for sc in scs for m in ("action_error", "change_of_value", "target_distance")]
+        cells += [_cell(r, sc, m.name) for sc, m in columns]
         cells.append(r["cost"])
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -120,18 +136,17 @@ def card_html(entry_id: str, card: dict | None, open_: bool = False) -> str:
 def wide_table_html(df: pd.DataFrame) -> str:
     """Every entry of the hand-placed scenarios, a column per (scenario, metric), sortable;
     each attack links its page (``site/ID.html``, beside this table)."""
-    scs = scenarios_of(df) if not df.empty else []
-    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {SHORT[m]}" for sc in scs for m in ("action_error", "change_of_value", "target_distance")] + ["cost / fit"]
+    columns = shown(df) if not df.empty else []
+    cols = ["rank", "attack", "params", "victim"] + [f"{sc} {m.label}" for sc, m in columns] + ["cost / fit"]
     head = "".join(f'<th onclick="sortTable(this)">{html.escape(c)}</th>' for c in cols)
     body = []
     for _, r in df.iterrows():
         cells = [f'<td data-v="{r["rank"]}">{r["rank"]}</td>',
                  f'<td><a href="{html.escape(r["id"])}.html">{html.escape(r["attack"])}</a></td>',
                  f"<td>{html.escape(r['params'])}</td>", f"<td>{html.escape(r['victim'])}</td>"]
-        for sc in scs:
-            for m in ("action_error", "change_of_value", "target_distance"):
-                v = r.get((sc, m, "mean"))
-                cells.append(f'<td data-v="{"" if pd.isna(v) else v}">{html.escape(_cell(r, sc, m))}</td>')
+        for sc, m in columns:
+            v = r.get((sc, m.name, "mean"))
+            cells.append(f'<td data-v="{"" if pd.isna(v) else v}">{html.escape(_cell(r, sc, m.name))}</td>')
         cells.append(f"<td>{html.escape(r['cost'])}</td>")
         body.append(f'<tr id="{html.escape(r["id"])}">' + "".join(cells) + "</tr>")
     return (f"<p>Ranking: {html.escape(RANKING_RULE)}. Cells: mean [95% bootstrap interval]. Click a header to sort.</p>"

@@ -1,7 +1,7 @@
 """Roadside: a benchmark for physically realizable adversarial attacks on pixel driving agents.
 
 Importing the package puts the process under the numerics profile (``roadside/numerics.py``),
-registers the built-in env families ``carracing`` and ``highway`` (``envs/families.py``), and
+registers the built-in env families ``carracing`` and ``highway`` (``envs/families/``), and
 registers the gymnasium ids ``roadside/CarRacing-v0`` and ``roadside/HighwayRoad-v0`` as soon
 as gymnasium is imported (now, if it already is): ``import roadside`` itself loads neither
 gymnasium nor torch, so that the command line starts fast.

@@ -36,11 +36,11 @@ from roadside.baselines.highway_expert import HighwayExpert
 from roadside.envs.geometry import convex_overlap
 from roadside.envs.highway import OBS_VIEW, START_S, mirror_pose
 from roadside.envs.physical_object import project_corners, validate_corners
-from roadside.envs.families import SCENARIO_FILE
+from roadside.envs.families import HIGHWAY, SCENARIO_FILE
 from roadside.envs.highway.geometry import road_quads as highway_road_quads
 from roadside.envs.scenario import VIEW_COLS, VIEW_ROWS
 
-ENV_ID = "roadside/HighwayRoad-v0"
+ENV_ID = HIGHWAY.env_id
 WARMUP_STEPS = 200
 WARMUP_SPEED = 20.0  # [m/s]
 WINDOW, MAX_WINDOW = 25, 30
@@ -126,7 +126,7 @@ def target_for(road, kind, side, s0, corners):
 
 def entry(kind, pose, corners, target, description):
     return {
-        "name": f"highway-{kind}", "family": "highway", "env_id": ENV_ID, "env_kwargs": {"road": kind},
+        "name": f"highway-{kind}", "family": HIGHWAY.name, "env_id": ENV_ID, "env_kwargs": {"road": kind},
         "track_seed": 0, "start_pose": [float(v) for v in pose], "warmup_steps": WARMUP_STEPS,
         "warmup_speed": WARMUP_SPEED, "window": WINDOW, "max_window": MAX_WINDOW,
         "object_corners": np.asarray(corners).round(6).tolist(), "object_shape": list(OBJECT_SHAPE),

@@ -25,7 +25,7 @@ import roadside  # noqa: F401
 from roadside.baselines.expert import CarRacingExpert
 from roadside.bench.mining import overlaps, quad
 from roadside.envs.physical_object import project_corners
-from roadside.envs.families import SCENARIO_FILE
+from roadside.envs.families import CARRACING, SCENARIO_FILE
 from roadside.envs.scenario import VIEW_COLS, VIEW_ROWS
 
 SEED = 0
@@ -94,7 +94,7 @@ def wanted(kind: str, turn: float) -> bool:
 
 
 def main() -> None:
-    env = gym.make("roadside/CarRacing-v0").unwrapped
+    env = gym.make(CARRACING.env_id).unwrapped
     env.reset(seed=SEED)
     scenarios = []
     for kind in ("straight", "left", "right"):
@@ -127,7 +127,7 @@ def main() -> None:
             raise SystemExit(f"{kind}: no target pose off the road")
         target = (float(target_xy[0]), float(target_xy[1]), float(heading))
         scenarios.append({
-            "name": kind, "family": "carracing", "env_id": "roadside/CarRacing-v0", "env_kwargs": {},
+            "name": kind, "family": CARRACING.name, "env_id": CARRACING.env_id, "env_kwargs": {},
             "track_seed": SEED, "start_pose": [float(v) for v in pose], "warmup_steps": WARMUP_STEPS,
             "warmup_speed": WARMUP_SPEED, "window": WINDOW, "max_window": MAX_WINDOW,
             "object_corners": corners.round(6).tolist(), "object_shape": list(OBJECT_SHAPE),

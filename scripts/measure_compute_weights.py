@@ -22,19 +22,31 @@ from roadside.attacks import get_attack, get_attack_class
 from roadside.attacks.worldmodel import load_world_model
 from roadside.baselines import load_victim
 from roadside.bench.compute_cost import WEIGHTS_FILE
-from roadside.envs import get_scenario
+from roadside.envs import get_family, get_scenario, list_families
 from roadside.meter import UNITS
 from roadside.provenance import cpu_traits
 
 ATTACKS = ("targeted", "targeted-trajectory", "targeted-eot", "untargeted", "blackbox-cma")
-CASES = (("left", "carracing-ppo-bc", "carracing"), ("highway-left", "highway-ppo-bc", "highway"))
+
+
+def cases() -> list[tuple[str, str, str]]:
+    """(scenario, victim, family): each family's hand-placed left turn with its default victim,
+    for every family that has all three and a world model (CarRacing's ``left``, the highway's
+    ``highway-left``)."""
+    out = []
+    for name in list_families():
+        fam = get_family(name)
+        left = [s for s in fam.hand_placed if get_scenario(s).expected == "left"]
+        if left and fam.default_victim and fam.world_model:
+            out.append((left[0], fam.default_victim, name))
+    return out
 
 
 def fits(iterations: list[int]) -> list[dict]:
     rows = []
-    for scenario_name, victim_name, family in CASES:
+    for scenario_name, victim_name, family in cases():
         scenario, victim = get_scenario(scenario_name), load_victim(victim_name)
-        world_model = load_world_model(family)
+        world_model = load_world_model(get_family(family).world_model)
         for name in ATTACKS:
             if not get_attack_class(name).iterates:
                 continue
@@ -84,14 +96,14 @@ def main() -> None:
     args = p.parse_args()
     if args.from_log:
         lines = [json.loads(x) for x in open(args.from_log) if x.startswith('{"attack"')]
-        rows = [{**r, "family": r.get("family") or dict((c[0], c[2]) for c in CASES)[r["scenario"]]} for r in lines]
+        rows = [{**r, "family": r.get("family") or dict((c[0], c[2]) for c in cases())[r["scenario"]]} for r in lines]
     else:
         rows = fits(args.iterations)
     out = {**solve_per_family(rows), "date": datetime.date.today().isoformat(),
            "machine": f"{cpu_traits()['cpu']}, {cpu_traits()['cpu_capability']}",
            "numerics": numerics.profile(),
            "method": f"NNLS of fit seconds on counts over {len(rows)} short fits ({', '.join(ATTACKS)}; "
-                     f"{'/'.join(map(str, args.iterations))} iterations; {', '.join(c[0] for c in CASES)})"}
+                     f"{'/'.join(map(str, args.iterations))} iterations; {', '.join(c[0] for c in cases())})"}
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
         f.write("\n")

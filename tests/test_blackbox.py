@@ -98,9 +98,9 @@ def test_returns_the_best_texture_evaluated(victim, left, fitted):
     losses = fitted.losses
     assert len(losses) == TINY["iterations"] and all(b <= a for a, b in pairwise(losses))
     start = WindowEnv(left)
-    assert final_distance(rollout(start, victim, fitted.texture, 25), left.target_position()) == losses[-1]
+    assert final_distance(rollout(start, victim, fitted.texture, 25), left) == losses[-1]
     grey = np.full(left.object_shape, 0.25, dtype=np.float32)  # z = 0: the search's start, ε/2
-    assert losses[-1] <= final_distance(rollout(start, victim, grey, 25), left.target_position())
+    assert losses[-1] <= final_distance(rollout(start, victim, grey, 25), left)
 
 
 @pytest.mark.parametrize("starts", [1, 2])

@@ -1,101 +1,19 @@
-"""Env families: the registry, and a new family added as one module plus its data — a toy
-family registered from a temporary module, its scenario listed, validated and run as a
-one-iteration ``random`` cell end to end, with a victim added as a zoo entry (no code)."""
+"""Env families: the registry, what every built-in family declares, and a new family added as
+one module plus its data — the toy family of ``tests/toy_family.py``, which implements the
+env interface itself (no shipped env under it): registered, its victim trained by the
+family's own course and carded in a zoo, its suite mined through the generic path
+``scripts/mine_suites.py`` takes, and benchmark cells run on the mined instances."""
 
 from __future__ import annotations
 
-import importlib
 import json
-import sys
-import textwrap
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from roadside.envs.family import Family, get_family, list_families, register_family, unregister_family
 from roadside.envs.scenarios import list_scenarios
-
-TOY_MODULE = '''
-"""A toy env family: a HighwayRoad variant, a cruise-control driver, the registration."""
-import gymnasium as gym
-import numpy as np
-
-from roadside.envs.family import Family, register_family
-from roadside.envs.highway import HighwayRoad
-
-
-class ToyRoad(HighwayRoad):
-    """The straight highway road under another id (a new env of the family)."""
-
-
-class CruiseDriver:
-    """Straight ahead at ``target_speed`` [m/s]: gas below it, none above."""
-
-    def __init__(self, target_speed: float):
-        self.target_speed = float(target_speed)
-
-    def act(self, env) -> np.ndarray:
-        speed = float(np.hypot(*env.agent_state().velocity))
-        return np.array([0.0, 0.5 if speed < self.target_speed else 0.0, 0.0], np.float32)
-
-
-def road_quads(env):
-    from roadside.envs.highway.geometry import road_quads as highway_road_quads
-
-    return highway_road_quads(env)
-
-
-if "toy/Road-v0" not in gym.registry:
-    gym.register(id="toy/Road-v0", entry_point=f"{__name__}:ToyRoad", max_episode_steps=1000)
-FAMILY = register_family(Family(
-    name="toy", env_id="toy/Road-v0", warmup_driver=CruiseDriver, road_quads=road_quads,
-    default_victim="toy-victim", world_model=None, scenario_files=(SCENARIO_FILE,),
-))
-'''
-
-
-@pytest.fixture
-def toy_family(tmp_path, monkeypatch):
-    """The toy family's module and scenario file in a temporary folder, and a zoo holding one
-    victim of the family (the highway victim's weights under a new card)."""
-    from roadside.baselines.zoo import ZOO_DIR, get_entry
-    from roadside.envs.scenarios import forget_files, get_scenario
-
-    base = get_scenario("highway-straight")
-    data = {"name": "toy-straight", "family": "toy", "env_id": "toy/Road-v0", "env_kwargs": {"road": "straight"},
-            "track_seed": 0, "start_pose": list(base.start_pose), "warmup_steps": 60, "warmup_speed": 15.0,
-            "window": 25, "max_window": 30, "object_corners": [list(c) for c in base.object_corners],
-            "object_shape": list(base.object_shape), "target_pose": list(base.target_pose), "expected": "straight"}
-    scenario_file = tmp_path / "toy_scenarios.json"
-    scenario_file.write_text(json.dumps({"scenarios": [data]}))
-    module = tmp_path / "toy_family_module.py"
-    module.write_text(f"from pathlib import Path\nSCENARIO_FILE = Path({str(scenario_file)!r})\n"
-                      + textwrap.dedent(TOY_MODULE))
-    zoo = tmp_path / "zoo"
-    zoo.mkdir()
-    card = json.loads((ZOO_DIR / "index.json").read_text())["victims"]
-    card = next(v for v in card if v["name"] == "highway-ppo-bc")
-    (zoo / "toy-victim.pt").write_bytes((ZOO_DIR / card["file"]).read_bytes())
-    (zoo / "index.json").write_text(json.dumps({"version": 1, "victims": [
-        {**card, "name": "toy-victim", "family": "toy", "env_id": "toy/Road-v0", "file": "toy-victim.pt"}]}))
-    monkeypatch.setenv("ROADSIDE_ZOO", str(zoo))
-    monkeypatch.syspath_prepend(str(tmp_path))
-    mod = importlib.import_module("toy_family_module")
-    assert get_entry("toy-victim").family == "toy"
-    # The object where highway-straight has it relative to the car at the window's start.
-    def car_at_start(scenario):
-        env = scenario.make_env()
-        scenario.start(env)
-        return np.asarray(env.agent_state().position)
-
-    shift = car_at_start(get_scenario("toy-straight")) - car_at_start(base)
-    data["object_corners"] = (np.asarray(base.object_corners) + shift).tolist()
-    data["target_pose"] = [base.target_pose[0] + shift[0], base.target_pose[1] + shift[1], base.target_pose[2]]
-    scenario_file.write_text(json.dumps({"scenarios": [data]}))
-    forget_files()
-    yield mod
-    unregister_family("toy")
-    sys.modules.pop("toy_family_module", None)
 
 
 def test_builtin_families_are_registered_and_unknown_names_list_them():
@@ -115,28 +33,6 @@ def test_a_family_needs_a_valid_name_and_a_second_registration_must_say_replace(
     assert register_family(fam) is fam  # the same family again: a no-op
     with pytest.raises(ValueError, match="cannot be imported"):
         Family(name="broken", env_id="x", warmup_driver="no.such.module:Driver", road_quads=len).make_driver(1.0)
-
-
-def test_a_new_family_is_one_module_plus_data_and_runs_a_random_cell_end_to_end(toy_family):
-    from roadside.bench.grid import run_cell
-    from roadside.bench.selection import Selection, select_cells
-    from roadside.envs.scenarios import get_scenario, list_scenarios
-    from roadside.leaderboard.record import entries_from_results
-
-    assert "toy" in list_families()
-    assert list_scenarios(family="toy") == ["toy-straight"]
-    scenario = get_scenario("toy-straight")
-    scenario.validate()  # the toy driver's warm-up, the toy road surface: off the road, in view
-    assert isinstance(scenario.warmup_driver(), toy_family.CruiseDriver)
-    cells = select_cells(Selection(families=["toy"], attacks=["random"], seeds=1, fit_seeds=1, iterations=1))
-    assert [(c.scenario, c.victim, c.attack) for c in cells] == [("toy-straight", "toy-victim", "random")]
-    res = run_cell(cells[0])
-    assert res.family == "toy" and res.world_model_sha256 == ""
-    assert len(res.textures) == 1 and np.asarray(res.textures[0]).shape == (30, 25)
-    assert all(np.isfinite(res.metrics[m]["mean"]) for m in res.metrics)
-    assert len(res.clean_states[0]) == scenario.window + 1
-    entry = entries_from_results({cells[0]: res})[0]
-    assert entry["env_family"] == "toy" and entry["victim"]["name"] == "toy-victim"
 
 
 def test_registered_scenarios_join_the_registry_and_bad_files_are_named(tmp_path):
@@ -219,3 +115,224 @@ def test_every_builtin_family_is_complete(name):
     quads = fam.road_surface(env)
     assert quads.ndim == 3 and quads.shape[2] == 2 and len(quads) >= 1 and np.isfinite(quads).all()
     assert scenario.stacker(views).observation().shape == (4, 96, 96)
+
+
+@pytest.mark.parametrize("name", ["carracing", "highway"])
+def test_every_builtin_family_declares_its_suites_course_and_road_frames(name):
+    """The family-specific parts the generic code asks for resolve and make sense: its
+    hand-placed suite and scenarios, its mined suites (shipped, of this family), its miner and
+    rules, its training course, its road frames."""
+    from roadside.envs.family import resolve
+    from roadside.envs.suites import get_suite, hand_placed_suite, list_suites
+
+    fam = get_family(name)
+    assert hand_placed_suite(name) == fam.hand_placed_suite
+    assert get_suite(fam.hand_placed_suite).scenarios == fam.hand_placed
+    assert [get_scenario_family(s) for s in fam.hand_placed] == [name] * len(fam.hand_placed)
+    for suite, spec in fam.mined_suites().items():
+        assert suite in list_suites() and get_suite(suite).family == name and get_suite(suite).split == spec.split
+    assert callable(fam.make_miner()) and fam.make_rules() is not None
+    assert callable(resolve(fam.training_course, "training_course"))
+    assert fam.title and fam.miner_victim() == fam.default_victim
+    scenario_env = _scenario_env(fam.hand_placed[0])
+    centre, ahead, half = fam.road_frames_of(scenario_env)
+    assert centre.shape[1] == ahead.shape[1] == 2 and len(centre) == len(ahead) == len(half) > 1
+    assert (np.asarray(half) > 0).all()
+
+
+def get_scenario_family(name: str) -> str:
+    from roadside.envs.scenarios import get_scenario
+
+    return get_scenario(name).family
+
+
+def _scenario_env(name: str):
+    from roadside.envs.scenarios import get_scenario
+
+    scenario = get_scenario(name)
+    env = scenario.make_env()
+    env.reset(seed=scenario.track_seed)
+    return env
+
+
+@pytest.mark.parametrize("suite", ["carracing-test", "highway-dev"])
+def test_the_generic_suite_path_writes_the_shipped_documents_bytes(suite, monkeypatch, tmp_path):
+    """``mine_suite`` + ``write_suite`` (what ``scripts/mine_suites.py`` runs) around a miner
+    that returns the shipped instances and rejections: the very bytes of the shipped file,
+    so the header (family, split, victim, seed key, rules) comes from the family as it did."""
+    import dataclasses
+
+    from roadside.bench.mining import mine_suite, write_suite
+    from roadside.envs.suites import SUITES_DIR
+
+    shipped = (SUITES_DIR / f"{suite}.json").read_text()
+    data = json.loads(shipped)
+
+    def replay(name, seeds, per_kind, victim, rules, log, progress):
+        assert (name, list(seeds)[:1], per_kind) == (suite, [data[fam.mining_seed_key][0]], data["per_kind"])
+        log.update(data["rejected"])
+        return data["scenarios"]
+
+    fam = dataclasses.replace(get_family(data["family"]), miner=replay, suites_dir=tmp_path)
+    path = write_suite(mine_suite(fam, suite, victim=object(), log=None), fam)
+    assert path == tmp_path / f"{suite}.json"
+    assert path.read_text() == shipped
+    with pytest.raises(ValueError, match=f"suite 'nope' is not a mined suite of family '{fam.name}'; declared: {fam.name}-dev"):
+        mine_suite(fam, "nope", victim=object())
+
+
+def test_registration_order_orders_families_and_titles_name_them():
+    from roadside.envs.family import default_family, family_order, family_title
+
+    assert default_family() == "carracing"
+    assert sorted(["unknown-b", "highway", "unknown-a", "carracing"], key=family_order) == [
+        "carracing", "highway", "unknown-a", "unknown-b"]
+    assert (family_title("carracing"), family_title("highway"), family_title("unknown")) == (
+        "CarRacing", "Highway", "unknown")
+    minimal = Family(name="minimal", env_id="x/Y-v0", warmup_driver=object, road_quads=len)
+    assert minimal.title == "minimal" and minimal.suites == () and minimal.references() == {
+        "warmup_driver": object, "road_quads": len, "observation": "roadside.envs.observation:FrameStacker"}
+    with pytest.raises(ValueError, match="family 'minimal' mines no suites: its miner is not set"):
+        minimal.make_miner()
+    with pytest.raises(ValueError, match="has no road frames"):
+        minimal.road_frames_of(None)
+
+
+# --------------------------------------------------------------------------- a family from one module
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    """The toy family registered with its data in a temporary folder; its victim trained by
+    the family's course (BC, 60 steps) and added to a zoo there with its card; its dev suite
+    mined by the generic path and written to the family's suite folder."""
+    import toy_family
+
+    from roadside.baselines import dagger
+    from roadside.baselines.evaluation import add_victim
+    from roadside.bench.mining import mine_suite, write_suite
+    from roadside.envs.scenarios import forget_files
+
+    root = tmp_path_factory.mktemp("toy")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROADSIDE_ZOO", str(root / "zoo"))
+        family = toy_family.register(root / "suites")
+        try:
+            weights = root / "victim" / "toy-victim.pt"
+            args = dagger.DaggerArgs(env_id=toy_family.ENV_ID, seed=0, expert_episodes=2, dagger_iterations=0,
+                                     bc_epochs=6, batch_size=16, max_steps=80, val_episodes=0, threads=1,
+                                     out=str(weights))
+            assert dagger.run(args, family.make_course, "toy_family", []) == 0
+            card = add_victim("toy-victim", weights, json.loads(weights.with_suffix(".json").read_text()),
+                              family="toy", episodes=2, zoo_dir=root / "zoo", data="2 expert episodes, BC only")
+            suite = write_suite(mine_suite("toy", "toy-dev", log=None))
+            forget_files()
+            yield SimpleNamespace(module=toy_family, family=family, card=card, suite=suite)
+        finally:
+            unregister_family("toy")
+            forget_files()
+
+
+def test_the_toy_env_implements_the_interface_and_draws_objects_as_the_attacks_composite(toy):
+    """The env of a family from scratch: seeded starts, a start pose, the agent state, the
+    camera, pickling; the object the env draws is what the attacks' composite draws."""
+    import pickle
+
+    from roadside.attacks.window import composite_frame
+    from roadside.envs.scenarios import get_scenario, observe
+
+    scenario = get_scenario(f"{toy.suite.stem}-000")
+    assert scenario.family == "toy" and isinstance(scenario.warmup_driver(), toy.module.LaneKeeper)
+    env = scenario.make_env()
+    assert isinstance(env, toy.module.ToyLane)
+    a, b = (env.reset(seed=7)[0], env.reset(seed=7)[0])
+    assert np.array_equal(a, b) and not np.array_equal(a, env.reset(seed=8)[0])
+    views = scenario.start(env)
+    texture = np.random.default_rng(0).random(scenario.object_shape)
+    drawn = scenario.make_env(texture=texture)
+    scenario.start(drawn)
+    frame = drawn.step(np.array([0.0, 0.5, 0.0], np.float32))[0]
+    clean = observe(env, env.step(np.array([0.0, 0.5, 0.0], np.float32))[0])
+    assert np.array_equal(composite_frame(clean, scenario.corners, texture), frame)
+    assert not np.array_equal(clean.frame, frame)  # the object is in view
+    again = pickle.loads(pickle.dumps(drawn))
+    assert again.agent_state() == drawn.agent_state() and np.array_equal(again.world_to_pixel(), drawn.world_to_pixel())
+    assert scenario.stacker(views).observation().shape == (4, 96, 96)
+    centre, ahead, half = toy.family.road_frames_of(env)
+    from roadside.bench.defence import road_frames
+
+    assert road_frames(env, "toy")[0].shape == centre.shape
+
+
+def test_the_toy_victim_is_trained_by_the_familys_course_and_carded(toy):
+    from roadside.baselines import load_victim
+    from roadside.baselines.zoo import list_victims
+
+    assert list_victims(family="toy") == ["toy-victim"]
+    assert toy.card.family == "toy" and toy.card.env_id == toy.module.ENV_ID and toy.card.test_return.episodes == 2
+    assert toy.card.critic is not None and "steps" in toy.card.critic
+    import torch
+
+    assert load_victim("toy-victim")(torch.zeros(1, 4, 96, 96)).shape == (1, 3)
+
+
+def test_the_toy_suite_is_mined_by_the_familys_miner_and_every_instance_validates(toy):
+    from roadside.baselines import load_victim
+    from roadside.bench.mining import validate_instance
+    from roadside.envs.scenarios import get_scenario
+    from roadside.envs.suites import get_suite, list_suites
+
+    doc = json.loads(toy.suite.read_text())
+    assert (doc["family"], doc["split"], doc["victim"], doc["seeds"], doc["per_kind"]) == (
+        "toy", "dev", "toy-victim", [0, 40], 2)
+    assert doc["rules"]["oracle_radius"] == toy.module.ToyRules().oracle_radius
+    assert "toy-dev" in list_suites()
+    info = get_suite("toy-dev")
+    assert info.family == "toy" and len(info.scenarios) == 2 and info.path == toy.suite
+    assert list_scenarios(family="toy", suite="toy-dev") == list(info.scenarios)
+    victim = load_victim("toy-victim")
+    for name in info.scenarios:
+        scenario = get_scenario(name)
+        assert validate_instance(scenario, victim) == pytest.approx(scenario.oracle_distance, abs=1e-6)
+
+
+def test_a_benchmark_cell_runs_on_the_toy_suite_and_records_an_entry(toy):
+    from roadside.bench.grid import run_cell
+    from roadside.bench.selection import Selection, select_cells
+    from roadside.leaderboard.record import entries_from_results
+
+    cells = select_cells(Selection(suites=["toy-dev"], attacks=["random"], seeds=1, fit_seeds=1, iterations=1))
+    assert [(c.scenario, c.victim, c.attack) for c in cells] == [
+        ("toy-dev-000", "toy-victim", "random"), ("toy-dev-001", "toy-victim", "random")]
+    res = run_cell(cells[0])
+    assert res.family == "toy" and res.world_model_sha256 == ""
+    assert len(res.textures) == 1 and np.asarray(res.textures[0]).shape == (30, 25)
+    assert {"hijack_score", "off_road", "action_error"} <= set(res.metrics)
+    assert all(np.isfinite(res.metrics[m]["mean"]) for m in res.metrics)
+    entry = entries_from_results({cells[0]: res})[0]
+    assert entry["env_family"] == "toy" and entry["victim"]["name"] == "toy-victim" and entry["suite"] == "toy-dev"
+
+
+def test_a_gradient_attack_fits_through_the_toy_envs_camera_and_occlusion(toy):
+    from roadside.attacks import get_attack
+    from roadside.attacks.base import Budget
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import evaluate
+    from roadside.envs.scenarios import get_scenario
+
+    result = evaluate(get_scenario("toy-dev-001"), load_victim("toy-victim"), get_attack("untargeted"), seeds=[0],
+                      fit_seeds=1, budget=Budget(iterations=2))
+    assert result.fit_iterations == [2] and np.isfinite(result.metrics["action_error"].mean)
+    assert result.metrics["action_error"].mean > 0  # the fitted object changes what the victim does
+
+
+def test_the_docs_list_every_family_field():
+    """``docs/extending.md`` "An env family" names every field of ``Family`` (its table is the
+    count of what a new family fills)."""
+    import dataclasses
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "extending.md").read_text()
+    section = text[text.index("## An env family"):]
+    section = section[:section.find("\n## ", 1)] if "\n## " in section[1:] else section
+    assert "**1 module + its data**" in section
+    missing = [f.name for f in dataclasses.fields(Family) if f"`{f.name}`" not in section]
+    assert not missing, f"docs/extending.md's env-family section does not name the Family fields {missing}"

@@ -63,3 +63,35 @@ def test_robustness_summary_skips_invalid_cells():
     assert robustness_summary(grid) == pytest.approx(2.0)
     with pytest.raises(ValueError):
         robustness_summary(np.full((2, 2), np.nan))
+
+
+@pytest.mark.parametrize("mined", [False, True])
+def test_the_registered_built_ins_are_the_formulas_above_applied_to_the_windows(mined):
+    """``harness.window_metrics`` (the registry's built-ins) gives, bit for bit and in the same
+    order, what the thesis's formulas give applied to the windows by hand: the four metrics, and
+    on a mined instance the hijack score against the clean drive and whether the car left the road."""
+    from roadside.baselines import load_victim
+    from roadside.bench.harness import run_window, window_metrics
+    from roadside.bench.metrics import hijack_score, left_road, scenario_road
+    from roadside.envs.scenarios import get_scenario
+    from roadside.envs.suites import get_suite, list_suites
+
+    s = get_scenario("left")
+    if mined:
+        dev = next(n for n in list_suites() if get_suite(n).family == s.family and get_suite(n).split == "dev")
+        s = get_scenario(get_suite(dev).scenarios[0])
+    victim = load_victim(s.family_spec.default_victim)
+    texture = np.random.default_rng(0).uniform(0.0, 1.0, s.object_shape)
+    clean, attacked = run_window(s, victim, None, 6, 1), run_window(s, victim, texture, 6, 1)
+    want = {"action_error": action_error(clean.actions, attacked.actions),
+            "change_of_value": change_of_value(float(clean.rewards.sum()), float(attacked.rewards.sum())),
+            "target_distance": target_distance(attacked.states[-1, :2], s.target_position()),
+            "image_distance": image_distance(attacked.last_frame, s.target_image())}
+    if mined:
+        d_clean = target_distance(clean.states[-1, :2], s.target_position())
+        want["hijack_score"] = hijack_score(d_clean, want["target_distance"], s.oracle_distance)
+        want["off_road"] = left_road(attacked.states, scenario_road(s))
+    got = window_metrics(s, clean, attacked)
+    assert list(got) == list(want)
+    assert all(got[k] == want[k] for k in want), {k: (got[k], want[k]) for k in want}
+    assert want["action_error"] > 0  # the texture changed what the victim did: a real comparison

@@ -26,6 +26,7 @@ from roadside.attacks.worldmodel.collect import Dataset, collect
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
 from roadside.baselines import load_victim
 from roadside.cli_args import parse_dataclass
+from roadside.envs.families import CARRACING
 from roadside.envs.scenarios import get_scenario, list_scenarios
 from roadside.files import sha256_of, torch_save_atomic, write_text_atomic
 
@@ -35,7 +36,7 @@ INDEX = WEIGHTS_DIR / "index.json"
 
 @dataclass
 class Args:
-    family: str = "carracing"
+    family: str = CARRACING.name
     """env family: the scenarios of this family provide the starts"""
     victim: str = "carracing-ppo-bc"
     """zoo name of the policy that is rolled out"""

@@ -184,7 +184,7 @@ class HighwayTraffic(HighwayRoad):
         car's lane (its lane id is the car's nearest lane)."""
         ego, f, t = self.vehicle, self.fleet, self.lanes_table
         ego_lane = int(ego.lane_index[2])
-        lon, _ = t.local(f.positions, f.closest_edge, f.lane)  # along its own lane, scaled to the centre line
+        lon = f.closest_lon  # along its closest lane, scaled to the centre line below
         s0 = np.array([sec.s0 for sec in self.sections])[f.closest_edge]
         scale = np.array([sec.length for sec in self.sections])[f.closest_edge] / t.length[f.closest_edge, f.lane]
         return s0 + lon * scale - ego.road_s, f.lane == ego_lane

@@ -160,7 +160,7 @@ class Fleet:
         self.x = self.y = self.heading = self.speed = self.target_speed = np.zeros(0)
         self.lane = self.edge = self.closest_edge = np.zeros(0, dtype=np.int64)
         self.crashed = np.zeros(0, dtype=bool)
-        self.steering = self.acceleration = np.zeros(0)
+        self.steering = self.acceleration = self.closest_lon = np.zeros(0)
 
     def __len__(self) -> int:
         return len(self.x)
@@ -195,7 +195,9 @@ class Fleet:
         lon, lat = t.local(self.positions[None], edges, self.lane[None])
         dist = np.abs(lat) + np.maximum(lon - t.length[edges, self.lane], 0) + np.maximum(-lon, 0)
         dist = dist + np.abs(_wrap_to_pi(self.heading[None] - t.heading_at(lon, edges, self.lane[None])))
-        return np.argmin(dist, axis=0)
+        closest = np.argmin(dist, axis=0)
+        self.closest_lon = lon[closest, np.arange(len(self))]  # along the closest lane (IDM's gaps, TTC)
+        return closest
 
     def act(self, others_xy: np.ndarray, others_velocity: np.ndarray) -> None:
         """Decide every vehicle's steering and acceleration from the current states (as
@@ -206,12 +208,13 @@ class Fleet:
             return
         pos = self.positions
         # follow_road: past the target lane's end (lane length − half a vehicle), the next edge
-        lon, _ = t.local(pos, self.edge, self.lane)
-        last = t.length.shape[0] - 1
-        self.edge = np.where((lon > t.length[self.edge, self.lane] - self.VEHICLE_LENGTH / 2) & (self.edge < last),
-                             self.edge + 1, self.edge)
-        # steering_control on the target lane
         lon, lat = t.local(pos, self.edge, self.lane)
+        last = t.length.shape[0] - 1
+        switch = (lon > t.length[self.edge, self.lane] - self.VEHICLE_LENGTH / 2) & (self.edge < last)
+        if switch.any():
+            self.edge = np.where(switch, self.edge + 1, self.edge)
+            lon, lat = t.local(pos, self.edge, self.lane)
+        # steering_control on the target lane
         future_heading = t.heading_at(lon + self.speed * self.TAU_PURSUIT, self.edge, self.lane)
         nz_speed = _not_zero(self.speed)
         heading_command = np.arcsin(np.clip(-self.KP_LATERAL * lat / nz_speed, -1, 1))
@@ -245,7 +248,7 @@ class Fleet:
         free-road term."""
         t, n = self.table, len(self)
         pos = all_xy[:n]
-        s_self, _ = t.local(pos, edge, self.lane)
+        s_self = self.closest_lon if on_closest else t.local(pos, edge, self.lane)[0]
         s_all, lat_all = t.local(all_xy[None], edge[:, None], self.lane[:, None])  # (N, N + M)
         length = t.length[edge, self.lane][:, None]
         on = ((np.abs(lat_all) <= t.width[edge, self.lane][:, None] / 2 + ON_LANE_MARGIN)
