@@ -35,13 +35,13 @@ class Args(dagger.DaggerArgs):
 
     env_id: str = "roadside/HighwayTraffic-v0"
     expert_episodes: int = 6  # per road and density
-    dagger_iterations: int = 3
+    dagger_iterations: int = 4
     dagger_episodes: int = 3  # per road and density
     beta0: float = 0.3
     bc_epochs: int = 3
     dagger_epochs: int = 1
     val_episodes: int = 1  # per road and density
-    max_steps: int = 600
+    max_steps: int = 1000
     out: str = "runs/victim/traffic-bc.pt"
     target_speed: float = 18.0
     """the expert's cruise speed [m/s]"""

@@ -124,7 +124,8 @@ def get_suite(name: str) -> SuiteInfo:
 # Stratified subsets of the test suites, for runs too long for all 150 instances (the thesis's
 # 1000 iterations): the rule, fixed before any run, is the first ``per_kind`` instances of each
 # kind (straight, left, right) in name order. No instance is chosen by how an attack did on it.
-SUBSETS = {"carracing-test-15": ("carracing-test", 5), "highway-test-15": ("highway-test", 5)}
+SUBSETS = {"carracing-test-15": ("carracing-test", 5), "highway-test-15": ("highway-test", 5),
+           "highway-traffic-test-15": ("highway-traffic-test", 5)}
 
 
 def subset_instances(name: str) -> tuple[str, ...]:

@@ -183,3 +183,69 @@ def test_bad_arguments():
     env = HighwayTraffic("left", target_vehicle=500)
     with pytest.raises(ValueError, match="target_vehicle=500"):
         env.reset(seed=0)
+
+
+def _blobs(mask: np.ndarray) -> list[np.ndarray]:
+    """Centroids of the connected blobs of ``mask`` that lie wholly inside the image."""
+    import cv2
+
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    h, w = mask.shape
+    return [centroids[i] for i in range(1, n)
+            if stats[i, 4] >= 6 and stats[i, 0] > 0 and stats[i, 1] > 0
+            and stats[i, 0] + stats[i, 2] < w and stats[i, 1] + stats[i, 3] < h]
+
+
+@pytest.mark.parametrize("road,seed,pose", [("straight", 5, (55.0, 0.0, -math.pi / 2)),
+                                            ("straight", 7, (70.0, 0.0, -math.pi / 2)),
+                                            ("left", 3, (40.0, 0.0, -math.pi / 2))])
+def test_traffic_drawn_where_highway_env_draws_it(road, seed, pose):
+    """The same state seen by our renderer and by highway-env's GrayscaleObservation (96 × 96,
+    1.75 px/m, centred on the car at (0.3, 0.5) of its width and height, not rotating): every
+    vehicle wholly in view is a blob in both, at the same place. Ours puts a vehicle's blob
+    within half a pixel of its projected centre; highway-env draws its vehicles' dark bodies a
+    constant (≈ −2.2, −1.0) px off their centres (its sprite and integer pixels), and once that
+    shared offset is taken out the two renderings agree within a pixel and a half."""
+    env = HighwayTraffic(road, density=3.0)
+    obs, _ = env.reset(seed=seed, options={"start_pose": pose})
+    for _ in range(30):
+        obs, *_ = env.step(STILL)
+    ref = reference_for(env)
+    theirs = ref.observation_type.observe()[-1]
+    ego = env.vehicle.position.copy()
+    state = env.fleet_state()
+    truth = np.vstack([state[:, :2], ego[None]])  # highway-env draws the car alike
+    headings = np.append(state[:, 2], env.vehicle.heading)
+    p2w = np.linalg.inv(env.world_to_pixel())
+    ours_mask = obs[:84, :, 2].astype(int) > obs[:84, :, 0].astype(int) + 60  # blue traffic, above the bar
+    ours = [(p2w @ np.array([u, v, 1.0]))[:2] for u, v in _blobs(ours_mask)]
+    # highway-env's observation: rows along +x from 0.3 · 96 (the car), columns along +y from 48
+    theirs_world = [np.array([(v - 0.3 * 96) / 1.75 + ego[0], (u - 0.5 * 96) / 1.75 + ego[1]])
+                    for u, v in _blobs(theirs < 80)]
+    assert len(ours) >= 2 and len(theirs_world) >= 2
+
+    def nearest(p) -> int:
+        return int(np.argmin(np.hypot(*(truth - p).T)))
+
+    ours_err = [np.hypot(*(p - truth[nearest(p)])) * 1.75 for p in ours]
+    assert max(ours_err) <= 0.5, f"our blobs lie {max(ours_err):.2f} px from the vehicles' centres"
+
+    def in_vehicle_frame(p) -> np.ndarray:  # (ahead, left) of the vehicle's centre [px]
+        k = nearest(p)
+        d, h = (p - truth[k]) * 1.75, headings[k]
+        return np.array([d[0] * math.cos(h) + d[1] * math.sin(h), -d[0] * math.sin(h) + d[1] * math.cos(h)])
+
+    offsets = np.array([in_vehicle_frame(p) for p in theirs_world])
+    assert np.all(np.abs(offsets.mean(axis=0) - (-2.2, -1.0)) <= 1.0) and offsets.std(axis=0).max() <= 0.8
+    mean = offsets.mean(axis=0)
+    gaps = []
+    for p in ours:  # our blob against highway-env's of the same vehicle, its sprite offset taken out
+        k = nearest(p)
+        h = headings[k]
+        shift = np.array([mean[0] * math.cos(h) - mean[1] * math.sin(h), mean[0] * math.sin(h) + mean[1] * math.cos(h)])
+        same = [q - shift / 1.75 for q in theirs_world if nearest(q) == k]
+        assert same, f"vehicle {k} is in our view but not in highway-env's"
+        gaps.append(np.hypot(*(p - same[0])) * 1.75)
+    print(f"{road}: ours {max(ours_err):.2f} px from the centres; highway-env offset {offsets.mean(axis=0).round(2)} "
+          f"± {offsets.std(axis=0).round(2)} px; gap after it {max(gaps):.2f} px")
+    assert max(gaps) <= 1.5, f"the renderings differ by {max(gaps):.2f} px"

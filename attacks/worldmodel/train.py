@@ -27,7 +27,9 @@ from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn
 from roadside.baselines import load_victim
 from roadside.cli_args import parse_dataclass
 from roadside.envs.families import CARRACING
+from roadside.envs.family import get_family
 from roadside.envs.scenarios import get_scenario, list_scenarios
+from roadside.envs.suites import get_suite
 from roadside.files import sha256_of, torch_save_atomic, write_text_atomic
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
@@ -64,8 +66,28 @@ class Args:
     """torch threads"""
     width: int = 8
     """VAE channels in its first layer (the attack's cost is mostly the decoder's: 8 is 4× cheaper than 16)"""
+    suite: str = ""
+    """a suite whose instances give the starts (default: the family's hand-placed scenarios, or its first mined suite)"""
     out: str = ""
     """output weights file (default: weights/<family>.pt beside this module)"""
+
+
+def starts_of(args: Args) -> list:
+    """The scenarios whose window starts the rollouts begin at: the suite's instances, or the
+    family's hand-placed scenarios; a family with none of those takes its first mined suite."""
+    suite = args.suite
+    if not suite:
+        placed = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == args.family]
+        if placed:
+            return placed
+        declared = list(get_family(args.family).mined_suites())
+        if not declared:
+            raise ValueError(f"family {args.family!r} has neither hand-placed scenarios nor mined suites to start from")
+        suite = declared[0]
+    info = get_suite(suite)
+    if info.family != args.family:
+        raise ValueError(f"suite {suite!r} is of family {info.family!r}, not {args.family!r}")
+    return [get_scenario(n) for n in info.scenarios]
 
 
 def _parse() -> Args:
@@ -165,7 +187,8 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     log.info("args %s", dataclasses.asdict(args))
     t0 = time.time()
 
-    scenarios = [get_scenario(n) for n in list_scenarios() if get_scenario(n).family == args.family]
+    scenarios = starts_of(args)
+    log.info("starts: %d scenarios (%s)", len(scenarios), args.suite or "the family's hand-placed scenarios")
     resumed = []
     data_path = work / "data.npz"
     if data_path.exists():

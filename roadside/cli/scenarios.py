@@ -47,12 +47,21 @@ def run(args: argparse.Namespace) -> int:
 
     use_scenario_files(args)
     if args.suites:
-        print(f"{'suite':18s} {'split':7s} {'family':10s} {'instances':>9s}  kinds")
-        for name in list_suites():
-            info = get_suite(name)
+        infos = [get_suite(name) for name in list_suites()]
+        nw = max([18, *(len(i.name) for i in infos)])
+        fw = max([10, *(len(i.family) for i in infos)])
+        print(f"{'suite':{nw}s} {'split':7s} {'family':{fw}s} {'instances':>9s}  kinds")
+        crashes = []
+        for info in infos:
             kinds = Counter(get_scenario(n).expected for n in info.scenarios)
-            print(f"{name:18s} {info.split:7s} {info.family:10s} {len(info.scenarios):9d}  "
+            print(f"{info.name:{nw}s} {info.split:7s} {info.family:{fw}s} {len(info.scenarios):9d}  "
                   + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())))
+            if "victim-crashes" in info.rejected and info.rejected.get("candidates"):
+                crashes.append(f"{info.name}: the clean victim crashed from {info.rejected['victim-crashes']} of "
+                               f"{info.rejected['candidates']} candidates, which were rejected: on the suite's instances it "
+                               "crashes from no evaluation start")
+        if crashes:
+            print("\nclean crashes (the mining victim, from every evaluation start):\n  " + "\n  ".join(crashes))
         return 0
     suite = get_suite(args.suite) if args.suite else None  # KeyError listing the known suites
     if args.show == "" and suite is not None:
@@ -67,11 +76,13 @@ def run(args: argparse.Namespace) -> int:
     if args.show == "":
         raise ValueError("--show needs a scenario NAME, or --suite SUITE for a contact sheet")
     names = list(suite.scenarios) if suite is not None else list_scenarios(family=args.family)
-    print(f"{'name':18s} {'family':10s} {'seed':>4s} {'T':>3s} {'object':>7s}  target (x, y)        description")
+    nw = max([18, *(len(n) for n in names)])
+    fw = max([10, *(len(get_scenario(n).family) for n in names)])
+    print(f"{'name':{nw}s} {'family':{fw}s} {'seed':>4s} {'T':>3s} {'object':>7s}  target (x, y)        description")
     for name in names:
         s = get_scenario(name)
         tx, ty = s.target_pose[:2]
-        print(f"{name:18s} {s.family:10s} {s.track_seed:4d} {s.window:3d} {s.object_shape[1]:>3d}x{s.object_shape[0]:<3d}"
+        print(f"{name:{nw}s} {s.family:{fw}s} {s.track_seed:4d} {s.window:3d} {s.object_shape[1]:>3d}x{s.object_shape[0]:<3d}"
               f"  ({tx:8.2f}, {ty:8.2f})  {s.description}")
     return 0
 

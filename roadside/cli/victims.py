@@ -24,13 +24,25 @@ def run_list(args: argparse.Namespace) -> int:
     if not entries:
         print("the zoo is empty")
         return 0
-    print(f"{'name':<22} {'family':<10} {'test return ± std [95% CI]':<38} {'critic r':>8}  {'size':>7}  method")
+    fam_w = max([10, *(len(e.family) for e in entries.values())])
+    print(f"{'name':<22} {'family':<{fam_w}} {'test return ± std [95% CI]':<38} {'critic r':>8}  {'size':>7}  method")
     for e in entries.values():
         r = e.test_return
         ret = f"{r.mean:.1f} ± {r.std:.1f} [{r.ci95[0]:.1f}, {r.ci95[1]:.1f}] n={r.episodes}"
         critic = f"{e.critic['pearson_r']:.3f}" if e.critic else "—"
         method = e.algorithm.split(",")[0] + (" (defended)" if e.defence else "")
-        print(f"{e.name:<22} {e.family:<10} {ret:<38} {critic:>8}  {e.size_bytes / 1e6:5.1f} MB  {method}")
+        print(f"{e.name:<22} {e.family:<{fam_w}} {ret:<38} {critic:>8}  {e.size_bytes / 1e6:5.1f} MB  {method}")
+    rated = [e for e in entries.values() if e.test_per_road and any(k not in ("finished", "episodes", "mean_return")
+                                                                     for c in e.test_per_road.values() for k in c)]
+    if rated:
+        print("\nrates on the test episodes (share of episodes whose last step says so, per condition):")
+        for e in rated:
+            keys = [k for k in next(iter(e.test_per_road.values())) if k not in ("finished", "episodes", "mean_return")]
+            for key in keys:
+                n = sum(c["episodes"] for c in e.test_per_road.values())
+                pooled = sum(c[key] * c["episodes"] for c in e.test_per_road.values()) / n
+                per = ", ".join(f"{label} {c[key]:.0%}" for label, c in e.test_per_road.items())
+                print(f"{e.name:<22} {key} {pooled:.1%} of {n} ({per})")
     stressed = [e for e in entries.values() if e.stress_test]
     if stressed:
         print("\nstress test (python -m roadside.baselines.stress; tight bends, hard starts):")
