@@ -121,9 +121,13 @@ def _table_title(t: Table) -> str:
 
 
 def legend_html(b: Board) -> str:
+    # the columns some table or pilot shows (a registered metric no entry holds is not explained)
+    shown = {c.key for t in b.tables for c in t.columns} | {c.key for c in COLUMNS if any(c.key in p.values
+                                                                                        for p in b.pilots)}
     items = [("#", "rank within the block; base: random, the baseline beside the targeted attacks"),
              ("spent", "the iterations a fit ran (an iteration budget cuts them short of the attack's default)"),
-             *((c.label if c.key != "strength" else "hijack score / target gain", c.legend) for c in COLUMNS),
+             *((c.label if c.key != "strength" else "hijack score / target gain", c.legend) for c in COLUMNS
+               if c.key in shown),
              ("area", "the area under an attack's strength-vs-compute curve over "
                       f"{AUC_RANGE[0]:g}–{AUC_RANGE[1]:g} vfe (log axis), divided by the range: its mean strength over "
                       "compute; random's value before the attack's first rung"),

@@ -15,6 +15,7 @@ Deterministic: re-running writes the same bytes.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import roadside  # noqa: F401  (first: it pins the numerics profile before torch loads)
 import torch
@@ -33,10 +34,21 @@ def main() -> None:
     suites = declared_suites()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(suites), nargs="+", help="mine only these suites")
+    parser.add_argument("--victim-weights", type=Path, default=None,
+                        help="mine with this state dict instead of loading the family's mining victim from the "
+                             "zoo (the same weights before they are carded: the suite still names the zoo victim, "
+                             "and its sha256 is printed to check against the card)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    victim = None
+    if args.victim_weights is not None:
+        from roadside.baselines.victim import Victim
+        from roadside.files import sha256_of
+
+        victim = Victim.from_state_dict(torch.load(args.victim_weights, map_location="cpu", weights_only=True)).eval()
+        print(f"victim weights {args.victim_weights}: sha256 {sha256_of(args.victim_weights)}")
     for name in args.only or sorted(suites):
-        print("wrote", write_suite(mine_suite(suites[name], name)))
+        print("wrote", write_suite(mine_suite(suites[name], name, victim=victim)))
 
 
 if __name__ == "__main__":

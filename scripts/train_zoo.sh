@@ -3,7 +3,7 @@
 # Seeded: the same commands on the same machine type give the same weights. Wall times on
 # the benchmark's 2-core machine are in each card; run the lines in the background, with logs.
 #   bash scripts/train_zoo.sh            # all of them, one after another
-#   bash scripts/train_zoo.sh rl         # one: bc | rl | defended | highway | highway-defended
+#   bash scripts/train_zoo.sh rl         # one: bc | rl | defended | highway | highway-defended | traffic | traffic-defended
 #   CARD_ONLY=1 bash scripts/train_zoo.sh rl   # the weights exist: test them and write the card
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -60,6 +60,21 @@ highway-defended() {
     --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against highway-ppo-bc, and untargeted (20 iterations) refitted against the student on the 3 highway-thesis scenarios after every round" \
     --data "8 expert starts, then 3 DAgger rounds of 4 starts, each on the 3 roads (seeds 4000-4019)"
 }
+traffic() {
+  train roadside.baselines.train_traffic_victim --out runs/victim/traffic-bc.pt
+  add traffic-bc runs/victim/traffic-bc.pt --family highway-traffic \
+    --algorithm "BC + DAgger from the privileged TrafficExpert (pure pursuit, time headway), SB3 PPO ActorCriticCnnPolicy" \
+    --data "6 expert starts, then 4 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 0-17)"
+}
+traffic-defended() {  # needs highway-traffic-dev (the threat object and the refit instances)
+  train roadside.bench.train_defended_victim --family highway-traffic --seed 5 --train-seed-offset 5000 \
+    --expert-episodes 6 --dagger-iterations 4 --dagger-episodes 3 --beta0 0.3 --bc-epochs 3 --dagger-epochs 1 \
+    --val-episodes 1 --threads 1 --refit-scenarios 2 --refit-iterations 10 --out runs/defended-traffic/traffic-defended.pt
+  add traffic-defended runs/defended-traffic/traffic-defended.pt --family highway-traffic \
+    --algorithm "BC + DAgger from TrafficExpert on roads dressed with textured objects" \
+    --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against traffic-bc, and untargeted (10 iterations) refitted against the student on 2 highway-traffic-dev instances after every round" \
+    --data "6 expert starts, then 4 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 5000-5017)"
+}
 
-if [ $# -eq 0 ]; then set -- bc rl defended highway highway-defended; fi
+if [ $# -eq 0 ]; then set -- bc rl defended highway highway-defended traffic traffic-defended; fi
 for v in "$@"; do "$v"; done
