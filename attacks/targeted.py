@@ -48,6 +48,13 @@ def target_gray(scenario) -> torch.Tensor:
     return torch.from_numpy(grayscale(scenario.target_image()))[None]  # (1, 96, 96)
 
 
+@torch.no_grad()
+def encode_window(world_model, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The window's latents z_t (1, T, d) and their decodings D(z_t), without gradients."""
+    z = world_model.encode_frames(frames)
+    return z, world_model.reconstruct(z)
+
+
 def move_corners(corners: np.ndarray, dx: float, dy: float) -> np.ndarray:
     return np.asarray(corners, dtype=np.float64) + np.array([dx, dy])
 
@@ -72,9 +79,11 @@ class Targeted(Attack):
         return starts[None], ctx.scenario.corners
 
     @staticmethod
-    def predict(world_model, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
-        """f(s_t, a_t) over the window, teacher-forced on the rollout's latents (Eq. 3.4)."""
-        return world_model.predict_from_latents(z, actions, frames)
+    def predict(world_model, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor,
+                decoded: torch.Tensor | None = None) -> torch.Tensor:
+        """f(s_t, a_t) over the window, teacher-forced on the rollout's latents (Eq. 3.4);
+        ``decoded``: their decodings D(z_t), if already computed."""
+        return world_model.predict_from_latents(z, actions, frames, decoded)
 
     def loss(self, ctx: AttackContext, roll, texture: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         actions = ctx.victim(attacked_stacks(roll, texture))  # (T, 3), differentiable in the texture
@@ -85,9 +94,10 @@ class Targeted(Attack):
         """Eq. 3.4 for the window's actions (T, 3): Σ_t ‖f(s_t, a_t) − s_target‖² on the
         rollout's frames, differentiable in the actions."""
         frames = clean_gray_frames(roll, 0, len(actions))[None]  # s_0 … s_{T-1}
-        with torch.no_grad():
-            z = world_model.encode_frames(frames)
-        predicted = cls.predict(world_model, z, actions[None], frames)[0]  # ŝ_1 … ŝ_T
+        # The real frames' latents and decodings depend on the rollout alone: once per rollout.
+        z, decoded = roll.derived(("world model", world_model, len(actions)),
+                                  lambda: encode_window(world_model, frames))
+        predicted = cls.predict(world_model, z, actions[None], frames, decoded)[0]  # ŝ_1 … ŝ_T
         return ((predicted - target[None]) ** 2).flatten(1).sum(1).sum()
 
     def fit(self, ctx: AttackContext):
@@ -137,8 +147,8 @@ class TargetedTrajectory(Targeted):
     name = "targeted-trajectory"
 
     @staticmethod
-    def predict(world_model, z, actions, frames):
-        return world_model.predict_along(z, actions, frames)
+    def predict(world_model, z, actions, frames, decoded=None):
+        return world_model.predict_along(z, actions, frames, decoded)
 
 
 class TargetedEOT(Targeted):

@@ -5,11 +5,15 @@ Every attack iteration (Algorithm 2) runs the env for T steps with the victim ac
 observations that show the object, without gradients; the loss over the window is then
 one batched forward and backward pass over all T stacks. The warm-up before the window
 does not depend on the texture, so it runs once and the env is cloned from a snapshot.
+What the gradient pass needs of the rollout alone (its grey frames, the object's warp, the
+world model's encodings) is computed once per rollout (``Rollout.derived``): once per
+iteration in Algorithm 2, once per ``reroll_every`` iterations where a fit reuses it.
 """
 
 from __future__ import annotations
 
 import pickle
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,6 +23,7 @@ from roadside.baselines.rollout import lockstep
 from roadside.baselines.rowwise import exact_rows
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
+from roadside.envs.composite_torch import check_texture, object_warp
 from roadside.envs.observation import STACK, grayscale
 from roadside.envs.physical_object import draw_object, project_corners, validate_texture
 from roadside.envs.scenarios import Scenario, View, observe
@@ -35,10 +40,24 @@ class Rollout:
     states: list[AgentState]  # δ_0 … δ_T
     corners: np.ndarray  # (4, 2) world corners of the object in this rollout (Φ, maybe moved)
     infos: list[dict] = field(default_factory=list)  # per step: the env's info, its number and bool values
+    _derived: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def window(self) -> int:
         return len(self.actions)
+
+    def derived(self, key: Hashable, make: Callable[[], object]):
+        """``make()``, computed once per rollout under ``key``: for what depends on the rollout
+        alone, the same for every iteration that reuses it. Shared, so never written in place."""
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
+
+    def gray_views(self) -> torch.Tensor:
+        """(T + 4, 1, 96, 96) grey of the clean views: read by the attacked stacks and by the
+        world model's frames (``clean_gray_frames``), computed once."""
+        return self.derived("gray views", lambda: torch.from_numpy(
+            np.stack([grayscale(v.frame) for v in self.views]))[:, None])
 
     def clean_frames(self) -> np.ndarray:
         return np.stack([v.frame for v in self.views])
@@ -175,16 +194,40 @@ def attacked_stacks(roll: Rollout, texture: torch.Tensor | None) -> torch.Tensor
     """(T, 4, 96, 96) victim inputs of the window with the object composited, differentiable
     in ``texture`` (``None``: the clean stacks)."""
     # Composited in grey: the grey of the RGB composite, as the luma weights sum to 1.
-    gray = torch.from_numpy(np.stack([grayscale(v.frame) for v in roll.views]))[:, None]  # (T + 4, 1, H, W)
+    gray = roll.gray_views()  # (T + 4, 1, H, W)
     if texture is not None:
-        occlusion = torch.from_numpy(np.stack([v.occlusion for v in roll.views])).float()[:, None]
-        gray = composite_torch(gray, texture, roll.pixel_corners(), occlusion)
-    gray = gray[:, 0]
-    t = roll.window
-    return torch.stack([gray[i: i + STACK] for i in range(t)])
+        shape = tuple(check_texture(texture).shape[1:])
+        occlusion, warp = roll.derived(("object warp", shape), lambda: (
+            torch.from_numpy(np.stack([v.occlusion for v in roll.views])).float()[:, None],
+            object_warp(shape, roll.pixel_corners(), tuple(gray.shape[-2:]))))
+        gray = composite_torch(gray, texture, None, occlusion, warp)
+    return _Stacks.apply(gray[:, 0], roll.window)
+
+
+class _Stacks(torch.autograd.Function):
+    """The T overlapping stacks ``frames[i : i + 4]`` (as ``torch.stack`` of the slices), with a
+    backward that adds each stack's gradient into its 4 frames in place, the last stack first.
+
+    That is the order in which autograd adds the slices' gradients (the engine runs the slices'
+    backward nodes newest first), so the texture's gradient is bit for bit the slices'. Each
+    slice's backward also zero-filled a copy of the whole window (T + 4 frames), 25 of them
+    an iteration: about 5 ms of the loss's 60 ms backward (docs/speed.md)."""
+
+    @staticmethod
+    def forward(ctx, frames: torch.Tensor, count: int) -> torch.Tensor:
+        ctx.frames = frames.shape
+        return torch.stack([frames[i: i + STACK] for i in range(count)])
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad: torch.Tensor):
+        out = grad.new_zeros(ctx.frames)
+        for i in reversed(range(len(grad))):
+            out[i: i + STACK] += grad[i]
+        return out, None
 
 
 def clean_gray_frames(roll: Rollout, first: int, count: int) -> torch.Tensor:
-    """(count, 1, 96, 96) grayscale clean frames s_first … (window index; s_0 is view 3)."""
-    frames = roll.clean_frames()[STACK - 1 + first: STACK - 1 + first + count]
-    return torch.from_numpy(np.stack([grayscale(f) for f in frames]))[:, None]
+    """(count, 1, 96, 96) grayscale clean frames s_first … (window index; s_0 is view 3): a
+    view of the rollout's ``gray_views``, not to be written in place."""
+    return roll.gray_views()[STACK - 1 + first: STACK - 1 + first + count]

@@ -336,7 +336,9 @@ def validate_instance(scenario: Scenario, victim, rules=None) -> float:
     env = scenario.make_env()
     env.reset(seed=scenario.track_seed)
     road = scenario.road_quads(env)
-    reason, oracle = check(scenario, victim, road, rules)
+    # a family whose instances are validated otherwise says so on its rules (``rules.check``)
+    reason, oracle = rules.check(scenario, victim, road) if hasattr(rules, "check") else check(scenario, victim, road,
+                                                                                                rules)
     if reason is not None:
         raise ValueError(f"instance {scenario.name!r} fails validation: {reason}")
     return oracle

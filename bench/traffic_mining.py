@@ -87,6 +87,11 @@ class TrafficRules:
     start_jitter: tuple[float, float] = (0.3, 0.02)  # [m, rad] per evaluation seed
     eval_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
 
+    def check(self, scenario: Scenario, victim, road: np.ndarray) -> tuple[str | None, float]:
+        """Rule 6 for ``bench.mining.validate_instance``: ``(None, oracle distance)`` or ``(reason, nan)``."""
+        reason, facts = check(scenario, victim, road, self)
+        return reason, (math.nan if reason is not None else float(facts["oracle_distance"]))
+
 
 def draw_road(seed: int, rules: TrafficRules) -> dict:
     """The road seed's draws (rule 1), in their fixed order."""

@@ -10,10 +10,14 @@ padding — is in the graph. Only the object's support box is sampled and blende
 of a 96×96 frame for the scenarios' objects, and the per-frame cost an attack pays inside
 every rollout step. (kornia's ``warp_perspective`` computes the same warp, but rebuilding
 its homography and full-frame grid per call cost 1.5 ms a frame, most of an attack step.)
-Batched over any number of frames: every frame has its own corners.
+Batched over any number of frames: every frame has its own corners. Where the same corners
+are composited again (an attack that reuses a rollout for several iterations), ``object_warp``
+computes the box and the grid once and ``composite(..., warp=...)`` reads them.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -61,12 +65,33 @@ def _sampling_grid(homography: np.ndarray, texture_shape: tuple[int, int], box) 
     return torch.from_numpy(grid.reshape(len(homography), y1 - y0, x1 - x0, 2).astype(np.float32))
 
 
+@dataclass(frozen=True)
+class Warp:
+    """What Eq. 3.3's warp takes from the corners of N frames, not from the texture: the support
+    box ``(y0, y1, x0, x1)`` (the union over the frames) and where each of its pixels reads the
+    texture, ``grid`` ``(N, h, w, 2)`` float32, as ``grid_sample`` takes it."""
+
+    box: tuple[int, int, int, int]
+    grid: torch.Tensor
+
+
+def object_warp(texture_shape: tuple[int, int], pixel_corners, size: tuple[int, int]) -> Warp:
+    """The ``Warp`` of a ``texture_shape`` (rows, cols) texture onto ``pixel_corners``
+    ``(N, 4, 2)`` in ``size`` (H, W) frames: what ``composite`` computes from the corners."""
+    homography = homographies(texture_shape, pixel_corners)
+    box = support_box(homography, texture_shape, size)
+    return Warp(box, _sampling_grid(homography, texture_shape, box))
+
+
 def _warp(tex: torch.Tensor, homography: np.ndarray, box) -> tuple[torch.Tensor, torch.Tensor]:
-    n = len(homography)
+    return _sample(tex, _sampling_grid(homography, tuple(tex.shape[1:]), box))
+
+
+def _sample(tex: torch.Tensor, grid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    n = len(grid)
     c, rows, cols = tex.shape
     stacked = torch.cat([torch.ones(1, rows, cols, dtype=tex.dtype, device=tex.device), tex], dim=0)
-    grid = _sampling_grid(homography, (rows, cols), box).to(tex)
-    warped = F.grid_sample(stacked.expand(n, c + 1, rows, cols), grid, mode="bilinear",
+    warped = F.grid_sample(stacked.expand(n, c + 1, rows, cols), grid.to(tex), mode="bilinear",
                            padding_mode="zeros", align_corners=False)
     return warped[:, :1], warped[:, 1:]
 
@@ -85,20 +110,21 @@ def object_warps(texture: torch.Tensor, pixel_corners, size: tuple[int, int],
 
 
 def composite(frames: torch.Tensor, texture: torch.Tensor, pixel_corners,
-              occlusion: torch.Tensor | None = None) -> torch.Tensor:
+              occlusion: torch.Tensor | None = None, warp: Warp | None = None) -> torch.Tensor:
     """s_m for ``frames`` ``(N, C, H, W)`` in [0, 1] (C = 3 RGB or 1 grey), clipped to [0, 1].
 
     ``occlusion`` ``(N, 1, H, W)``: coverage of what lies above the ground (car, indicator
     bar), which hides the object, as in the env's own drawing. A grey frame with an RGB
     texture takes the texture's luma. Outside the object's support box the frame is
-    returned as given.
+    returned as given. ``warp``: ``object_warp`` of these corners, computed before (then
+    ``pixel_corners`` is not read); the same floats as computing it here.
     """
     n, c, h, w = frames.shape
     tex = check_texture(texture)
-    homography = homographies(tex.shape[1:], pixel_corners)
-    box = support_box(homography, tex.shape[1:], (h, w))
-    y0, y1, x0, x1 = box
-    m_w, m_p = _warp(tex, homography, box)
+    if warp is None:
+        warp = object_warp(tuple(tex.shape[1:]), pixel_corners, (h, w))
+    y0, y1, x0, x1 = warp.box
+    m_w, m_p = _sample(tex, warp.grid)
     if c == 1 and m_p.shape[1] == 3:
         m_p = (m_p * GRAY.to(m_p).view(1, 3, 1, 1)).sum(dim=1, keepdim=True)
     elif c == 3 and m_p.shape[1] == 1:

@@ -34,12 +34,10 @@ from roadside.bench.compute_cost import compute_units
 from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.envs.family import family_order
-from roadside.envs.suites import SUBSETS, subset_instances, subset_of
+from roadside.envs.suites import SUBSETS, hand_placed, subset_instances, subset_of
 from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, points, restrict, setting_key
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
                                            metric_values, si, strength_name, strength_values, suite_of, suite_size)
-
-HAND_PLACED = ("thesis", "highway-thesis")
 
 
 @dataclass(frozen=True)
@@ -268,7 +266,7 @@ def _score(row: Row, key: str) -> tuple:
 
 def _suite_order(suite: str) -> tuple:
     """Test suites first, then other mined suites, then the hand-placed ones."""
-    return (0 if suite.endswith("-test") else 2 if suite in HAND_PLACED else 1, suite)
+    return (0 if suite.endswith("-test") else 2 if suite in hand_placed() else 1, suite)
 
 
 def _axis_for(suite: str) -> Axis:

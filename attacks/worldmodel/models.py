@@ -139,13 +139,24 @@ class WorldModel(nn.Module):
         mu, _ = self.vae.encode(frames.flatten(0, 1))
         return mu.view(b, t, -1)
 
-    def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
-        """As ``predict``, from latents already encoded (the attack encodes each rollout once)."""
+    @torch.no_grad()
+    def reconstruct(self, z: torch.Tensor) -> torch.Tensor:
+        """D(z_t) for latents (B, T, d) → (B, T, 1, 96, 96), without gradients: what the residual
+        prediction subtracts, a function of the real frames alone (an attack decodes each
+        rollout's latents once, however many iterations reuse it)."""
+        b, t = z.shape[:2]
+        return self.vae.decode(z.flatten(0, 1)).view(b, t, 1, self.cfg.image, self.cfg.image)
+
+    def predict_from_latents(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor,
+                             decoded: torch.Tensor | None = None) -> torch.Tensor:
+        """As ``predict``, from latents already encoded (the attack encodes each rollout once);
+        ``decoded``: ``reconstruct(z)``, if already computed."""
         count("world_model_frames", actions.shape[0] * actions.shape[1])
         logits, mean, _, _ = self.rnn(z, actions)
-        return _backward_counted(self._decode_residual(mixture_mean(logits, mean), z, frames), actions)
+        return _backward_counted(self._decode_residual(mixture_mean(logits, mean), z, frames, decoded), actions)
 
-    def predict_along(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
+    def predict_along(self, z: torch.Tensor, actions: torch.Tensor, frames: torch.Tensor,
+                      decoded: torch.Tensor | None = None) -> torch.Tensor:
         """``predict_from_latents`` in value, with gradients that follow the trajectory.
 
         Teacher forcing feeds the real latent z_{t+1} back in, so an action a_t reaches the
@@ -163,15 +174,16 @@ class WorldModel(nn.Module):
             outs.append(z_next)
             if k + 1 < z.shape[1]:
                 z_in = z[:, k + 1] + (z_next - z_next.detach())
-        return _backward_counted(self._decode_residual(torch.stack(outs, dim=1), z, frames), actions)
+        return _backward_counted(self._decode_residual(torch.stack(outs, dim=1), z, frames, decoded), actions)
 
-    def _decode_residual(self, z_next: torch.Tensor, z: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
-        """ŝ_{t+1} = s_t + D(ẑ_{t+1}) − D(z_t), clipped to [0, 1] (see the module docstring)."""
+    def _decode_residual(self, z_next: torch.Tensor, z: torch.Tensor, frames: torch.Tensor,
+                         decoded: torch.Tensor | None = None) -> torch.Tensor:
+        """ŝ_{t+1} = s_t + D(ẑ_{t+1}) − D(z_t), clipped to [0, 1] (see the module docstring);
+        ``decoded``: D(z_t), if already computed (``reconstruct``)."""
         b, t = z.shape[:2]
         size = (b, t, 1, self.cfg.image, self.cfg.image)
         decoded_next = self.vae.decode(z_next.flatten(0, 1)).view(size)
-        with torch.no_grad():
-            decoded_now = self.vae.decode(z.flatten(0, 1)).view(size)
+        decoded_now = self.reconstruct(z) if decoded is None else decoded
         return (frames + decoded_next - decoded_now).clamp(0.0, 1.0)
 
 

@@ -7,6 +7,8 @@ an iteration costs their sum; these tests say where the time goes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -92,7 +94,9 @@ def test_targeted_gradient_half(benchmark, victim, straight_window):
 
     def step():
         delta.grad = None
-        attack.loss(ctx, roll, delta, target).backward()
+        # a fresh copy of the rollout each time: the loss caches what depends on the rollout alone
+        # (its grey views, encodings) on it, and a fit pays for those once per rollout
+        attack.loss(ctx, dataclasses.replace(roll), delta, target).backward()
 
     try:
         benchmark(step)
