@@ -231,7 +231,7 @@ def test_compare_on_a_suite_pairs_by_instance():
     assert score["scenario"] == "s (6)" and score["significant"]
     assert score["difference"] == pytest.approx(0.2) and score["low"] == pytest.approx(0.2)
     assert score["high"] == pytest.approx(0.2)
-    assert not rows[-1]["significant"]  # off-road: no difference
+    assert not next(r for r in rows if r["metric"] == "off_road")["significant"]  # off-road: no difference
 
 
 def test_compare_plots_a_suite_per_instance(tmp_path):
