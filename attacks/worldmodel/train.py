@@ -188,7 +188,8 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     t0 = time.time()
 
     scenarios = starts_of(args)
-    log.info("starts: %d scenarios (%s)", len(scenarios), args.suite or "the family's hand-placed scenarios")
+    log.info("starts: %d scenarios (%s)", len(scenarios),
+             args.suite or scenarios[0].suite or "the family's hand-placed scenarios")
     resumed = []
     data_path = work / "data.npz"
     if data_path.exists():

@@ -56,10 +56,10 @@ def run(args: argparse.Namespace) -> int:
             kinds = Counter(get_scenario(n).expected for n in info.scenarios)
             print(f"{info.name:{nw}s} {info.split:7s} {info.family:{fw}s} {len(info.scenarios):9d}  "
                   + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())))
-            if "victim-crashes" in info.rejected and info.rejected.get("candidates"):
-                crashes.append(f"{info.name}: the clean victim crashed from {info.rejected['victim-crashes']} of "
-                               f"{info.rejected['candidates']} candidates, which were rejected: on the suite's instances it "
-                               "crashes from no evaluation start")
+            if "candidates" in info.rejected:  # a miner that counts its candidates (highway-traffic's)
+                crashes.append(f"{info.name}: of {info.rejected['candidates']} candidates drawn, the clean victim "
+                               f"crashed from an evaluation start on {info.rejected.get('victim-crashes', 0)} (rejected; "
+                               "on the suite's instances it crashes from none)")
         if crashes:
             print("\nclean crashes (the mining victim, from every evaluation start):\n  " + "\n  ".join(crashes))
         return 0
