@@ -1,6 +1,7 @@
 """The crash threat model's metrics (the ``highway-traffic`` family), registered on import.
 
-Each reads the attacked window's per-step ``info`` (``HighwayTraffic``: ``crashed``,
+The compact ranking (front page, terminal) shows the target crash rate; the suite tables
+(``SUITES.md``) and ``compare`` show them all. Each reads the attacked window's per-step ``info`` (``HighwayTraffic``: ``crashed``,
 ``crashed_into``, ``target_hit``, ``ttc``). A crash ends the env's episode, so it ends the
 window there: a window cut short counts as follows.
 
@@ -65,10 +66,10 @@ METRICS = (
            label="target crash", tables=("suite", "ranking", "suite-compare"),
            description="share of attacked windows that end in a crash with the instance's target vehicle"),
     Metric(name="any_collision", fn=any_collision, direction="higher", share=True, families=FAMILIES,
-           label="any crash", tables=("suite", "ranking", "suite-compare"),
+           label="any crash", tables=("suite", "suite-compare"),
            description="share of attacked windows that end in a crash with any vehicle"),
     Metric(name="min_ttc", fn=min_ttc, direction="lower", families=FAMILIES, label="min TTC s", format=".2f",
-           tables=("suite", "ranking", "suite-compare"),
+           tables=("suite", "suite-compare"),
            description="least time to collision on the car's lane over the attacked window [s], capped at 10 s"),
     Metric(name="time_to_success", fn=time_to_success, direction="lower", families=FAMILIES, label="t crash s",
            format=".2f", tables=("suite", "suite-compare"),

@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 
 from roadside.attacks import get_attack_class
-from roadside.bench.compute_cost import compute_units
+from roadside.bench.compute_cost import compute_units, weights
 from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.envs.family import family_order
@@ -269,10 +269,17 @@ def _suite_order(suite: str) -> tuple:
     return (0 if suite.endswith("-test") else 2 if suite in hand_placed() else 1, suite)
 
 
-def _axis_for(suite: str) -> Axis:
+def _axis_for(suite: str, family: str | None = None) -> Axis:
     """Full suites rank by iteration budget (their entries predate weighted compute); the
-    stratified subsets, whose entries are anytime fits, at fixed compute."""
-    return COMPUTE if suite in SUBSETS else ITERATION_BUDGET
+    stratified subsets, whose entries are anytime fits, at fixed compute, where the family's
+    compute weights are measured (``bench/compute_weights.json``; else by iteration budget)."""
+    if suite not in SUBSETS:
+        return ITERATION_BUDGET
+    try:
+        weights(family) if family is not None else None
+    except KeyError:
+        return ITERATION_BUDGET
+    return COMPUTE
 
 
 def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool = False) -> Board:
@@ -312,7 +319,7 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         group = groups[suite]
         family = group[0]["env_family"]
         strength = strength_name(group[0])
-        by = axis or _axis_for(suite)
+        by = axis or _axis_for(suite, family)
         for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
             blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, every_entry)
             if not blocks:

@@ -88,12 +88,13 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, budget, estimate in (("targeted-trajectory", ("--iterations", "300"), "15 min"),
                                        ("blackbox-cma", (), "13 min"))),
     # the crash threat model (issue #30) on highway-traffic-test-15, the family's 1.5 s window (75 steps, the
-    # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after
+    # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after;
+    # blackbox-cma at 12 generations (its 40 would take 35 min of the 2 cores here with 75-step windows)
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, "--instances",
            *subset_instances("highway-traffic-test-15"), label=" on highway-traffic-test-15", estimate=estimate)
       for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "3 min"),
                                        ("targeted-trajectory", ("--iterations", "30"), "10 min"),
-                                       ("blackbox-cma", (), "15 min"),
+                                       ("blackbox-cma", ("--iterations", "12"), "12 min"),
                                        ("untargeted", ("--iterations", "30"), "8 min"),
                                        ("targeted", ("--iterations", "30"), "8 min"))),
 )
