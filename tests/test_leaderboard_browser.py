@@ -60,8 +60,23 @@ def _viewport(b, width=1280, height=800):
 
 
 def _broken_images(b) -> list[str]:
-    return b.execute_script("return Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0))"
-                            ".map(i => i.getAttribute('src'))")
+    """The images that do not load, after the page is scrolled through (the figures load lazily:
+    one more than about two screens below the top is not fetched until it comes near)."""
+    import time
+
+    script = ("return Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0))"
+              ".map(i => i.getAttribute('src'))")
+    height = b.execute_script("return document.body.scrollHeight")
+    for y in range(0, height + 800, 600):
+        b.execute_script(f"window.scrollTo(0, {y})")
+    broken = b.execute_script(script)
+    for _ in range(50):  # up to 5 s for the last fetches
+        if not broken:
+            break
+        time.sleep(0.1)
+        broken = b.execute_script(script)
+    b.execute_script("window.scrollTo(0, 0)")
+    return broken
 
 
 SHIPPED = CHECKOUT_LEADERBOARD / "index.html"
