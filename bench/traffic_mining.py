@@ -49,6 +49,7 @@ import numpy as np
 
 from roadside.attacks.window import WindowEnv
 from roadside.bench.harness import run_window
+from roadside.bench.highway_mining import _pose_at
 from roadside.bench.mining import check_quota, place
 from roadside.envs.geometry import points_on_road
 from roadside.envs.highway.geometry import road_quads
@@ -109,15 +110,6 @@ def draw_road(seed: int, rules: TrafficRules) -> dict:
     return {"shape": shape, "traffic": traffic, "speed": speed, "side": side,
             "bend_at": float(rng.uniform(*rules.bend_window_at)),
             "straight_at": float(rng.uniform(*rules.straight_window_at))}
-
-
-def _pose_at(env, s: float) -> tuple[float, float, float]:
-    for sec, lane in zip(env.sections, env.centre):
-        if s <= sec.s0 + sec.length or lane is env.centre[-1]:
-            lon = s - sec.s0
-            x, y = lane.position(lon, 0.0)
-            return float(x), float(y), float(lane.heading_at(lon)) - math.pi / 2
-    raise AssertionError("unreachable")
 
 
 def pick_target(env, rules: TrafficRules) -> int | None:
