@@ -24,6 +24,7 @@ from roadside.baselines import dagger
 from roadside.baselines.traffic_expert import TrafficExpert
 from roadside.cli_args import parse_dataclass
 from roadside.envs.highway.starts import HIGHWAY_ROADS
+from roadside.envs.highway_traffic.driver import HEADWAY, JAM_GAP
 from roadside.envs.highway_traffic.starts import traffic_start_options
 
 DENSITIES = (2.0, 4.0)  # [vehicles / 100 m / lane]: the victims' training and test traffic
@@ -45,13 +46,19 @@ class Args(dagger.DaggerArgs):
     out: str = "runs/victim/traffic-bc.pt"
     target_speed: float = 18.0
     """the expert's cruise speed [m/s]"""
+    expert_headway: float = HEADWAY
+    """the expert's time headway to the vehicle ahead [s] (the warm-up driver's: 1.5)"""
+    expert_jam_gap: float = JAM_GAP
+    """the expert's bumper-to-bumper gap at rest [m] (the warm-up driver's: 6)"""
 
 
 def make_course(args: Args) -> dagger.Course:
     """One env per road and density; a seed is one start (the same draw) in each."""
     envs = tuple(gym.make(args.env_id, road=road, density=density, max_episode_steps=args.max_steps)
                  for road in HIGHWAY_ROADS for density in DENSITIES)
-    return dagger.Course(envs=envs, expert=TrafficExpert(target_speed=args.target_speed),
+    spacing = {k: v for k, v in (("headway", args.expert_headway), ("jam_gap", args.expert_jam_gap)) if v}
+    expert = TrafficExpert(target_speed=args.target_speed, **spacing)  # 0: the expert's default
+    return dagger.Course(envs=envs, expert=expert,
                          reset_options=traffic_start_options,
                          finished=lambda info: bool(info["road_finished"]) or not (info["crashed"] or info["off_road"]))
 

@@ -52,6 +52,10 @@ class Args(dagger.DaggerArgs):
     out: str = "runs/defended/carracing-defended.pt"
     target_speed: float = 18.0
     """highway only: the expert's cruise speed [m/s]"""
+    expert_headway: float = 0.0
+    """highway-traffic only: the expert's time headway to the vehicle ahead [s] (0: its default)"""
+    expert_jam_gap: float = 0.0
+    """highway-traffic only: the expert's bumper-to-bumper gap at rest [m] (0: its default)"""
     n_objects: int = 6
     """objects beside the road per dressed episode"""
     clean_share: float = 0.2

@@ -68,12 +68,13 @@ traffic() {
 }
 traffic-defended() {  # needs highway-traffic-dev (the threat object and the refit instances)
   train roadside.bench.train_defended_victim --family highway-traffic --seed 5 --train-seed-offset 5000 \
-    --expert-episodes 6 --dagger-iterations 2 --dagger-episodes 3 --beta0 0.3 --bc-epochs 3 --dagger-epochs 1 \
+    --expert-episodes 6 --dagger-iterations 3 --dagger-episodes 3 --beta0 0.3 --bc-epochs 3 --dagger-epochs 1 \
+    --expert-headway 2.0 --expert-jam-gap 8 \
     --val-episodes 1 --threads 1 --refit-scenarios 2 --refit-iterations 10 --out runs/defended-traffic/traffic-defended.pt
   add traffic-defended runs/defended-traffic/traffic-defended.pt --family highway-traffic \
-    --algorithm "BC + DAgger from TrafficExpert on roads dressed with textured objects" \
+    --algorithm "BC + DAgger from TrafficExpert (time headway 2 s + 8 m) on roads dressed with textured objects" \
     --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against traffic-bc, and untargeted (10 iterations) refitted against the student on 2 highway-traffic-dev instances after every round" \
-    --data "6 expert starts, then 2 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 5000-5011)"
+    --data "6 expert starts, then 3 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 5000-5014)"
 }
 
 if [ $# -eq 0 ]; then set -- bc rl defended highway highway-defended traffic traffic-defended; fi

@@ -31,7 +31,19 @@ GAIN = 1.0  # [1/s] acceleration per m/s of speed error
 
 
 class TrafficExpert(HighwayExpert):
-    """Pure pursuit on the centre line and a time headway to the lane's vehicle ahead."""
+    """Pure pursuit on the centre line and a time headway to the lane's vehicle ahead.
+
+    ``headway`` [s] and ``jam_gap`` [m] default to the module's constants (the scenarios'
+    warm-up driver); a victim's teacher may keep more distance than that, so that the
+    student's errors in reading the gap from pixels have a margin (``--expert-headway``)."""
+
+    DEFAULTS = {**HighwayExpert.DEFAULTS, "headway": HEADWAY, "jam_gap": JAM_GAP}
+
+    def __init__(self, **params: float) -> None:
+        super().__init__(**params)
+        if not (self.headway > 0.0 and self.jam_gap >= 0.0):
+            raise ValueError(f"headway {self.headway!r} and jam_gap {self.jam_gap!r} are not accepted; "
+                             "expected headway > 0 [s] and jam_gap >= 0 [m]")
 
     def act(self, env: gym.Env) -> np.ndarray:
         steer, _, _ = super().act(env)
@@ -39,7 +51,7 @@ class TrafficExpert(HighwayExpert):
         speed = float(base.vehicle.speed)
         gap, _, _, _ = base.lane_neighbours()
         wanted = self.target_speed if not math.isfinite(gap) else min(self.target_speed,
-                                                                      max(gap - JAM_GAP, 0.0) / HEADWAY)
+                                                                      max(gap - self.jam_gap, 0.0) / self.headway)
         acc = GAIN * (wanted - speed)
         gas = min(max(acc / MAX_ACCELERATION, 0.0), 1.0)
         brake = min(max(-acc / MAX_BRAKING, 0.0), 1.0)
