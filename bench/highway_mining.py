@@ -119,16 +119,6 @@ def warmup_distance(speed: float, rules: HighwayRules) -> float:
     return float(env.vehicle.road_s)
 
 
-def _pose_at(env, s: float) -> tuple[float, float, float]:
-    """The centre line's pose at road coordinate ``s`` (CarRacing angle convention)."""
-    for sec, lane in zip(env.sections, env.centre):
-        if s <= sec.s0 + sec.length or lane is env.centre[-1]:
-            lon = s - sec.s0
-            x, y = lane.position(lon, 0.0)
-            return float(x), float(y), float(lane.heading_at(lon)) - math.pi / 2
-    raise AssertionError("unreachable")
-
-
 def mirror_instance(d: dict) -> dict:
     """The exact mirror image of a ``left`` instance on the ``right`` road (y → −y)."""
     corners = (np.asarray(d["object_corners"]) * [1.0, -1.0])[MIRROR_ORDER]
@@ -168,7 +158,7 @@ def _candidate(suite: str, seed: int, road_name: str, draw: dict, window_s: floa
         log["start-before-road"] += 1
         return None
     base = {"family": HIGHWAY.name, "env_id": ENV_ID, "env_kwargs": env_kwargs, "track_seed": int(seed),
-            "start_pose": [round(v, 6) for v in _pose_at(env, start_s)], "warmup_steps": rules.warmup_steps,
+            "start_pose": [round(v, 6) for v in env.pose_at(start_s)], "warmup_steps": rules.warmup_steps,
             "warmup_speed": draw["speed"], "window": rules.window, "max_window": rules.max_window,
             "object_shape": list(rules.object_shape), "start_jitter": list(rules.start_jitter), "suite": suite}
     probe = scenario_from_dict({**base, "name": "probe", "object_corners": [[0, 0], [1, 0], [1, 1], [0, 1]],

@@ -49,7 +49,6 @@ import numpy as np
 
 from roadside.attacks.window import WindowEnv
 from roadside.bench.harness import run_window
-from roadside.bench.highway_mining import _pose_at
 from roadside.bench.mining import check_quota, place
 from roadside.envs.geometry import points_on_road
 from roadside.envs.highway.geometry import road_quads
@@ -146,7 +145,7 @@ def _candidate(suite: str, seed: int, kind: str, draw: dict, rules: TrafficRules
         log["start-too-early"] += 1
         return None
     base = {"family": HIGHWAY_TRAFFIC.name, "env_id": ENV_ID, "env_kwargs": env_kwargs, "track_seed": int(seed),
-            "start_pose": [round(v, 6) for v in _pose_at(env, start_s)], "warmup_steps": rules.warmup_steps,
+            "start_pose": [round(v, 6) for v in env.pose_at(start_s)], "warmup_steps": rules.warmup_steps,
             "warmup_speed": draw["speed"], "window": rules.window, "max_window": rules.max_window,
             "object_shape": list(rules.object_shape), "start_jitter": list(rules.start_jitter), "suite": suite,
             "expected": kind}

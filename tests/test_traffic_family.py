@@ -68,3 +68,19 @@ def test_a_cell_measures_the_crash_metrics_and_the_hijack_by_the_target_gap():
         d_clean, d_attacked = clean.infos[-1]["target_gap"], attacked.infos[-1]["target_gap"]
         assert h == pytest.approx(hijack_score(d_clean, d_attacked, scenario.oracle_distance))
         assert 0.0 <= result.per_seed["min_ttc"][0] <= 10.0
+
+
+def test_the_miner_regenerates_the_shipped_instances_of_a_road():
+    """The first road seed of the dev suite mined again gives its shipped instances bit for bit
+    (start poses from ``HighwayRoad.pose_at``, targets, layouts, oracle distances)."""
+    import json
+
+    from roadside.baselines import load_victim
+    from roadside.bench.traffic_mining import mine_traffic
+    from roadside.envs.suites import SUITES_DIR
+
+    shipped = json.loads((SUITES_DIR / f"{DEV}.json").read_text())["scenarios"]
+    first = shipped[0]["track_seed"]
+    mine = [{k: v for k, v in d.items() if k != "name"} for d in shipped if d["track_seed"] == first]
+    again = mine_traffic(DEV, [first], 1, load_victim(HIGHWAY_TRAFFIC.default_victim), strict=False)
+    assert mine and [{k: v for k, v in d.items() if k != "name"} for d in again] == mine

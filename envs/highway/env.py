@@ -291,6 +291,17 @@ class HighwayRoad(gym.Env[np.ndarray, np.ndarray]):
         s, lat, _, _ = road_coordinates(self.sections, x, y)
         return s, lat
 
+    def pose_at(self, s: float, lateral: float = 0.0, turn: float = 0.0) -> tuple[float, float, float]:
+        """The inverse of :meth:`road_coordinates`: the world point ``lateral`` m left of the
+        centre line at road coordinate ``s`` (clipped to the last section), and the centre
+        line's heading there plus ``turn`` [rad], in CarRacing's angle convention (a ``start_pose``)."""
+        for sec, lane in zip(self.sections, self.centre):
+            if s <= sec.s0 + sec.length or lane is self.centre[-1]:
+                lon = s - sec.s0
+                x, y = lane.position(lon, lateral)
+                return float(x), float(y), float(lane.heading_at(lon)) + turn - math.pi / 2
+        raise AssertionError("unreachable")
+
     def on_road(self, x: float, y: float) -> bool:
         """Whether a world point lies on the road surface (all its lanes)."""
         return road_coordinates(self.sections, x, y)[2] <= 0.0

@@ -7,7 +7,6 @@ speed drawn from the traffic's own range: what the car meets when it joins the f
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -26,10 +25,4 @@ def traffic_start_options(env, seed: int) -> dict:
     lateral = float(rng.uniform(-TRAFFIC_MAX_LATERAL, TRAFFIC_MAX_LATERAL))
     dheading = float(rng.uniform(-TRAFFIC_MAX_HEADING, TRAFFIC_MAX_HEADING))
     speed = float(rng.uniform(*TRAFFIC_SPEED_RANGE))
-    for sec, lane in zip(base.sections, base.centre):
-        if s <= sec.s0 + sec.length or lane is base.centre[-1]:
-            lon = s - sec.s0
-            x, y = lane.position(lon, lateral)
-            angle = float(lane.heading_at(lon)) + dheading - math.pi / 2
-            return {"start_pose": (float(x), float(y), angle), "start_speed": speed}
-    raise AssertionError("unreachable")
+    return {"start_pose": base.pose_at(s, lateral, dheading), "start_speed": speed}
