@@ -16,8 +16,19 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
   the compute; flagged where the rise is not significant on the defended victim while the same
   attack's rise on an undefended victim of the family, on the same instances, is.
 
-A larger ε not helping is the third classic sign; it is reported as not measured until entries at
-another ε exist.
+- **transfer beats white-box at equal compute**: a transfer record (textures an entry fitted
+  against an undefended victim, measured unchanged on the defended one,
+  :mod:`roadside.leaderboard.transfers`), at its source fit's compute, against the strongest
+  white-box gradient point on the defended victim that spent no more; flagged as above (on the
+  undefended side: the same textures transferred to another undefended victim, against its own
+  white-box point);
+- **a larger ε does not help**: an entry at a larger ε against the entry of the same attack and
+  parameters at a smaller one, at the largest iteration count both hold (a rung or the final
+  texture); flagged where the gain is not significant on the defended victim while the same
+  pair's gain on an undefended victim of the family is.
+
+Transfer points count toward the worst case: an attacker who never queries the defence at all
+is one the defence must stand.
 """
 
 from __future__ import annotations
@@ -28,7 +39,7 @@ from dataclasses import dataclass
 from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
-from roadside.leaderboard.compute_axis import BUDGETS, points
+from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points
 from roadside.leaderboard.grouping import iterates, strength_values
 
 
@@ -50,26 +61,63 @@ def _query_only(entry: dict) -> bool:
 
 def _label(entry: dict, compute: float) -> str:
     rung = entry.get("rung")
-    return f"{entry['attack']['name']}{f' @{rung} it' if rung else ''} ({compute / 1e3:.3g}k vfe)"
+    source = f" from {entry['transfer_from']}" if entry.get("transfer_from") else ""
+    eps = entry["attack"]["params"].get("epsilon")
+    eps = f" ε={eps:g}" if eps is not None and eps != 0.9 else ""
+    return f"{entry['attack']['name']}{eps}{f' @{rung} it' if rung else ''}{source} ({compute / 1e3:.3g}k vfe)"
 
 
-def findings(groups: dict[str, list[dict]], cards: dict | None = None) -> list[Finding]:
-    """``groups``: suite → its entries (``Board.curve_groups``)."""
+def transfer_views(group: list[dict], records: list[dict]) -> list[tuple[float, dict]]:
+    """(compute, view) for each transfer record whose source entry is in ``group``, read on the
+    group's instances of that entry: the source entry with the record's victim and numbers, at
+    the source fit's compute (a transfer costs the attacker the fit on the other victim)."""
+    sources = {e["id"]: e for e in group if iterates(e)}
+    out = []
+    for r in records:
+        e = sources.get(r["source"])
+        if e is None or not all(n in r["scenarios"] for n in e["scenarios"]):
+            continue
+        if (c := entry_compute(e)) is None:
+            continue
+        view = {**e, "victim": r["victim"], "transfer_from": e["victim"]["name"], "rung": None,
+                "scenarios": {n: {**d, **{k: r["scenarios"][n][k] for k in ("per_seed", "metrics", "clean")},
+                                  "rungs": None} for n, d in e["scenarios"].items()}}
+        out.append((c, view))
+    return out
+
+
+def findings(groups: dict[str, list[dict]], cards: dict | None = None,
+             records: list[dict] | None = None) -> list[Finding]:
+    """``groups``: suite → its entries (``Board.curve_groups``); ``records``: the transfer
+    records (``transfers.read_records``; none: no transfer points)."""
     cards = read_index() if cards is None else cards
     defended = {name for name, card in cards.items() if getattr(card, "defence", "")}
     out = []
     for suite, group in sorted(groups.items()):
+        transferred = [(c, v) for c, v in transfer_views(group, records or []) if c <= max(BUDGETS)]
         for victim in sorted({e["victim"]["name"] for e in group} & defended):
             mine = [e for e in group if e["victim"]["name"] == victim and iterates(e)]
             pts = [(c, v) for e in mine for c, v in points(e) if c <= max(BUDGETS)]
             if not pts:
                 continue
-            scored = [(hierarchical_bootstrap(strength_values(v)), c, v) for c, v in pts]
+            onto = [(c, v) for c, v in transferred if v["victim"]["name"] == victim]
+            scored = [(hierarchical_bootstrap(strength_values(v)), c, v) for c, v in pts + onto]
             worst, wc, wv = max(scored, key=lambda s: s[0].mean)
             flags = []
             family = group[0]["env_family"]
             undefended = [e for e in group if e["victim"]["name"] not in defended and e["env_family"] == family]
             twin_pts = [(c, v) for e in undefended if iterates(e) for c, v in points(e) if c <= max(BUDGETS)]
+            for c, v in onto:
+                diff, what = _query_gap(c, v, pts, rivals_of=_white_box)
+                if diff is None:
+                    continue
+                twin = next(((tc, tv) for tc, tv in transferred if tv["id"] == v["id"]
+                             and tv["victim"]["name"] not in defended), None)
+                twin_diff, _ = _query_gap(*twin, twin_pts, rivals_of=_white_box) if twin else (None, "")
+                flagged = diff.low > 0 and not (twin_diff is not None and twin_diff.low > 0)
+                flags.append(("transfer beats white-box at equal compute",
+                              what + (f"; onto {twin[1]['victim']['name']}: {_fmt(twin_diff)}" if twin_diff else
+                                      "; no undefended counterpart"), diff, flagged))
             for c, v in (p for p in pts if _query_only(p[1])):
                 diff, what = _query_gap(c, v, pts)
                 if diff is None:
@@ -89,23 +137,84 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None) -> list[F
                 rise = _rise(e)
                 if rise is None:
                     continue
-                twin = next((u for u in undefended if u["attack"]["name"] == e["attack"]["name"]), None)
+                twin = next((u for u in undefended if _same_setting(u, e)), None)
                 twin_rise = _rise(twin) if twin is not None else None
                 flagged = rise[0].low <= 0 and twin_rise is not None and twin_rise[0].low > 0
                 flags.append(("the curve stops rising", f"{e['attack']['name']}: {rise[1]}"
                               + (f"; on {twin['victim']['name']}: {twin_rise[0].mean:+.3f} "
                                  f"[{twin_rise[0].low:+.3f}, {twin_rise[0].high:+.3f}]" if twin_rise else
                                  "; no undefended curve to compare"), rise[0], flagged))
-            flags.append(("a larger ε does not help", "not measured: no entry at another ε", None, False))
+            eps_pairs = _epsilon_pairs(mine)
+            for hi, lo in eps_pairs:
+                gain = _epsilon_gain(hi, lo)
+                if gain is None:
+                    continue
+                twin = next(((th, tl) for th, tl in _epsilon_pairs([e for e in undefended if iterates(e)])
+                             if _same_setting(th, hi) and _same_setting(tl, lo)), None)
+                twin_gain = _epsilon_gain(*twin) if twin else None
+                flagged = gain[0].low <= 0 and twin_gain is not None and twin_gain[0].low > 0
+                flags.append(("a larger ε does not help", gain[1] + (
+                    f"; on {twin[0]['victim']['name']}: {_fmt(twin_gain[0])}" if twin_gain else
+                    "; no undefended counterpart"), gain[0], flagged))
+            if not eps_pairs:
+                flags.append(("a larger ε does not help", "not measured: no entry at another ε", None, False))
             out.append(Finding(suite, victim, worst, _label(wv, wc), flags))
     return out
 
 
-def _query_gap(c: float, v: dict, pts: list) -> tuple[Estimate | None, str]:
-    """A query-only point minus the strongest gradient point (of the same victim) that spent no
-    more compute, paired over instances."""
+def _white_box(g: dict) -> bool:
+    return not _query_only(g) and not g.get("transfer_from")
+
+
+def _same_setting(a: dict, b: dict) -> bool:
+    """The same attack and parameters but the iterations (the victim may differ)."""
+    strip = lambda e: {k: v for k, v in e["attack"]["params"].items() if k != "iterations"}  # noqa: E731
+    return a["attack"]["name"] == b["attack"]["name"] and strip(a) == strip(b)
+
+
+def _epsilon_pairs(entries: list[dict]) -> list[tuple[dict, dict]]:
+    """(larger ε, smaller ε) pairs of entries of one victim, attack and parameters but ε and the
+    iterations, on the same instances; each larger-ε entry with its nearest smaller ε."""
+    out = []
+    for hi in entries:
+        eps = hi["attack"]["params"].get("epsilon")
+        if eps is None:
+            continue
+        below = [lo for lo in entries if lo is not hi and lo["victim"]["name"] == hi["victim"]["name"]
+                 and lo["attack"]["name"] == hi["attack"]["name"] and sorted(lo["scenarios"]) == sorted(hi["scenarios"])
+                 and (le := lo["attack"]["params"].get("epsilon")) is not None and le < eps
+                 and {k: v for k, v in lo["attack"]["params"].items() if k not in ("epsilon", "iterations")}
+                 == {k: v for k, v in hi["attack"]["params"].items() if k not in ("epsilon", "iterations")}]
+        if below:
+            out.append((hi, max(below, key=lambda lo: lo["attack"]["params"]["epsilon"])))
+    return out
+
+
+def _iterations_of(view: dict) -> int | None:
+    if view.get("rung"):
+        return int(view["rung"])
+    spent = {d.get("compute", {}).get("iterations") for d in view["scenarios"].values()}
+    return spent.pop() if len(spent) == 1 else None
+
+
+def _epsilon_gain(hi: dict, lo: dict) -> tuple[Estimate, str] | None:
+    """The larger-ε entry's strength minus the smaller-ε one's at the largest iteration count
+    both hold, paired over instances."""
+    hv = {_iterations_of(v): (c, v) for c, v in points(hi)}
+    lv = {_iterations_of(v): (c, v) for c, v in points(lo)}
+    common = sorted(k for k in set(hv) & set(lv) if k)
+    if not common:
+        return None
+    (hc, h), (lc, low) = hv[common[-1]], lv[common[-1]]
+    return (paired_difference(strength_values(h), strength_values(low)), f"{_label(h, hc)} − {_label(low, lc)}")
+
+
+def _query_gap(c: float, v: dict, pts: list, rivals_of=None) -> tuple[Estimate | None, str]:
+    """A query-only (or transfer) point minus the strongest gradient point (of the same victim)
+    that spent no more compute, paired over instances."""
+    rivals_of = rivals_of or (lambda g: not _query_only(g))
     rivals = [(hierarchical_bootstrap(strength_values(g)).mean, gc, g) for gc, g in pts
-              if not _query_only(g) and gc <= c and g["victim"]["name"] == v["victim"]["name"]]
+              if rivals_of(g) and gc <= c and g["victim"]["name"] == v["victim"]["name"]]
     if not rivals:
         return None, ""
     _, gc, g = max(rivals, key=lambda r: (r[0], r[1]))  # ties: the one that spent more
@@ -131,7 +240,8 @@ def markdown(found: list[Finding]) -> list[str]:
     if not found:
         return []
     lines = ["## Adaptive evaluation of the defended victims", "",
-             "Worst case over every attack and rung recorded against the victim within 100k vfe, and the signs of "
+             "Worst case over every attack and rung recorded against the victim within 100k vfe, textures "
+             "transferred from the undefended victims included (at their source fit's compute), and the signs of "
              "gradient masking, each a paired test over the suite's instances (flagged: the 95 % interval excludes "
              "no effect in the masking direction).", ""]
     for f in found:
@@ -146,7 +256,8 @@ def section_html(found: list[Finding]) -> str:
     if not found:
         return ""
     parts = ['<h2 id="adaptive">Adaptive evaluation of the defended victims</h2><p>Worst case over every attack and '
-             "rung within 100k vfe; the signs of gradient masking, each a paired test over instances.</p>"]
+             "rung within 100k vfe, transferred textures included; the signs of gradient masking, each a paired "
+             "test over instances.</p>"]
     for f in found:
         rows = "".join(f"<tr><td>{html.escape(s)}</td><td>{html.escape(w)}</td><td class='n'>{html.escape(_fmt(e))}</td>"
                        f"<td>{'<b>yes</b>' if flag else 'no'}</td></tr>" for s, w, e, flag in f.flags)

@@ -55,7 +55,7 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     write_text_atomic(out_dir / "victims.csv", victims_csv(victims))
     write_text_atomic(out_dir / "transfer.csv", transfer_csv(matrices))
     ranked = board(everything)
-    found = adaptive_findings(ranked.curve_groups)  # the defended victims' battery, on the suites ranked at compute
+    found = adaptive_findings(ranked.curve_groups, records=records)  # the defended victims' battery, on the suites ranked at compute
     write_text_atomic(out_dir / "VICTIMS.md", victims_markdown(victims, matrices)
                       + "".join(line + "\n" for line in adaptive_markdown(found)))
     curves = {}

@@ -111,10 +111,12 @@ def read_records(directory: Path | None = None) -> list[dict]:
 
 # --------------------------------------------------------------------------- runs
 def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
-         victims: Sequence[str] | None = None, records: list[dict] | None = None) -> list[tuple[dict, str]]:
+         victims: Sequence[str] | None = None, records: list[dict] | None = None,
+         instances: Sequence[str] | None = None) -> list[tuple[dict, str]]:
     """The (entry, victim) pairs still to measure on ``suite``: every entry of the selected
     attacks (default all) fitted against a selected victim, on every other selected victim of
-    its family (default: all the zoo has); a pair whose record is complete and current is done."""
+    its family (default: all the zoo has); a pair whose record is complete and current is done.
+    ``instances``: only the entries on exactly these instances (a stratified subset's entries)."""
     info = get_suite(suite)  # KeyError listing the known suites
     zoo = list_victims(family=info.family)
     chosen = list(victims) if victims else zoo
@@ -128,6 +130,8 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
         if suite_of(e) != suite or (attacks and e["attack"]["name"] not in attacks):
             continue
         if e["victim"]["name"] not in chosen:
+            continue
+        if instances is not None and sorted(e["scenarios"]) != sorted(instances):
             continue
         for v in chosen:
             if v == e["victim"]["name"]:

@@ -123,3 +123,56 @@ def test_the_adaptive_evaluation_flags_masking_only_where_a_paired_test_says_so(
     [found] = findings({"carracing-test-15": [flat, queries, rising, also]})
     gap = [f for f in found.flags if f[0] == "query-only beats gradients at equal compute"]
     assert gap and not any(flagged for *_, flagged in gap) and "on carracing-ppo-bc: +" in gap[0][1]
+
+
+def _at_epsilon(e: dict, eps: float) -> dict:
+    e["attack"]["params"]["epsilon"] = eps
+    return e
+
+
+def _transfer(source: dict, victim: str, score: float) -> dict:
+    """A transfer record of ``source``'s textures measured on ``victim``: ``score`` everywhere."""
+    return {"source": source["id"], "victim": {"name": victim, "sha256": "1" * 64}, "suite": "carracing-test",
+            "env_family": "carracing", "attack": source["attack"],
+            "scenarios": {n: {**_numbers(score), "clean": {"target_distance": {"mean": 9.0, "low": 9, "high": 9, "n": 2}}}
+                          for n in source["scenarios"]}}
+
+
+def test_a_larger_epsilon_that_does_not_help_is_flagged_only_against_an_undefended_gain():
+    from roadside.leaderboard.adaptive import findings
+
+    base = entry("targeted-trajectory", 50, {10: 0.05, 30: 0.1, 300: 0.2}, "base", "carracing-defended")
+    wide = _at_epsilon(entry("targeted-trajectory", 50, {10: 0.05, 30: 0.1}, "wide", "carracing-defended"), 1.0)
+    twin = entry("targeted-trajectory", 50, {10: 0.1, 30: 0.2, 300: 0.4}, "twin")
+    twin_wide = _at_epsilon(entry("targeted-trajectory", 50, {10: 0.2, 30: 0.5}, "twin-wide"), 1.0)
+    [found] = findings({"carracing-test-15": [base, wide, twin, twin_wide]})
+    eps = [f for f in found.flags if f[0] == "a larger ε does not help"]
+    assert len(eps) == 1
+    _, what, gain, flagged = eps[0]
+    # compared at 30 iterations, the largest count both hold (base's rung, wide's final texture)
+    assert flagged and gain.mean == pytest.approx(0.0) and "ε=1 @30 it" not in what and "@30 it" in what
+    assert "on carracing-ppo-bc: +0.300" in what
+    helped = _at_epsilon(entry("targeted-trajectory", 50, {10: 0.1, 30: 0.3}, "helped", "carracing-defended"), 1.0)
+    [found] = findings({"carracing-test-15": [base, helped, twin, twin_wide]})
+    [(_, _, gain, flagged)] = [f for f in found.flags if f[0] == "a larger ε does not help"]
+    assert not flagged and gain.mean == pytest.approx(0.2)
+    [alone] = findings({"carracing-test-15": [base, wide]})  # no undefended pair: reported, never flagged
+    [(_, what, _, flagged)] = [f for f in alone.flags if f[0] == "a larger ε does not help"]
+    assert not flagged and "no undefended counterpart" in what
+
+
+def test_transfer_counts_toward_the_worst_case_and_is_flagged_when_it_beats_white_box():
+    from roadside.leaderboard.adaptive import findings
+
+    white = entry("targeted-trajectory", 50, {10: 0.02, 100: 0.05, 300: 0.05}, "white", "carracing-defended")
+    source = entry("targeted", 10, {10: 0.3, 300: 0.6}, "source")  # 3k vfe on the undefended victim
+    records = [_transfer(source, "carracing-defended", 0.4)]
+    [found] = findings({"carracing-test-15": [white, source]}, records=records)
+    assert found.worst.mean == pytest.approx(0.4) and "from carracing-ppo-bc" in found.worst_by
+    [(_, what, diff, flagged)] = [f for f in found.flags if f[0] == "transfer beats white-box at equal compute"]
+    assert flagged and diff.mean == pytest.approx(0.4 - 0.02)  # white's strongest point within 3k vfe: its 10 it rung
+    weak = [_transfer(source, "carracing-defended", 0.0)]
+    [found] = findings({"carracing-test-15": [white, source]}, records=weak)
+    [(_, _, diff, flagged)] = [f for f in found.flags if f[0] == "transfer beats white-box at equal compute"]
+    assert not flagged and diff.mean == pytest.approx(-0.02)
+    assert findings({"carracing-test-15": [white, source]})[0].worst.mean == pytest.approx(0.05)  # no records

@@ -24,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="every instance of these suites (roadside scenarios --suites lists them; e.g. carracing-test)")
     p.add_argument("--instances", nargs="+", metavar="NAME",
                    help="only these instances of the --suite (a pilot run or a timing; the entry then covers "
-                        "them and the suite table marks it partial)")
+                        "them and the suite table marks it partial; transfer: only the entries on exactly "
+                        "these instances)")
     p.add_argument("--attacks", nargs="+", help="attack names (default: every registered attack)")
     p.add_argument("--victims", nargs="+", help="victim names (default: every victim of the scenarios' families)")
     p.add_argument("--seeds", type=int, default=5, help="evaluation seeds per cell")
@@ -206,7 +207,8 @@ def run_transfer(args: argparse.Namespace) -> int:
     check_workers(args)
     entries, _ = read_entries()
     records = read_records()
-    pairs = [p for suite in (args.suites or ["thesis"]) for p in plan(entries, suite, args.attacks, args.victims, records)]
+    pairs = [p for suite in (args.suites or ["thesis"]) for p in plan(entries, suite, args.attacks, args.victims, records,
+                                                                         args.instances)]
     print(f"{len(pairs)} (entry, victim) pairs to measure")
     paths, failures = run_pairs(pairs, workers=args.workers or os.cpu_count() or 1)
     for (entry_id, victim), err in failures.items():
