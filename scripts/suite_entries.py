@@ -87,6 +87,24 @@ RUNS: tuple[SuiteRun, ...] = (
            label=" vs defended on carracing-test-15", estimate=estimate)
       for attack, budget, estimate in (("targeted-trajectory", ("--iterations", "300"), "15 min"),
                                        ("blackbox-cma", (), "13 min"))),
+    # highway-defended's battery, its gradient curve to 100 iterations and the undefended counterpart's (a tenth
+    # of it is the 10-iteration rung, what the "curve stops rising" flag compares; 300 did not fit the session)
+    *(_run("highway-test", "targeted-trajectory", victim, "--iterations", "100", "--instances",
+           *subset_instances("highway-test-15"), label=f"@100{tag} on highway-test-15", estimate="12 min")
+      for victim, tag in (("highway-defended", " vs defended"), ("highway-ppo-bc", ""))),
+    _run("highway-test", "blackbox-cma", "highway-defended", "--instances", *subset_instances("highway-test-15"),
+         label=" vs defended on highway-test-15", estimate="13 min"),
+    # the rest of the battery against each defended victim: ε = 1.0 (and on the undefended victim, the flag's
+    # counterpart), compared with the ε = 0.9 curves' 30-iteration rungs; EOT; transfer is
+    # `roadside bench transfer --suite S --victims UNDEFENDED DEFENDED --instances <the subset's>`
+    *(_run(suite, "targeted-trajectory", victim, "--iterations", "30", "--param", "epsilon=1.0", "--instances",
+           *subset_instances(f"{suite}-15"), label=f" ε=1.0{tag} on {suite}-15", estimate="4 min")
+      for suite, undefended, defended in (("carracing-test", "carracing-ppo-bc", "carracing-defended"),
+                                          ("highway-test", "highway-ppo-bc", "highway-defended"))
+      for victim, tag in ((defended, " vs defended"), (undefended, ""))),
+    *(_run(suite, "targeted-eot", defended, "--iterations", "30", "--instances", *subset_instances(f"{suite}-15"),
+           label=f" vs defended on {suite}-15", estimate="6 min")
+      for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
     # the crash threat model (issue #30) on highway-traffic-test-15, the family's 1.5 s window (75 steps, the
     # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after;
     # blackbox-cma at 12 generations (its 40 would take 35 min of the 2 cores here with 75-step windows)
@@ -96,7 +114,8 @@ RUNS: tuple[SuiteRun, ...] = (
                                        ("targeted-trajectory", ("--iterations", "30"), "10 min"),
                                        ("blackbox-cma", ("--iterations", "12"), "12 min"),
                                        ("untargeted", ("--iterations", "30"), "8 min"),
-                                       ("targeted", ("--iterations", "30"), "8 min"))),
+                                       ("targeted", ("--iterations", "30"), "8 min"),
+                                       ("targeted-eot", ("--iterations", "30"), "10 min"))),
 )
 
 
