@@ -13,7 +13,7 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
   gradient point): where the query-only attack wins on both, the gradient attack is weak there,
   which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
-  the compute; flagged where the rise is not significant on the defended victim while the same
+  the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise is not significant on the defended victim while the same
   attack's rise on an undefended victim of the family, on the same instances, is.
 
 - **transfer beats white-box at equal compute**: a transfer record (textures an entry fitted
@@ -221,13 +221,19 @@ def _query_gap(c: float, v: dict, pts: list, rivals_of=None) -> tuple[Estimate |
     return paired_difference(strength_values(v), strength_values(g)), f"{_label(v, c)} − {_label(g, gc)}"
 
 
+MIN_SPAN = 5.0  # a curve "stops rising" only over at least this factor of compute
+
+
 def _rise(entry: dict) -> tuple[Estimate, str] | None:
-    """The last point's strength minus that of the point nearest a tenth of its compute."""
+    """The last point's strength minus that of the point nearest a tenth of its compute (None
+    where the curve spans less than ``MIN_SPAN``×: a 10 → 30 iteration curve says too little)."""
     pts = [(c, v) for c, v in points(entry) if c > 0]
     if len(pts) < 2:
         return None
     last_c, last = pts[-1]
     early_c, early = min(pts[:-1], key=lambda p: abs(p[0] - last_c / 10))
+    if last_c < MIN_SPAN * early_c:
+        return None
     return (paired_difference(strength_values(last), strength_values(early)),
             f"{_label(last, last_c)} − {_label(early, early_c)}")
 

@@ -156,6 +156,8 @@ def test_a_larger_epsilon_that_does_not_help_is_flagged_only_against_an_undefend
     [found] = findings({"carracing-test-15": [base, helped, twin, twin_wide]})
     [(_, _, gain, flagged)] = [f for f in found.flags if f[0] == "a larger ε does not help"]
     assert not flagged and gain.mean == pytest.approx(0.2)
+    stops = [f for f in found.flags if f[0] == "the curve stops rising"]
+    assert len(stops) == 1 and "ε=1" not in stops[0][1]  # 10 → 30 iterations spans too little compute to judge
     [alone] = findings({"carracing-test-15": [base, wide]})  # no undefended pair: reported, never flagged
     [(_, what, _, flagged)] = [f for f in alone.flags if f[0] == "a larger ε does not help"]
     assert not flagged and "no undefended counterpart" in what
