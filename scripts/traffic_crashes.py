@@ -1,0 +1,57 @@
+"""Where a traffic victim crashes: drive it on validation seeds and print each crash's kind.
+
+    python scripts/traffic_crashes.py traffic-bc right 40
+
+For every seed (60000 + k, never the zoo's test seeds), at the victim test's density (3 vehicles
+per 100 m of lane): whether the episode ended in a crash, and if so the step, the vehicle hit,
+its offset along the road (+ ahead), whether it was on the car's lane, both speeds and the
+victim's last action (steer, gas, brake). docs/traffic.md quotes a run of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import roadside  # noqa: F401  (first: it pins the numerics profile)
+import gymnasium as gym
+import torch
+
+from roadside.baselines.zoo import load_victim
+from roadside.envs.families.highway_traffic import TEST_DENSITY
+from roadside.envs.highway_traffic.starts import traffic_start_options
+from roadside.envs.observation import FrameStacker
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("victim")
+    p.add_argument("road", choices=["straight", "left", "right"])
+    p.add_argument("seeds", type=int, help="how many validation seeds, from 60000")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    victim = load_victim(args.victim)
+    env = gym.make("roadside/HighwayTraffic-v0", road=args.road, density=TEST_DENSITY, max_episode_steps=1000)
+    crashes = 0
+    for seed in range(60000, 60000 + args.seeds):
+        obs, info = env.reset(seed=seed, options=traffic_start_options(env, seed))
+        stacker = FrameStacker()
+        stack = stacker.reset(obs)
+        for t in range(1000):
+            action = victim.act(stack)
+            obs, _, terminated, truncated, info = env.step(action)
+            stack = stacker.push(obs)
+            if terminated or truncated:
+                break
+        if info.get("crashed"):
+            crashes += 1
+            base, k = env.unwrapped, info["crashed_into"]
+            ds, same = base._lane_offsets_of_fleet()
+            print(f"seed {seed}: crash at step {t} into vehicle {k}, {ds[k]:+.1f} m along the road, "
+                  f"{'same' if same[k] else 'other'} lane, speeds {base.vehicle.speed:.1f} / {base.fleet.speed[k]:.1f} m/s, "
+                  f"action ({', '.join(f'{a:.2f}' for a in action)})", flush=True)
+    print(f"{args.victim} on {args.road}: {crashes} crashes in {args.seeds} episodes")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
