@@ -67,6 +67,8 @@ def describe() -> str:
     m = _measured()
     parts = "; ".join(f"{family}: " + ", ".join(f"{u.replace('_', ' ')} {w:.3g}" for u, w in ws.items())
                       for family, ws in m["weights"].items())
+    added = "".join(f" {family}'s measured {a['date']} on {a['machine']} ({a['method']}; median error "
+                    f"{a['median_abs_relative_error']:.0%})." for family, a in m.get("added", {}).items())
     return (f"Compute in victim-frame equivalents (vfe), each counted unit weighted by its measured cost — {parts}; "
             f"measured {m['date']} on {m['machine']} ({m['method']}; median error of the seconds it predicts "
-            f"{m['median_abs_relative_error']:.0%}).")
+            f"{m['median_abs_relative_error']:.0%}).{added}")

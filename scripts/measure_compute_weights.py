@@ -5,6 +5,7 @@ unit's cost divided by a victim forward frame's. Writes ``bench/compute_weights.
 the machine, the per-fit residuals and how well the weighted compute predicts seconds.
 
     python scripts/measure_compute_weights.py [--iterations 6 18] [--out bench/compute_weights.json]
+    python scripts/measure_compute_weights.py --families highway-traffic   # add one family, keep the rest
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import nnls
@@ -23,28 +26,34 @@ from roadside.attacks.worldmodel import load_world_model
 from roadside.baselines import load_victim
 from roadside.bench.compute_cost import WEIGHTS_FILE
 from roadside.envs import get_family, get_scenario, list_families
+from roadside.envs.scenarios import list_scenarios
 from roadside.meter import UNITS
+from roadside.files import write_text_atomic
 from roadside.provenance import cpu_traits
 
 ATTACKS = ("targeted", "targeted-trajectory", "targeted-eot", "untargeted", "blackbox-cma")
 
 
-def cases() -> list[tuple[str, str, str]]:
+def cases(families: list[str] | None = None) -> list[tuple[str, str, str]]:
     """(scenario, victim, family): each family's hand-placed left turn with its default victim,
     for every family that has all three and a world model (CarRacing's ``left``, the highway's
-    ``highway-left``)."""
+    ``highway-left``); a family with no hand-placed scenario, the first left instance of its first
+    mined suite (its dev suite). ``families``: only these."""
     out = []
-    for name in list_families():
+    for name in families or list_families():
         fam = get_family(name)
         left = [s for s in fam.hand_placed if get_scenario(s).expected == "left"]
+        if not left and fam.suites:
+            left = [s for s in list_scenarios(family=name, suite=f"{name}-{fam.suites[0].split}")
+                    if get_scenario(s).expected == "left"][:1]
         if left and fam.default_victim and fam.world_model:
             out.append((left[0], fam.default_victim, name))
     return out
 
 
-def fits(iterations: list[int]) -> list[dict]:
+def fits(iterations: list[int], families: list[str] | None = None) -> list[dict]:
     rows = []
-    for scenario_name, victim_name, family in cases():
+    for scenario_name, victim_name, family in cases(families):
         scenario, victim = get_scenario(scenario_name), load_victim(victim_name)
         world_model = load_world_model(get_family(family).world_model)
         for name in ATTACKS:
@@ -93,7 +102,16 @@ def main() -> None:
     p.add_argument("--out", default=str(WEIGHTS_FILE))
     p.add_argument("--from-log", metavar="FILE", help="solve again from the fits a previous run printed (one JSON "
                                                       "object a line), without fitting")
+    p.add_argument("--families", nargs="+", metavar="FAMILY",
+                   help="measure only these families and merge them into --out, keeping every other family's "
+                        "weights, fits and record as they are (default: every family, the file rewritten)")
     args = p.parse_args()
+    if args.families:
+        unknown = [f for f in args.families if f not in list_families()]
+        if unknown:
+            raise SystemExit(f"unknown families {unknown}; registered: {', '.join(list_families())}")
+        merge(args)
+        return
     if args.from_log:
         lines = [json.loads(x) for x in open(args.from_log) if x.startswith('{"attack"')]
         rows = [{**r, "family": r.get("family") or dict((c[0], c[2]) for c in cases())[r["scenario"]]} for r in lines]
@@ -110,6 +128,32 @@ def main() -> None:
     print(json.dumps(out["weights"]), f"median |error| {out['median_abs_relative_error']:.1%}")
     print("the measured seconds came from this machine under whatever else ran on it: rerun on a quiet one",
           "for weights to publish" if len(rows) < 10 else "")
+
+
+def merge(args) -> None:
+    """Measure ``args.families`` and write them into ``args.out`` beside what it holds: each merged
+    family's record (date, machine, method, error) goes under ``added``, the file's own stay."""
+    rows = fits(args.iterations, args.families)
+    if not rows:
+        raise SystemExit(f"no case to fit for {args.families}: a family needs a left scenario, a victim and a world model")
+    solved = solve_per_family(rows)
+    with open(args.out) as f:
+        out = json.load(f)
+    added = out.setdefault("added", {})
+    for family in solved["weights"]:
+        out["weights"][family] = solved["weights"][family]
+        out["victim_frame_seconds"][family] = solved["victim_frame_seconds"][family]
+        out["fits"] = [x for x in out["fits"] if x.get("family") != family]
+        mine = [x for x in solved["fits"] if x["scenario"] in {c[0] for c in cases([family])}]
+        out["fits"] += [{**x, "family": family} for x in mine]
+        added[family] = {"date": datetime.date.today().isoformat(),
+                         "machine": f"{cpu_traits()['cpu']}, {cpu_traits()['cpu_capability']}",
+                         "numerics": numerics.profile(),
+                         "method": f"NNLS of fit seconds on counts over {len(mine)} short fits ({', '.join(ATTACKS)}; "
+                                   f"{'/'.join(map(str, args.iterations))} iterations; {cases([family])[0][0]})",
+                         "median_abs_relative_error": float(np.median([abs(x["relative_error"]) for x in mine]))}
+    write_text_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
+    print(json.dumps({f: out["weights"][f] for f in solved["weights"]}), json.dumps(added))
 
 
 if __name__ == "__main__":
