@@ -116,6 +116,12 @@ RUNS: tuple[SuiteRun, ...] = (
                                        ("untargeted", ("--iterations", "30"), "8 min"),
                                        ("targeted", ("--iterations", "30"), "8 min"),
                                        ("targeted-eot", ("--iterations", "30"), "10 min"))),
+    # traffic-defended, the family's defended victim, on the same subset: the battery's first lines
+    *(_run("highway-traffic-test", attack, "traffic-defended", "--param", "window=75", *budget, "--instances",
+           *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15", estimate=estimate)
+      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "3 min"),
+                                       ("targeted-trajectory", ("--iterations", "30"), "5 min"),
+                                       ("blackbox-cma", ("--iterations", "12"), "13 min"))),
 )
 
 
