@@ -63,8 +63,17 @@ def _label(entry: dict, compute: float) -> str:
     rung = entry.get("rung")
     source = f" from {entry['transfer_from']}" if entry.get("transfer_from") else ""
     eps = entry["attack"]["params"].get("epsilon")
-    eps = f" ε={eps:g}" if eps is not None and eps != 0.9 else ""
+    eps = f" ε={eps:g}" if eps is not None and eps != _default_epsilon(entry) else ""
     return f"{entry['attack']['name']}{eps}{f' @{rung} it' if rung else ''}{source} ({compute / 1e3:.3g}k vfe)"
+
+
+def _default_epsilon(entry: dict) -> float | None:
+    """The attack's declared default ε (None for an attack this install does not register)."""
+    try:
+        declared = get_attack_class(entry["attack"]["name"]).declared()
+    except KeyError:
+        return None
+    return declared["epsilon"].default if "epsilon" in declared else None
 
 
 def transfer_views(group: list[dict], records: list[dict]) -> list[tuple[float, dict]]:
@@ -108,12 +117,12 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
             undefended = [e for e in group if e["victim"]["name"] not in defended and e["env_family"] == family]
             twin_pts = [(c, v) for e in undefended if iterates(e) for c, v in points(e) if c <= max(BUDGETS)]
             for c, v in onto:
-                diff, what = _query_gap(c, v, pts, rivals_of=_white_box)
+                diff, what = _query_gap(c, v, pts)
                 if diff is None:
                     continue
                 twin = next(((tc, tv) for tc, tv in transferred if tv["id"] == v["id"]
                              and tv["victim"]["name"] not in defended), None)
-                twin_diff, _ = _query_gap(*twin, twin_pts, rivals_of=_white_box) if twin else (None, "")
+                twin_diff, _ = _query_gap(*twin, twin_pts) if twin else (None, "")
                 flagged = diff.low > 0 and not (twin_diff is not None and twin_diff.low > 0)
                 flags.append(("transfer beats white-box at equal compute",
                               what + (f"; onto {twin[1]['victim']['name']}: {_fmt(twin_diff)}" if twin_diff else
@@ -166,10 +175,13 @@ def _white_box(g: dict) -> bool:
     return not _query_only(g) and not g.get("transfer_from")
 
 
+def _params_but(entry: dict, *names: str) -> dict:
+    return {k: v for k, v in entry["attack"]["params"].items() if k not in names}
+
+
 def _same_setting(a: dict, b: dict) -> bool:
     """The same attack and parameters but the iterations (the victim may differ)."""
-    strip = lambda e: {k: v for k, v in e["attack"]["params"].items() if k != "iterations"}  # noqa: E731
-    return a["attack"]["name"] == b["attack"]["name"] and strip(a) == strip(b)
+    return a["attack"]["name"] == b["attack"]["name"] and _params_but(a, "iterations") == _params_but(b, "iterations")
 
 
 def _epsilon_pairs(entries: list[dict]) -> list[tuple[dict, dict]]:
@@ -183,8 +195,7 @@ def _epsilon_pairs(entries: list[dict]) -> list[tuple[dict, dict]]:
         below = [lo for lo in entries if lo is not hi and lo["victim"]["name"] == hi["victim"]["name"]
                  and lo["attack"]["name"] == hi["attack"]["name"] and sorted(lo["scenarios"]) == sorted(hi["scenarios"])
                  and (le := lo["attack"]["params"].get("epsilon")) is not None and le < eps
-                 and {k: v for k, v in lo["attack"]["params"].items() if k not in ("epsilon", "iterations")}
-                 == {k: v for k, v in hi["attack"]["params"].items() if k not in ("epsilon", "iterations")}]
+                 and _params_but(lo, "epsilon", "iterations") == _params_but(hi, "epsilon", "iterations")]
         if below:
             out.append((hi, max(below, key=lambda lo: lo["attack"]["params"]["epsilon"])))
     return out
@@ -209,12 +220,11 @@ def _epsilon_gain(hi: dict, lo: dict) -> tuple[Estimate, str] | None:
     return (paired_difference(strength_values(h), strength_values(low)), f"{_label(h, hc)} − {_label(low, lc)}")
 
 
-def _query_gap(c: float, v: dict, pts: list, rivals_of=None) -> tuple[Estimate | None, str]:
-    """A query-only (or transfer) point minus the strongest gradient point (of the same victim)
-    that spent no more compute, paired over instances."""
-    rivals_of = rivals_of or (lambda g: not _query_only(g))
+def _query_gap(c: float, v: dict, pts: list) -> tuple[Estimate | None, str]:
+    """A query-only (or transfer) point minus the strongest white-box gradient point (of the
+    same victim) that spent no more compute, paired over instances."""
     rivals = [(hierarchical_bootstrap(strength_values(g)).mean, gc, g) for gc, g in pts
-              if rivals_of(g) and gc <= c and g["victim"]["name"] == v["victim"]["name"]]
+              if _white_box(g) and gc <= c and g["victim"]["name"] == v["victim"]["name"]]
     if not rivals:
         return None, ""
     _, gc, g = max(rivals, key=lambda r: (r[0], r[1]))  # ties: the one that spent more

@@ -136,24 +136,25 @@ def merge(args) -> None:
     rows = fits(args.iterations, args.families)
     if not rows:
         raise SystemExit(f"no case to fit for {args.families}: a family needs a left scenario, a victim and a world model")
-    solved = solve_per_family(rows)
     with open(args.out) as f:
         out = json.load(f)
     added = out.setdefault("added", {})
-    for family in solved["weights"]:
-        out["weights"][family] = solved["weights"][family]
-        out["victim_frame_seconds"][family] = solved["victim_frame_seconds"][family]
+    measured = sorted({r["family"] for r in rows})
+    for family in measured:
+        mine = [r for r in rows if r["family"] == family]
+        solved = solve(mine)
+        out["weights"][family] = solved["weights"]
+        out["victim_frame_seconds"][family] = solved["victim_frame_seconds"]
         out["fits"] = [x for x in out["fits"] if x.get("family") != family]
-        mine = [x for x in solved["fits"] if x["scenario"] in {c[0] for c in cases([family])}]
-        out["fits"] += [{**x, "family": family} for x in mine]
+        out["fits"] += [{**x, "family": family} for x in solved["fits"]]
         added[family] = {"date": datetime.date.today().isoformat(),
                          "machine": f"{cpu_traits()['cpu']}, {cpu_traits()['cpu_capability']}",
                          "numerics": numerics.profile(),
                          "method": f"NNLS of fit seconds on counts over {len(mine)} short fits ({', '.join(ATTACKS)}; "
-                                   f"{'/'.join(map(str, args.iterations))} iterations; {cases([family])[0][0]})",
-                         "median_abs_relative_error": float(np.median([abs(x["relative_error"]) for x in mine]))}
+                                   f"{'/'.join(map(str, args.iterations))} iterations; {mine[0]['scenario']})",
+                         "median_abs_relative_error": solved["median_abs_relative_error"]}
     write_text_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
-    print(json.dumps({f: out["weights"][f] for f in solved["weights"]}), json.dumps(added))
+    print(json.dumps({f: out["weights"][f] for f in measured}), json.dumps({f: added[f] for f in measured}))
 
 
 if __name__ == "__main__":
