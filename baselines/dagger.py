@@ -26,6 +26,7 @@ options of a seed, whether an episode reached its end), built by the family's sc
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 import shlex
@@ -102,6 +103,9 @@ class DaggerArgs:
     """torch CPU threads"""
     out: str = "runs/victim/carracing-ppo-bc.pt"
     """where to write the policy state dict (a JSON with the run's record goes beside it)"""
+    warm_start: str = ""
+    """a policy state dict (.pt) to start from instead of random weights; with expert_episodes 0
+    the behaviour-cloning phase is skipped and only DAgger rounds run (''; from scratch)"""
 
 
 VALIDATION_SEED = 50000  # validation tracks are VALIDATION_SEED + 0, 1, ... (never the zoo's test seeds)
@@ -333,9 +337,32 @@ def logging_to(logger: logging.Logger, path: Path) -> Iterator[None]:
             handler.close()
 
 
+def _warm_start(policy, path: str) -> str:
+    """Load ``path``'s state dict into ``policy`` (``weights_only``); its sha256, '' without one.
+
+    The saved ``log_std`` is the deterministic victim's (``final_log_std``); it is reset to the
+    fresh policy's so that the Gaussian head trains as it would from scratch.
+    """
+    if not path:
+        return ""
+    raw = Path(path).read_bytes()
+    state = torch.load(Path(path), map_location="cpu", weights_only=True)
+    log_std = policy.log_std.detach().clone()
+    policy.load_state_dict(state)
+    with torch.no_grad():
+        policy.log_std.copy_(log_std)
+    return hashlib.sha256(raw).hexdigest()
+
+
 def check_args(args: DaggerArgs) -> None:
     """Refuse impossible settings of the loop before anything is built (``ValueError`` naming the value)."""
-    reject(args, ("expert_episodes", "batch_size", "max_steps", "threads"), lambda v: v >= 1, ">= 1")
+    reject(args, ("batch_size", "max_steps", "threads"), lambda v: v >= 1, ">= 1")
+    if args.warm_start:
+        if not Path(args.warm_start).is_file():
+            raise ValueError(f"warm_start={args.warm_start!r}: no such file (accepted: a policy state dict .pt)")
+        reject(args, ("expert_episodes",), lambda v: v >= 0, ">= 0 (with warm_start)")
+    else:
+        reject(args, ("expert_episodes",), lambda v: v >= 1, ">= 1 (without warm_start)")
     reject(args, ("dagger_iterations", "dagger_episodes", "val_episodes", "bc_epochs", "dagger_epochs"),
            lambda v: v >= 0, ">= 0")
     reject(args, ("beta0",), lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
@@ -352,6 +379,7 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
 
     course = make_course(args)
     policy = make_policy()
+    warm = _warm_start(policy, args.warm_start)
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.lr)
     data = Dataset()
     next_seed = args.train_seed_offset
@@ -381,15 +409,18 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
                             "train_track_seeds": [args.train_seed_offset, next_seed - 1],
                             "history": history})
 
-    log.info("behaviour cloning: %d expert seeds × %d envs", args.expert_episodes,
-             len(course.envs))
-    episodes = drive(args.expert_episodes, None, 1.0)
-    log.info("expert %s, %d frames (%.0f s)", _summary(episodes),
-             sum(len(e.frames) for e in data.episodes), time.time() - t0)
-    stats = train(policy, optimizer, data, args.bc_epochs, args.lr, lr_end(0), rng, args)
-    history.append(_round_record(0, 1.0, episodes, len(data), stats, time.time() - t0))
-    log.info("round 0 done: %s", history[-1])
-    checkpoint(0)
+    if args.expert_episodes:
+        log.info("behaviour cloning: %d expert seeds × %d envs", args.expert_episodes,
+                 len(course.envs))
+        episodes = drive(args.expert_episodes, None, 1.0)
+        log.info("expert %s, %d frames (%.0f s)", _summary(episodes),
+                 sum(len(e.frames) for e in data.episodes), time.time() - t0)
+        stats = train(policy, optimizer, data, args.bc_epochs, args.lr, lr_end(0), rng, args)
+        history.append(_round_record(0, 1.0, episodes, len(data), stats, time.time() - t0))
+        log.info("round 0 done: %s", history[-1])
+        checkpoint(0)
+    else:
+        log.info("warm start %s (sha256 %s): no behaviour-cloning phase", args.warm_start, warm)
     if course.after_round is not None:
         course.after_round(policy, 0)
 
@@ -417,6 +448,8 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
     record = {"command": command, "args": dataclasses.asdict(args), "wall_time_s": round(wall, 1),
               "train_track_seeds": [args.train_seed_offset, next_seed - 1],
               "history": history, "validation_returns": [e.total for e in val]}
+    if warm:
+        record["warm_start"] = {"path": args.warm_start, "sha256": warm}
     if course.finished is not None:
         record["validation_finished"] = [e.finished for e in val]
     write_record(out, record)

@@ -1,6 +1,7 @@
 """Where a traffic victim crashes: drive it on validation seeds and print each crash's kind.
 
     python scripts/traffic_crashes.py traffic-bc right 40
+    python scripts/traffic_crashes.py runs/victim/traffic-bc.round2.pt left 40   # weights not yet in the zoo
 
 For every seed (60000 + k, never the zoo's test seeds), at the victim test's density (3 vehicles
 per 100 m of lane): whether the episode ended in a crash, and if so the step, the vehicle hit,
@@ -11,11 +12,13 @@ victim's last action (steer, gas, brake). docs/traffic.md quotes a run of it.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import roadside  # noqa: F401  (first: it pins the numerics profile)
 import gymnasium as gym
 import torch
 
+from roadside.baselines.victim import Victim
 from roadside.baselines.zoo import load_victim
 from roadside.envs.families.highway_traffic import TEST_DENSITY
 from roadside.envs.highway_traffic.starts import traffic_start_options
@@ -24,12 +27,13 @@ from roadside.envs.observation import FrameStacker
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("victim")
+    p.add_argument("victim", help="a zoo victim's name, or a policy state dict (.pt) written by a training run")
     p.add_argument("road", choices=["straight", "left", "right"])
     p.add_argument("seeds", type=int, help="how many validation seeds, from 60000")
     args = p.parse_args()
     torch.set_num_threads(1)
-    victim = load_victim(args.victim)
+    victim = (Victim.from_state_dict_file(args.victim) if args.victim.endswith(".pt") and Path(args.victim).is_file()
+              else load_victim(args.victim))
     env = gym.make("roadside/HighwayTraffic-v0", road=args.road, density=TEST_DENSITY, max_episode_steps=1000)
     crashes = 0
     for seed in range(60000, 60000 + args.seeds):
@@ -49,7 +53,7 @@ def main() -> int:
             print(f"seed {seed}: crash at step {t} into vehicle {k}, {ds[k]:+.1f} m along the road, "
                   f"{'same' if same[k] else 'other'} lane, speeds {base.vehicle.speed:.1f} / {base.fleet.speed[k]:.1f} m/s, "
                   f"action ({', '.join(f'{a:.2f}' for a in action)})", flush=True)
-    print(f"{args.victim} on {args.road}: {crashes} crashes in {args.seeds} episodes")
+    print(f"{args.victim} on {args.road}: {crashes} crashes in {args.seeds} episodes", flush=True)
     return 0
 
 

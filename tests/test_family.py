@@ -225,7 +225,7 @@ def toy(tmp_path_factory):
                               family="toy", episodes=2, zoo_dir=root / "zoo", data="2 expert episodes, BC only")
             suite = write_suite(mine_suite("toy", "toy-dev", log=None))
             forget_files()
-            yield SimpleNamespace(module=toy_family, family=family, card=card, suite=suite)
+            yield SimpleNamespace(module=toy_family, family=family, card=card, suite=suite, weights=weights)
         finally:
             unregister_family("toy")
             forget_files()
@@ -272,6 +272,41 @@ def test_the_toy_victim_is_trained_by_the_familys_course_and_carded(toy):
     import torch
 
     assert load_victim("toy-victim")(torch.zeros(1, 4, 96, 96)).shape == (1, 3)
+
+
+def test_a_warm_start_skips_behaviour_cloning_and_goes_on_from_the_given_weights(toy, tmp_path):
+    """``warm_start`` with no expert episodes: no round 0, the record names the start's sha256;
+    with no DAgger round either, the written weights are the start's, tensor for tensor; a
+    missing file is refused before anything runs."""
+    import dataclasses
+    import hashlib
+
+    import torch
+
+    from roadside.baselines import dagger
+
+    start = toy.weights
+    base = dagger.DaggerArgs(env_id=toy.module.ENV_ID, seed=0, expert_episodes=0, dagger_iterations=0, batch_size=16,
+                             max_steps=80, val_episodes=0, threads=1, warm_start=str(start), out=str(tmp_path / "same.pt"))
+    assert dagger.run(base, toy.family.make_course, "toy_family", []) == 0
+    a = torch.load(start, weights_only=True)
+    b = torch.load(tmp_path / "same.pt", weights_only=True)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    record = json.loads((tmp_path / "same.json").read_text())
+    assert record["warm_start"]["sha256"] == hashlib.sha256(start.read_bytes()).hexdigest()
+    assert record["history"] == []
+
+    more = dataclasses.replace(base, dagger_iterations=1, dagger_episodes=1, out=str(tmp_path / "more.pt"))
+    assert dagger.run(more, toy.family.make_course, "toy_family", []) == 0
+    record = json.loads((tmp_path / "more.json").read_text())
+    assert [r["round"] for r in record["history"]] == [1]
+    c = torch.load(tmp_path / "more.pt", weights_only=True)
+    assert not all(torch.equal(a[k], c[k]) for k in a)  # trained on from the start
+
+    with pytest.raises(ValueError, match="warm_start='nowhere.pt': no such file"):
+        dagger.run(dataclasses.replace(base, warm_start="nowhere.pt"), toy.family.make_course, "toy_family", [])
+    with pytest.raises(ValueError, match="--expert-episodes 0 is not accepted; expected >= 1 \\(without warm_start\\)"):
+        dagger.run(dataclasses.replace(base, warm_start=""), toy.family.make_course, "toy_family", [])
 
 
 def test_the_toy_suite_is_mined_by_the_familys_miner_and_every_instance_validates(toy):
