@@ -354,6 +354,28 @@ def _warm_start(policy, path: str) -> str:
     return hashlib.sha256(raw).hexdigest()
 
 
+def chained_record(record: dict) -> dict:
+    """A run's record with the runs it was warm-started from folded in: their commands first
+    (joined by ``&&``), the wall times summed, the training seeds spanning them all, so that a
+    card says what it took to get the weights from scratch. The record of a warm start is the
+    JSON beside its weights; ``ValueError`` if it is missing or its weights changed since."""
+    warm = record.get("warm_start")
+    if not warm:
+        return record
+    path = Path(warm["path"])
+    before_path = path.with_suffix(".json")
+    if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != warm["sha256"]:
+        raise ValueError(f"warm start {path}: missing or not the weights of sha256 {warm['sha256'][:12]} "
+                         "the run started from")
+    if not before_path.is_file():
+        raise ValueError(f"warm start {path}: its training record {before_path} is missing")
+    before = chained_record(json.loads(before_path.read_text()))
+    seeds = [*before["train_track_seeds"], *record["train_track_seeds"]]
+    return {**record, "command": f"{before['command']} && {record['command']}",
+            "wall_time_s": round(float(before["wall_time_s"]) + float(record["wall_time_s"]), 1),
+            "train_track_seeds": [min(seeds), max(seeds)]}
+
+
 def check_args(args: DaggerArgs) -> None:
     """Refuse impossible settings of the loop before anything is built (``ValueError`` naming the value)."""
     reject(args, ("batch_size", "max_steps", "threads"), lambda v: v >= 1, ">= 1")

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import bootstrap
 
+from roadside.baselines.dagger import chained_record
 from roadside.baselines.rollout import drive_episodes
 from roadside.baselines.victim import Victim
 from roadside.baselines.zoo import (
@@ -200,13 +201,15 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str | None = N
                episodes: int = 100, zoo_dir: Path | None = None) -> ZooEntry:
     """Copy ``weights`` into the zoo, test them on the family's test seeds and write the card.
 
-    ``record`` is the JSON the training script wrote beside the weights. The test runs the
+    ``record`` is the JSON the training script wrote beside the weights (a warm-started run's
+    is chained with the records of the runs before it: :func:`~roadside.baselines.dagger.chained_record`). The test runs the
     victim on the test seeds and correlates its critic with the discounted return on them.
     ``family`` None: the default family (the first registered).
     """
     family = family or default_family()
     fam = get_family(family)
     zoo = Path(zoo_dir or ZOO_DIR)
+    record = chained_record(record)
     seeds = first_test_seeds(episodes)
     tested = run_family_test(Victim.from_state_dict_file(weights), family, seeds, critic=True)
     dest = copy_atomic(weights, zoo / f"{name}.pt")  # only once the test has passed

@@ -303,6 +303,17 @@ def test_a_warm_start_skips_behaviour_cloning_and_goes_on_from_the_given_weights
     c = torch.load(tmp_path / "more.pt", weights_only=True)
     assert not all(torch.equal(a[k], c[k]) for k in a)  # trained on from the start
 
+    chained = dagger.chained_record(record)  # the card's command and time: the start's run, then this one
+    first = json.loads(toy.weights.with_suffix(".json").read_text())
+    assert chained["command"] == f"{first['command']} && {record['command']}"
+    assert chained["wall_time_s"] == round(first["wall_time_s"] + record["wall_time_s"], 1)
+    seeds = [*first["train_track_seeds"], *record["train_track_seeds"]]  # both runs' seeds: 0-1, then 0
+    assert chained["train_track_seeds"] == [min(seeds), max(seeds)] == [0, 1]
+    copy = tmp_path / "copy.pt"
+    copy.write_bytes(start.read_bytes()[:-1] + b"x")
+    with pytest.raises(ValueError, match="not the weights of sha256"):
+        dagger.chained_record({**record, "warm_start": {"path": str(copy), "sha256": record["warm_start"]["sha256"]}})
+
     with pytest.raises(ValueError, match="warm_start='nowhere.pt': no such file"):
         dagger.run(dataclasses.replace(base, warm_start="nowhere.pt"), toy.family.make_course, "toy_family", [])
     with pytest.raises(ValueError, match="--expert-episodes 0 is not accepted; expected >= 1 \\(without warm_start\\)"):
