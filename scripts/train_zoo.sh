@@ -60,21 +60,29 @@ highway-defended() {
     --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against highway-ppo-bc, and untargeted (20 iterations) refitted against the student on the 3 highway-thesis scenarios after every round" \
     --data "8 expert starts, then 3 DAgger rounds of 4 starts, each on the 3 roads (seeds 4000-4019)"
 }
-traffic() {
-  train roadside.baselines.train_traffic_victim --out runs/victim/traffic-bc.pt
+traffic() {  # two stages: the BC + DAgger run, then DAgger rounds warm-started from it on the student's own drive
+  train roadside.baselines.train_traffic_victim --out runs/victim/traffic-bc-base.pt
+  train roadside.baselines.train_traffic_victim --warm-start runs/victim/traffic-bc-base.pt --expert-episodes 0 \
+    --dagger-iterations 4 --dagger-episodes 3 --beta0 0 --dagger-epochs 2 --lr 1e-4 --train-seed-offset 18 \
+    --val-episodes 2 --threads 1 --out runs/victim/traffic-bc.pt
   add traffic-bc runs/victim/traffic-bc.pt --family highway-traffic \
     --algorithm "BC + DAgger from the privileged TrafficExpert (pure pursuit, time headway), SB3 PPO ActorCriticCnnPolicy" \
-    --data "6 expert starts, then 4 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 0-17)"
+    --data "6 expert starts, then 4 DAgger rounds of 3 starts (seeds 0-17); then, warm-started from those weights, 4 DAgger rounds of 3 starts with the student alone (beta 0, seeds 18-29); each start on the 3 roads at 2 and 4 vehicles / 100 m of lane"
 }
-traffic-defended() {  # needs highway-traffic-dev (the threat object and the refit instances)
+traffic-defended() {  # needs highway-traffic-dev (the threat object and the refit instances); two stages, as traffic
   train roadside.bench.train_defended_victim --family highway-traffic --seed 5 --train-seed-offset 5000 \
     --expert-episodes 6 --dagger-iterations 3 --dagger-episodes 3 --beta0 0.3 --bc-epochs 3 --dagger-epochs 1 \
     --expert-headway 2.0 --expert-jam-gap 8 \
-    --val-episodes 1 --threads 1 --refit-scenarios 2 --refit-iterations 10 --out runs/defended-traffic/traffic-defended.pt
+    --val-episodes 1 --threads 1 --refit-scenarios 2 --refit-iterations 10 --out runs/defended-traffic/traffic-defended-base.pt
+  train roadside.bench.train_defended_victim --family highway-traffic --seed 5 \
+    --warm-start runs/defended-traffic/traffic-defended-base.pt --train-seed-offset 5015 --expert-episodes 0 \
+    --dagger-iterations 4 --dagger-episodes 3 --beta0 0 --bc-epochs 3 --dagger-epochs 2 --lr 1e-4 \
+    --expert-headway 2.0 --expert-jam-gap 8 --val-episodes 2 --threads 1 --refit-scenarios 2 --refit-iterations 10 \
+    --out runs/defended-traffic/traffic-defended.pt
   add traffic-defended runs/defended-traffic/traffic-defended.pt --family highway-traffic \
     --algorithm "BC + DAgger from TrafficExpert (time headway 2 s + 8 m) on roads dressed with textured objects" \
     --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against traffic-bc, and untargeted (10 iterations) refitted against the student on 2 highway-traffic-dev instances after every round" \
-    --data "6 expert starts, then 3 DAgger rounds of 3 starts, each on the 3 roads at 2 and 4 vehicles / 100 m of lane (seeds 5000-5014)"
+    --data "6 expert starts, then 3 DAgger rounds of 3 starts (seeds 5000-5014); then, warm-started from those weights, 4 DAgger rounds of 3 starts with the student alone (beta 0, seeds 5015-5026); each start on the 3 roads at 2 and 4 vehicles / 100 m of lane"
 }
 
 if [ $# -eq 0 ]; then set -- bc rl defended highway highway-defended traffic traffic-defended; fi

@@ -515,3 +515,23 @@ def test_a_victim_of_a_family_without_a_stress_test_is_refused():
 
     with pytest.raises(ValueError, match="carracing victim; the families with a stress test: highway"):
         stress_card(NAME, episodes=1)
+
+
+def test_the_victims_listing_gives_each_rate_and_how_many_reached_the_end(capsys):
+    """``roadside victims``: for a card with a crash rate, the pooled crash rate and the share
+    that reached the road's end, each from the card's per-road numbers (an episode that did
+    neither left the road or ran out of time, which a crash rate alone would hide)."""
+    import argparse
+
+    from roadside.cli.victims import run_list
+
+    cards = {name: e for name, e in read_index(ZOO_DIR).items() if e.test_per_road
+             and "crashed" in next(iter(e.test_per_road.values()))}
+    assert cards, "the zoo has victims with a crash rate (the traffic family's)"
+    run_list(argparse.Namespace())
+    out = capsys.readouterr().out
+    for name, e in cards.items():
+        n = sum(c["episodes"] for c in e.test_per_road.values())
+        for key in ("crashed", "finished"):
+            pooled = sum(c[key] * c["episodes"] for c in e.test_per_road.values()) / n
+            assert f"{name:<22} {key} {pooled:.1%} of {n} (" in out

@@ -35,10 +35,10 @@ def run_list(args: argparse.Namespace) -> int:
     rated = [e for e in entries.values() if e.test_per_road and any(k not in ("finished", "episodes", "mean_return")
                                                                      for c in e.test_per_road.values() for k in c)]
     if rated:
-        print("\nrates on the test episodes (share of episodes whose last step says so, per condition):")
+        print("\nrates on the test episodes (share whose last step says so; finished: reached the road's end)")
         for e in rated:
-            keys = [k for k in next(iter(e.test_per_road.values())) if k not in ("finished", "episodes", "mean_return")]
-            for key in keys:
+            keys = [k for k in next(iter(e.test_per_road.values())) if k not in ("episodes", "mean_return")]
+            for key in sorted(keys, key=lambda k: k == "finished"):  # a rate first, then how many reached the end
                 n = sum(c["episodes"] for c in e.test_per_road.values())
                 pooled = sum(c[key] * c["episodes"] for c in e.test_per_road.values()) / n
                 per = ", ".join(f"{label} {c[key]:.0%}" for label, c in e.test_per_road.items())
