@@ -122,6 +122,15 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "3 min"),
                                        ("targeted-trajectory", ("--iterations", "30"), "5 min"),
                                        ("blackbox-cma", ("--iterations", "12"), "13 min"))),
+    # the rest of its battery: ε = 1.0 on both traffic victims (the flag's pair) and EOT; transfer is
+    # `roadside bench transfer --suite highway-traffic-test --victims traffic-bc traffic-defended --instances <the subset's>`
+    *(_run("highway-traffic-test", "targeted-trajectory", victim, "--param", "window=75", "--param", "epsilon=1.0",
+           "--iterations", "30", "--instances", *subset_instances("highway-traffic-test-15"),
+           label=f" ε=1.0{tag} on highway-traffic-test-15", estimate="6 min")
+      for victim, tag in (("traffic-defended", " vs defended"), ("traffic-bc", ""))),
+    _run("highway-traffic-test", "targeted-eot", "traffic-defended", "--param", "window=75", "--iterations", "30",
+         "--instances", *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15",
+         estimate="6 min"),
 )
 
 
