@@ -60,14 +60,17 @@ highway-defended() {
     --defence "adversarial training: 6 objects beside the road in 80% of episodes; textures: noise, flat, blocks, the leaderboard's textures fitted against highway-ppo-bc, and untargeted (20 iterations) refitted against the student on the 3 highway-thesis scenarios after every round" \
     --data "8 expert starts, then 3 DAgger rounds of 4 starts, each on the 3 roads (seeds 4000-4019)"
 }
-traffic() {  # two stages: the BC + DAgger run, then DAgger rounds warm-started from it on the student's own drive
+traffic() {  # three stages: the BC + DAgger run, then two runs of DAgger rounds on the student's own drive, each warm-started from the last
   train roadside.baselines.train_traffic_victim --out runs/victim/traffic-bc-base.pt
   train roadside.baselines.train_traffic_victim --warm-start runs/victim/traffic-bc-base.pt --expert-episodes 0 \
     --dagger-iterations 4 --dagger-episodes 3 --beta0 0 --dagger-epochs 2 --lr 1e-4 --train-seed-offset 18 \
+    --val-episodes 2 --threads 1 --out runs/victim/traffic-bc-ft1.pt
+  train roadside.baselines.train_traffic_victim --warm-start runs/victim/traffic-bc-ft1.pt --expert-episodes 0 \
+    --dagger-iterations 3 --dagger-episodes 6 --beta0 0 --dagger-epochs 1 --lr 1e-4 --train-seed-offset 30 \
     --val-episodes 2 --threads 1 --out runs/victim/traffic-bc.pt
   add traffic-bc runs/victim/traffic-bc.pt --family highway-traffic \
     --algorithm "BC + DAgger from the privileged TrafficExpert (pure pursuit, time headway), SB3 PPO ActorCriticCnnPolicy" \
-    --data "6 expert starts, then 4 DAgger rounds of 3 starts (seeds 0-17); then, warm-started from those weights, 4 DAgger rounds of 3 starts with the student alone (beta 0, seeds 18-29); each start on the 3 roads at 2 and 4 vehicles / 100 m of lane"
+    --data "6 expert starts, then 4 DAgger rounds of 3 starts (seeds 0-17); then, warm-started from those weights, 4 DAgger rounds of 3 starts and 3 of 6 with the student alone (beta 0, seeds 18-47); each start on the 3 roads at 2 and 4 vehicles / 100 m of lane"
 }
 traffic-defended() {  # needs highway-traffic-dev (the threat object and the refit instances); two stages, as traffic
   train roadside.bench.train_defended_victim --family highway-traffic --seed 5 --train-seed-offset 5000 \
