@@ -276,8 +276,10 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
         a, b = existing["scenarios"][name].get("per_seed") or {}, new["scenarios"][name].get("per_seed") or {}
         for metric in sorted(set(a) & set(b)):
             x, y = np.asarray(a[metric], dtype=float), np.asarray(b[metric], dtype=float)
-            if x.shape == y.shape and not np.array_equal(x, y):
-                gaps.append(f"{metric} max |Δ| {np.nanmax(np.abs(x - y)):.3g}")
+            if x.shape == y.shape and not np.array_equal(x, y, equal_nan=True):
+                both = ~(np.isnan(x) | np.isnan(y))  # a NaN on one side only (a metric undefined there) is named so
+                gap = f"max |Δ| {np.max(np.abs(x - y)[both]):.3g}" if both.any() else "defined on other starts"
+                gaps.append(f"{metric} {gap}" + (" (NaN on one side)" if (np.isnan(x) != np.isnan(y)).any() else ""))
         lines.append(f"  {name}: {', '.join(gaps) or ', '.join(fields)}")
     print("\n".join(lines), file=sys.stderr)
 

@@ -445,3 +445,17 @@ def test_the_shipped_pages_and_tables_are_what_build_makes_of_the_shipped_entrie
     assert not stale, f"regenerate with `roadside leaderboard build`: {stale}"
     extra = sorted(p.name for p in (CHECKOUT_LEADERBOARD / "site").glob("*.html") if not (tmp_path / "site" / p.name).exists())
     assert not extra, f"pages of entries that are gone: {extra}"
+
+
+def test_a_difference_report_leaves_out_metrics_that_are_nan_on_the_same_starts(capsys):
+    """A metric undefined on a start (``time_to_success`` where the target was not hit) is NaN in
+    both runs: not a difference. Only the starts where both are defined give the gap, and a NaN
+    on one side only is named."""
+    from roadside.leaderboard.record import report_differences
+
+    nan = float("nan")
+    old = {"scenarios": {"s": {"per_seed": {"a": [1.0, nan], "b": [nan, nan], "c": [1.0, 2.0]}}}}
+    new = {"scenarios": {"s": {"per_seed": {"a": [1.5, nan], "b": [nan, nan], "c": [1.0, nan]}}}}
+    report_differences("e", old, new, {"s": ["per_seed.a"]}, replace=False)
+    err = capsys.readouterr().err
+    assert "s: a max |Δ| 0.5, c max |Δ| 0 (NaN on one side)" in err and " b " not in err
