@@ -13,6 +13,10 @@ from an expert that reads the simulator state and never the pixels:
    the policy is trained further — so the student learns to recover from its own mistakes;
 4. ``log_std`` is set to ``final_log_std``; the deterministic action is the mean anyway.
 
+``warm_start`` goes on from saved weights instead of random ones (with ``expert_episodes`` 0,
+DAgger rounds only): the traffic victims' later stages, more rounds of the student's own drive
+where the first run still crashed. A card chains the stages' records (:func:`chained_record`).
+
 Frames are stored as uint8 grayscale ``(96, 96)`` per step and stacked on the fly (the
 same oldest-first stacking as :class:`~roadside.envs.observation.FrameStacker`).
 Training seeds are ``train_seed_offset + 0, 1, ...``, validation seeds 50000+; the zoo's
