@@ -30,7 +30,6 @@ options of a seed, whether an episode reached its end), built by the family's sc
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import shlex
@@ -49,7 +48,7 @@ from roadside.baselines.victim import make_policy
 from roadside.envs.observation import ACTION_HIGH, ACTION_LOW, STACK, grayscale
 
 from roadside.cli_args import reject
-from roadside.files import torch_save_atomic, write_text_atomic
+from roadside.files import sha256_of, torch_save_atomic, write_text_atomic
 
 log = logging.getLogger("roadside.baselines.dagger")
 
@@ -349,13 +348,12 @@ def _warm_start(policy, path: str) -> str:
     """
     if not path:
         return ""
-    raw = Path(path).read_bytes()
     state = torch.load(Path(path), map_location="cpu", weights_only=True)
     log_std = policy.log_std.detach().clone()
     policy.load_state_dict(state)
     with torch.no_grad():
         policy.log_std.copy_(log_std)
-    return hashlib.sha256(raw).hexdigest()
+    return sha256_of(path)
 
 
 def chained_record(record: dict) -> dict:
@@ -368,7 +366,7 @@ def chained_record(record: dict) -> dict:
         return record
     path = Path(warm["path"])
     before_path = path.with_suffix(".json")
-    if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != warm["sha256"]:
+    if not path.is_file() or sha256_of(path) != warm["sha256"]:
         raise ValueError(f"warm start {path}: missing or not the weights of sha256 {warm['sha256'][:12]} "
                          "the run started from")
     if not before_path.is_file():
