@@ -150,3 +150,27 @@ def reject(args: Any, names: Sequence[str], accepted: Callable[[Any], bool], exp
         value = getattr(args, name)
         if not accepted(value):
             raise ValueError(f"--{name.replace('_', '-')} {value} is not accepted; expected {expected}")
+
+
+def flags_of(args: Any, *, always: Sequence[str] = (), skip: Sequence[str] = ()) -> list[str]:
+    """The flags that parse back into ``args`` (a dataclass instance): one per field whose value
+    differs from its default, and the ``always`` fields however they are set; ``skip`` fields
+    never. A record's command then says how its run differed from the defaults."""
+    out: list[str] = []
+    for f in dataclasses.fields(args):
+        if not f.init or f.name in skip:
+            continue
+        value = getattr(args, f.name)
+        default = (f.default if f.default is not dataclasses.MISSING
+                   else f.default_factory() if f.default_factory is not dataclasses.MISSING
+                   else dataclasses.MISSING)
+        if f.name not in always and value == default:
+            continue
+        flag = f"--{f.name.replace('_', '-')}"
+        if isinstance(value, bool):
+            out.append(flag if value else f"--no-{f.name.replace('_', '-')}")
+        elif isinstance(value, tuple):
+            out += [flag, *map(str, value)]
+        elif value is not None:
+            out += [flag, str(value)]
+    return out

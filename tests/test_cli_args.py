@@ -11,7 +11,7 @@ from typing import Optional
 
 import pytest
 
-from roadside.cli_args import dataclass_parser, field_docs, parse_dataclass
+from roadside.cli_args import dataclass_parser, field_docs, flags_of, parse_dataclass
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,18 @@ class Required:
     steps: int
     """required: there is no default"""
     tags: tuple[str, ...] = field(default_factory=tuple)
+
+
+def test_flags_of_parse_back_into_the_same_args_and_name_only_what_differs():
+    changed = Args(seed=7, lr=1e-3, render=True, budget=0.5, seeds=(4, 5, 6), offset=(1.0, 2.5))
+    flags = flags_of(changed)
+    assert parse_dataclass(Args, flags) == changed
+    assert flags[:4] == ["--seed", "7", "--lr", "0.001"]
+    assert "--env-id" not in flags and "--out" not in flags  # at their defaults
+    assert flags_of(Args()) == []
+    assert flags_of(Args(), always=("env_id",)) == ["--env-id", "roadside/CarRacing-v0"]
+    assert "--seed" not in flags_of(changed, skip=("seed",))
+    assert parse_dataclass(Args, flags_of(Args(render=False, seeds=(1, 2)))) == Args()
 
 
 def test_defaults_when_no_flag_is_given():

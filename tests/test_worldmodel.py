@@ -3,6 +3,7 @@ weights (checksum, quality on fresh rollouts), and the training script (seeded, 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -207,3 +208,28 @@ def test_training_is_seeded_logged_and_resumable(tmp_path):
     wm = load_world_model("carracing", tmp_path / "a")
     assert all(math.isfinite(v) for v in first["quality"].values())
     assert np.isfinite(wm.predict(torch.rand(1, 2, 1, 96, 96), torch.rand(1, 2, 3)).detach().numpy()).all()
+
+
+def test_each_shipped_index_entry_names_the_command_that_trains_it_again():
+    """The recorded command, parsed, gives the recorded arguments (all but ``--out``): a model
+    trained with more rollouts or epochs than the defaults says so in its command."""
+    import shlex
+
+    from roadside.attacks.worldmodel.train import Args
+    from roadside.cli_args import parse_dataclass
+
+    for family, entry in json.loads(_index_path().read_text()).items():
+        words = shlex.split(entry["command"])
+        assert words[:3] == ["python", "-m", "roadside.attacks.worldmodel.train"], family
+        parsed = dataclasses.asdict(parse_dataclass(Args, words[3:]))
+        recorded = {k: v for k, v in entry["args"].items() if k != "out"}  # older entries lack later fields
+        assert {k: parsed[k] for k in recorded} == recorded, family
+
+
+def test_command_of_names_every_flag_away_from_its_default():
+    from roadside.attacks.worldmodel.train import Args, command_of
+
+    assert command_of(Args(family="highway", victim="highway-ppo-bc", out="x/y.pt")) == (
+        "python -m roadside.attacks.worldmodel.train --family highway --victim highway-ppo-bc")
+    assert command_of(Args(family="highway", victim="highway-ppo-bc", rollouts=500, vae_epochs=12)).endswith(
+        "--victim highway-ppo-bc --rollouts 500 --vae-epochs 12")

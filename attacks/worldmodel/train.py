@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import shlex
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +26,7 @@ import torch
 from roadside.attacks.worldmodel.collect import Dataset, collect
 from roadside.attacks.worldmodel.models import WorldModel, WorldModelConfig, mdn_nll, vae_loss
 from roadside.baselines import load_victim
-from roadside.cli_args import parse_dataclass
+from roadside.cli_args import flags_of, parse_dataclass
 from roadside.envs.families import CARRACING
 from roadside.envs.family import get_family
 from roadside.envs.scenarios import get_scenario, list_scenarios
@@ -88,6 +89,13 @@ def starts_of(args: Args) -> list:
     if info.family != args.family:
         raise ValueError(f"suite {suite!r} is of family {info.family!r}, not {args.family!r}")
     return [get_scenario(n) for n in info.scenarios]
+
+
+def command_of(args: Args) -> str:
+    """The command that trains these weights again: the family, the victim and every flag set
+    away from its default (not ``--out``, which names where this copy went)."""
+    return shlex.join(["python", "-m", "roadside.attacks.worldmodel.train",
+                       *flags_of(args, always=("family", "victim"), skip=("out",))])
 
 
 def _parse() -> Args:
@@ -224,7 +232,7 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
         "victim": args.victim, "args": dataclasses.asdict(args), "quality": figures,
         "train_seconds": round(time.time() - t0, 1),
         "resumed_stages": resumed,  # stages loaded from an earlier run: their time is not in train_seconds
-        "command": f"python -m roadside.attacks.worldmodel.train --family {args.family} --victim {args.victim}",
+        "command": command_of(args),
     }
     index_path = out.parent / INDEX.name  # the shipped index only for the shipped weights' folder
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
