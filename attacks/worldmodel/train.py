@@ -116,8 +116,8 @@ def train_vae(model: WorldModel, frames: np.ndarray, args: Args, log) -> None:
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(x)
-            rec_total += float(rec) * len(x)
+            total += float(loss.detach()) * len(x)
+            rec_total += float(rec.detach()) * len(x)
         log.info("vae epoch %d: loss %.2f, reconstruction %.2f per frame", epoch, total / len(flat), rec_total / len(flat))
 
 
@@ -145,7 +145,7 @@ def train_rnn(model: WorldModel, z: torch.Tensor, actions: np.ndarray, args: Arg
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
         log.info("mdn-rnn epoch %d: nll %.3f per latent dimension", epoch, total / len(z))
 
 
