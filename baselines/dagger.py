@@ -37,7 +37,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -135,6 +135,9 @@ class Course:
     roadside objects, :mod:`roadside.bench.defence`); None: the env as it is"""
     after_round: Callable[[Any, int], None] | None = None
     """``(policy, round)``, after each round's training (e.g. refit attacks against it)"""
+    provenance: dict = field(default_factory=dict)
+    """what the course was built from beyond the run's arguments (e.g. the defended victims'
+    texture pool, file by file with sha256), copied into the run's record as ``course``"""
 
 
 # --------------------------------------------------------------------------- data
@@ -358,12 +361,13 @@ def _warm_start(policy, path: str) -> str:
 
 def chained_record(record: dict) -> dict:
     """A run's record with the runs it was warm-started from folded in: their commands first
-    (joined by ``&&``), the wall times summed, the training seeds spanning them all, so that a
-    card says what it took to get the weights from scratch. The record of a warm start is the
+    (joined by ``&&``), the wall times summed, the training seeds spanning them all, each stage's
+    ``course`` provenance in order (``courses``), so that a card says what it took to get the
+    weights from scratch. The record of a warm start is the
     JSON beside its weights; ``ValueError`` if it is missing or its weights changed since."""
     warm = record.get("warm_start")
     if not warm:
-        return record
+        return {**record, "courses": [record.get("course", {})]}
     path = Path(warm["path"])
     before_path = path.with_suffix(".json")
     if not path.is_file() or sha256_of(path) != warm["sha256"]:
@@ -374,6 +378,7 @@ def chained_record(record: dict) -> dict:
     before = chained_record(json.loads(before_path.read_text()))
     seeds = [*before["train_track_seeds"], *record["train_track_seeds"]]
     return {**record, "command": f"{before['command']} && {record['command']}",
+            "courses": [*before["courses"], record.get("course", {})],
             "wall_time_s": round(float(before["wall_time_s"]) + float(record["wall_time_s"]), 1),
             "train_track_seeds": [min(seeds), max(seeds)]}
 
@@ -474,6 +479,8 @@ def _run(args: DaggerArgs, make_course: Callable[[Any], Course], command: str, o
               "history": history, "validation_returns": [e.total for e in val]}
     if warm:
         record["warm_start"] = {"path": args.warm_start, "sha256": warm}
+    if course.provenance:
+        record["course"] = course.provenance
     if course.finished is not None:
         record["validation_finished"] = [e.finished for e in val]
     write_record(out, record)

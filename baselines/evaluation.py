@@ -220,6 +220,7 @@ def add_victim(name: str, weights: Path, record: dict, *, family: str | None = N
         train_track_seeds=tuple(tracks), test_return=tested.stats, file=dest.name,
         size_bytes=dest.stat().st_size, sha256=sha256_of(dest), test_per_road=tested.per_condition,
         data=data, warm_start=warm_start, defence=defence, critic=tested.critic, zoo_dir=str(zoo),
+        training_inputs=[c for c in record["courses"] if c] or None,
     )
     entries = read_index(zoo)
     entries[name] = entry

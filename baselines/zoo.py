@@ -66,6 +66,9 @@ class ZooEntry:
     critic: dict | None = None  # the critic's fit to the discounted return on the test episodes
     stress_test: dict | None = None  # the family's stress test, if it has one (roadside.baselines.stress)
     observation: str = DEFAULT_OBSERVATION  # the frame pipeline it was trained on
+    # what each training stage read besides its arguments, where it declared any (the defended
+    # victims' texture pool: leaderboard texture file -> sha256, which change as entries do)
+    training_inputs: list | None = None
     zoo_dir: str = ""  # the folder it was read from (not stored in the index)
 
     @classmethod
@@ -105,7 +108,7 @@ def read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
 def write_index(entries: dict[str, ZooEntry], zoo_dir: Path | None = None) -> Path:
     """Write ``entries`` as ``zoo_dir``'s index (default: the shipped zoo), atomically."""
     path = Path(zoo_dir or ZOO_DIR) / INDEX_NAME
-    optional = {"test_per_road", "critic", "data", "warm_start", "defence", "stress_test"}
+    optional = {"test_per_road", "critic", "data", "warm_start", "defence", "stress_test", "training_inputs"}
     victims = [{k: v for k, v in asdict(entries[name]).items()
                 if k != "zoo_dir" and not (k in optional and not v)} for name in sorted(entries)]
     return write_text_atomic(path, json.dumps({"version": 1, "victims": victims}, indent=2) + "\n")

@@ -31,6 +31,7 @@ from roadside.bench.mining import near, overlaps, quad
 from roadside.envs.family import get_family
 from roadside.envs.scenarios import get_scenario, list_scenarios
 from roadside.envs.suites import list_suites
+from roadside.files import sha256_of
 from roadside.paths import entries_dir
 
 log = logging.getLogger("roadside.bench.defence")
@@ -97,6 +98,9 @@ class TexturePool:
     shape: tuple[int, int]
     fitted: list[np.ndarray] = field(default_factory=list)
     fitted_share: float = 0.5  # of draws, when any fitted texture exists
+    sources: dict[str, str] = field(default_factory=dict)
+    """``entry/file.npy -> sha256`` of every texture loaded from the leaderboard: the pool depends
+    on the entries at training time, so the run's record names them"""
 
     def load_entries(self, victim: str, root: Path | None = None) -> int:
         """Add every texture the leaderboard's entries fitted against ``victim``; how many."""
@@ -106,6 +110,7 @@ class TexturePool:
             tex = np.load(path, allow_pickle=False)
             if tex.shape[:2] == tuple(self.shape):
                 self.fitted.append(np.asarray(tex, dtype=np.float32))
+                self.sources[f"{path.parent.name}/{path.name}"] = sha256_of(path)
         return len(self.fitted) - before
 
     def draw(self, rng: np.random.Generator) -> np.ndarray:

@@ -102,7 +102,9 @@ def make_course(args: Args) -> dagger.Course:
 
     course = spec.make_course(args)
     return dataclasses.replace(course, dress=Dresser(args.family, pool, args.n_objects, args.clean_share),
-                               after_round=after_round if args.refit_scenarios else None)
+                               after_round=after_round if args.refit_scenarios else None,
+                               provenance={**course.provenance, "texture_pool": {
+                                   "victim": pool_victim, "leaderboard_textures": dict(pool.sources)}})
 
 
 def _refit_scenarios(family: str) -> list[str]:

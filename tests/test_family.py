@@ -295,6 +295,15 @@ def test_a_warm_start_skips_behaviour_cloning_and_goes_on_from_the_given_weights
     record = json.loads((tmp_path / "same.json").read_text())
     assert record["warm_start"]["sha256"] == hashlib.sha256(start.read_bytes()).hexdigest()
     assert record["history"] == []
+    assert "course" not in record  # the toy course declares no provenance
+
+    def with_provenance(args):  # a course built from outside inputs names them in the record
+        return dataclasses.replace(toy.family.make_course(args), provenance={"pool": {"a.npy": "ab12"}})
+
+    assert dagger.run(dataclasses.replace(base, out=str(tmp_path / "named.pt")), with_provenance, "toy_family", []) == 0
+    named = json.loads((tmp_path / "named.json").read_text())
+    assert named["course"] == {"pool": {"a.npy": "ab12"}}
+    assert dagger.chained_record(named)["courses"] == [{}, {"pool": {"a.npy": "ab12"}}]  # stage by stage, for the card
 
     more = dataclasses.replace(base, dagger_iterations=1, dagger_episodes=1, out=str(tmp_path / "more.pt"))
     assert dagger.run(more, toy.family.make_course, "toy_family", []) == 0

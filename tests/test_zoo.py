@@ -221,6 +221,11 @@ def test_the_pool_holds_the_leaderboards_fitted_textures():
     pool = TexturePool((30, 25))
     n = pool.load_entries(NAME, _shipped_entries())
     assert n > 0 and all(t.shape[:2] == (30, 25) for t in pool.fitted)
+    from roadside.files import sha256_of
+
+    assert len(pool.sources) == n  # what the training record names, file by file
+    assert all(sha256_of(_shipped_entries() / name) == digest for name, digest in pool.sources.items())
+    assert all(f"--{NAME}--" in name.split("/")[0] for name in pool.sources)
     rng = np.random.default_rng(0)
     draws = [pool.draw(rng) for _ in range(200)]
     from_pool = sum(any(d is t for t in pool.fitted) for d in draws)
