@@ -208,7 +208,8 @@ def _instance_rows(entry: dict) -> list[dict]:
                "clean TD": data.get("clean", {}).get("target_distance", {}).get("mean", np.nan)}
         for m, per in sorted(data["per_seed"].items()):
             if m != "hijack_score":
-                row[m] = float(np.nanmean(np.asarray(per, dtype=float)))
+                values = np.asarray(per, dtype=float)  # all NaN where the metric is undefined (a TTC never closing)
+                row[m] = float(np.nanmean(values)) if (~np.isnan(values)).any() else float("nan")
         out.append(row)
     return out
 
