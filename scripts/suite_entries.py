@@ -131,6 +131,12 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-traffic-test", "targeted-eot", "traffic-defended", "--param", "window=75", "--iterations", "30",
          "--instances", *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15",
          estimate="6 min"),
+    # the whole traffic test suite (150 instances), the first three attacks; estimates: ten times the
+    # subset's seconds in cells, on two workers
+    *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, estimate=estimate)
+      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "14 min"),
+                                       ("targeted-trajectory", ("--iterations", "30"), "48 min"),
+                                       ("blackbox-cma", ("--iterations", "12"), "50 min"))),
 )
 
 
