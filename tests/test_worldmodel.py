@@ -29,6 +29,22 @@ def test_shapes_of_the_vae_the_mdn_rnn_and_f():
     assert pred.shape == (2, 3, 1, 96, 96)
 
 
+def test_a_residual_latent_head_at_zero_copies_the_last_frame_and_otherwise_adds_z_t():
+    """``residual_latent``: component means are z_t + the head's output, so a head that outputs
+    zero predicts z_{t+1} = z_t, whose decoded residual is nothing: ŝ_{t+1} = s_t."""
+    torch.manual_seed(0)
+    wm = WorldModel(WorldModelConfig(width=4, residual_latent=True)).eval()
+    frames, actions = torch.rand(2, 3, 1, 96, 96), torch.rand(2, 3, 3)
+    with torch.no_grad():
+        z = torch.randn(2, 3, wm.cfg.latent)
+        absolute = MDNRNN(WorldModelConfig(width=4))
+        absolute.load_state_dict(wm.rnn.state_dict())  # the same weights, the thesis's absolute head
+        assert torch.allclose(wm.rnn(z, actions)[1], absolute(z, actions)[1] + z[:, :, None, :])
+        wm.rnn.head.weight.zero_()
+        wm.rnn.head.bias.zero_()
+        assert torch.allclose(wm.predict(frames, actions), frames, atol=1e-6)  # the mixture weights sum to 1 in floats
+
+
 def test_prediction_is_differentiable_in_the_actions_only_through_later_steps():
     wm = WorldModel().eval()
     frames = torch.rand(1, 5, 1, 96, 96)

@@ -31,6 +31,7 @@ class WorldModelConfig:
     width: int = 8  # VAE channels in its first layer; the attack back-propagates through the decoder
     action_dim: int = 3
     image: int = 96
+    residual_latent: bool = False  # the mixture's means are offsets from z_t (copying z_t is the zero output)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -86,7 +87,12 @@ def vae_loss(recon: torch.Tensor, x: torch.Tensor, mu: torch.Tensor, logvar: tor
 
 
 class MDNRNN(nn.Module):
-    """LSTM over (z_t, a_t) with a mixture-density head over z_{t+1}."""
+    """LSTM over (z_t, a_t) with a mixture-density head over z_{t+1}.
+
+    With ``residual_latent`` each component's mean is z_t plus the head's output, so the
+    untrained head already predicts "nothing moves" and training learns the change; the
+    absolute head (the default, the thesis's) must first learn to copy z_t, which it did not
+    with traffic in its frames (docs/traffic.md)."""
 
     def __init__(self, cfg: WorldModelConfig):
         super().__init__()
@@ -102,6 +108,8 @@ class MDNRNN(nn.Module):
         p = self.head(out)
         logits = p[..., :k]
         mean = p[..., k: k + k * d].unflatten(-1, (k, d))
+        if self.cfg.residual_latent:
+            mean = mean + z.unsqueeze(-2)
         log_std = p[..., k + k * d:].unflatten(-1, (k, d)).clamp(-6, 3)
         return logits, mean, log_std, state
 

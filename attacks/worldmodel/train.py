@@ -67,6 +67,8 @@ class Args:
     """torch threads"""
     width: int = 8
     """VAE channels in its first layer (the attack's cost is mostly the decoder's: 8 is 4× cheaper than 16)"""
+    residual_latent: bool = False
+    """the MDN-RNN predicts z_{t+1} - z_t rather than z_{t+1} (WorldModelConfig.residual_latent)"""
     suite: str = ""
     """a suite whose instances give the starts (default: the family's hand-placed scenarios, or its first mined suite)"""
     out: str = ""
@@ -211,7 +213,7 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
     train = Dataset(data.frames[: args.rollouts], data.actions[: args.rollouts], data.noise[: args.rollouts])
     held = Dataset(data.frames[args.rollouts:], data.actions[args.rollouts:], data.noise[args.rollouts:])
 
-    model = WorldModel(WorldModelConfig(width=args.width))
+    model = WorldModel(WorldModelConfig(width=args.width, residual_latent=args.residual_latent))
     vae_path = work / "vae.pt"
     if vae_path.exists():
         resumed.append("vae")
