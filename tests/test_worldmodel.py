@@ -133,10 +133,10 @@ def test_vae_encoder_and_decoder_are_mirror_images_in_size():
 
 # --- the shipped weights ---------------------------------------------------------------
 
-# The traffic world model is shipped knowing it falls short (docs/traffic.md): on fresh rollouts
-# its one-step error is 0.0014 against 0.0008 for copying the last frame. Strict, so that a
-# retrained model that beats the baseline fails here until the mark is removed.
-KNOWN_SHORT = {"highway-traffic": "the shipped traffic world model does not beat copy-the-last-frame (docs/traffic.md)"}
+# Every shipped world model must beat copying the last frame; a model known to fall short would
+# be listed here (a strict xfail, red the day it passes). None is now: the traffic model that did
+# (0.003648 against 0.003543 on these rollouts) was replaced on 2026-12-23 (docs/traffic.md).
+KNOWN_SHORT: dict[str, str] = {}
 
 
 def _shipped():
@@ -148,22 +148,28 @@ def _shipped():
 
 @pytest.mark.parametrize("family", _shipped())
 def test_shipped_world_model_beats_copying_the_last_frame_on_fresh_rollouts(family):
-    """Rollouts from jitter seeds the training never drew, with action noise as in Algorithm 1,
-    around the starts the model was trained from (a family without hand-placed scenarios: its
-    mined suite's instances, as ``train.starts_of`` picks them)."""
+    """Rollouts from jitter seeds the training never drew, at every action-noise level of
+    Algorithm 1, around two of the starts the model was trained from (a family without
+    hand-placed scenarios: its mined suite's instances, as ``train.starts_of`` picks them).
+
+    ``collect`` drives each start once unjittered and without noise before it cycles the noise
+    levels; those first rollouts are dropped (they are the training's own first rollouts)."""
     from roadside.attacks.worldmodel import load_world_model
-    from roadside.attacks.worldmodel.collect import collect
+    from roadside.attacks.worldmodel.collect import NOISE_LEVELS, collect
     from roadside.attacks.worldmodel.train import Args, starts_of
     from roadside.baselines import load_victim
 
     index = json.loads(_index_path().read_text())[family]
     scenarios = starts_of(Args(family=family, victim=index["victim"], suite=index["args"].get("suite", "")))
     assert scenarios, "no start to roll out from: the test would measure nothing"
-    data = collect(scenarios, load_victim(index["victim"]), rollouts=12, length=40, seed=987_654, progress=False)
+    starts = scenarios[:2]
+    data = collect(starts, load_victim(index["victim"]), rollouts=len(starts) * (1 + len(NOISE_LEVELS)), length=40,
+                   seed=987_654, progress=False)
+    assert np.allclose(sorted(set(data.noise[len(starts):].tolist())), sorted(NOISE_LEVELS))  # stored as float32
     wm = load_world_model(family)
-    f = torch.from_numpy(data.frames).float()[:, :, None] / 255.0
+    f = torch.from_numpy(data.frames[len(starts):]).float()[:, :, None] / 255.0
     with torch.no_grad():
-        pred = wm.predict(f[:, :-1], torch.from_numpy(data.actions))
+        pred = wm.predict(f[:, :-1], torch.from_numpy(data.actions[len(starts):]))
     one_step = float(((pred - f[:, 1:]) ** 2).mean())
     copy_last = float(((f[:, :-1] - f[:, 1:]) ** 2).mean())
     print(f"{family}: one-step MSE {one_step:.6f} vs copy-the-last-frame {copy_last:.6f}")
