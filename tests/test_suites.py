@@ -45,6 +45,20 @@ def test_bootstrap_rate_and_determinism():
         hierarchical_bootstrap(np.zeros((3, 2)))
 
 
+def test_bootstrap_skips_nan_starts_and_an_all_nan_metric_is_nan_without_a_warning():
+    """A start where the metric is undefined (NaN: a time to success that never came) is left
+    out of its instance's mean; where nothing is defined the estimate is NaN, silently."""
+    import warnings
+
+    values = np.array([[[1.0, np.nan]], [[3.0, np.nan]]])
+    assert hierarchical_bootstrap(values, resamples=4000, seed=1).mean == 2.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any RuntimeWarning fails the test
+        est = hierarchical_bootstrap(np.full((3, 1, 2), np.nan), seed=0)
+        diff = paired_difference(np.full((3, 1, 2), np.nan), np.ones((3, 1, 2)), seed=0)
+    assert all(np.isnan(v) for v in (est.mean, est.low, est.high, diff.mean, diff.low, diff.high))
+
+
 def test_paired_difference_pairs_by_instance():
     """B is A plus 1 on every instance: paired, every resample differs by exactly −1, however
     different the instances are (an unpaired interval would be wide)."""
