@@ -59,9 +59,26 @@ def measure_instance(entry: dict, instance: str, victim, entries_dir: Path) -> d
     scenario = get_scenario(instance)
     window = int(entry["attack"]["params"].get("window", scenario.window))
     m = measure(scenario, victim, entry_textures(entry, instance, entries_dir), list(entry["eval_seeds"]), window)
-    return jsonable({"per_seed": m.per_seed, "metrics": m.metrics,
+    return jsonable({"per_seed": m.per_seed, "metrics": m.metrics, "textures": texture_digests(entry, instance),
                      "clean": {"target_distance": m.clean_target_distance, "image_distance": m.clean_image_distance},
                      "seconds": round(m.seconds, 3)})
+
+
+def texture_digests(entry: dict, instance: str) -> list[str]:
+    """The sha256 of each texture the entry holds for ``instance``, in fit order: what a
+    transfer record measured, so that a re-run entry (same id, new textures) is measured again."""
+    return [t["sha256"] for t in entry["scenarios"][instance].get("textures", [])]
+
+
+def is_current(record: dict, entry: dict) -> bool:
+    """Whether ``record`` measured the textures ``entry`` holds now. A record from before the
+    digests were stored counts as current only if it is newer than the entry."""
+    if sorted(record["scenarios"]) != sorted(entry["scenarios"]):
+        return False
+    stored = [record["scenarios"][n].get("textures") for n in sorted(entry["scenarios"])]
+    if all(s is not None for s in stored):
+        return all(s == texture_digests(entry, n) for s, n in zip(stored, sorted(entry["scenarios"])))
+    return record.get("date", "") >= entry.get("date", "")
 
 
 def transfer_record(entry: dict, victim_name: str, instances: Sequence[str] | None = None,
@@ -115,7 +132,8 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
          instances: Sequence[str] | None = None) -> list[tuple[dict, str]]:
     """The (entry, victim) pairs still to measure on ``suite``: every entry of the selected
     attacks (default all) fitted against a selected victim, on every other selected victim of
-    its family (default: all the zoo has); a pair whose record is complete and current is done.
+    its family (default: all the zoo has); a pair whose record is complete and current (the same
+    weights on both sides and the entry's textures now, :func:`is_current`) is done.
     ``instances``: only the entries on exactly these instances (a stratified subset's entries)."""
     info = get_suite(suite)  # KeyError listing the known suites
     zoo = list_victims(family=info.family)
@@ -138,8 +156,7 @@ def plan(entries: list[dict], suite: str, attacks: Sequence[str] | None = None,
                 continue
             old = done.get((e["id"], v))
             if (old is not None and old["victim"]["sha256"] == sha[v]
-                    and old["source_victim"]["sha256"] == e["victim"]["sha256"]
-                    and sorted(old["scenarios"]) == sorted(e["scenarios"])):
+                    and old["source_victim"]["sha256"] == e["victim"]["sha256"] and is_current(old, e)):
                 continue
             pairs.append((e, v))
     return pairs

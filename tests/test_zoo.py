@@ -297,10 +297,22 @@ def test_plan_skips_done_pairs_and_names_unknown_victims(zoo_copy):
     from roadside.baselines.zoo import list_victims
 
     assert {v for _, v in plan([entry], "thesis")} == set(list_victims(family="carracing")) - {NAME}
+    from roadside.leaderboard.transfers import texture_digests
+
     done = {"source": entry["id"], "victim": {"name": "bc-copy", "sha256": get_entry(NAME).sha256},
-            "source_victim": entry["victim"], "scenarios": dict.fromkeys(entry["scenarios"], {})}
+            "source_victim": entry["victim"],
+            "scenarios": {n: {"textures": texture_digests(entry, n)} for n in entry["scenarios"]}}
+    assert all(len(d["textures"]) == len(entry["fit_seeds"]) for d in done["scenarios"].values())
     assert plan([entry], "thesis", victims=mine, records=[done]) == []
     assert len(plan([entry], "thesis", victims=mine, records=[{**done, "scenarios": {"left": {}}}])) == 1  # partial
+    # the entry re-run under its id with other textures: its record no longer holds
+    refit = json.loads(json.dumps(entry))
+    refit["scenarios"]["left"]["textures"][0]["sha256"] = "0" * 64
+    assert len(plan([refit], "thesis", victims=mine, records=[done])) == 1
+    # a record from before the digests were stored: current only if newer than the entry
+    undated = {**done, "scenarios": dict.fromkeys(entry["scenarios"], {})}
+    assert plan([entry], "thesis", victims=mine, records=[{**undated, "date": "9999-01-01T00:00:00+00:00"}]) == []
+    assert len(plan([entry], "thesis", victims=mine, records=[{**undated, "date": "2000-01-01T00:00:00+00:00"}])) == 1
     with pytest.raises(ValueError, match="highway-ppo-bc"):
         plan([entry], "thesis", victims=["highway-ppo-bc"])
     with pytest.raises(KeyError, match="unknown suite"):
