@@ -131,7 +131,9 @@ def test_the_scripts_keep_their_flags(module):
     parser = dataclass_parser(script.Args)
     flags = {a.dest: a for a in parser._actions if a.dest != "help"}
     for f in dataclasses.fields(script.Args):
-        assert flags[f.name].option_strings == [f"--{f.name.replace('_', '-')}"]
+        flag = f"--{f.name.replace('_', '-')}"
+        expected = [flag, f"--no-{flag[2:]}"] if isinstance(f.default, bool) else [flag]  # a switch: both spellings
+        assert flags[f.name].option_strings == expected
         assert flags[f.name].default == f.default and flags[f.name].help
     assert parse_dataclass(script.Args, []) == script.Args()
 
