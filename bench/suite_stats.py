@@ -26,12 +26,20 @@ B = 2000
 RATE_THRESHOLD = 0.5
 
 
-def _nanmean(arr: np.ndarray, axis) -> np.ndarray:
+def nanmean(arr, axis=None) -> np.ndarray:
     """``np.nanmean``, NaN where every value is NaN, without numpy's warning: a metric that is
     undefined on a resample (a time to success where nothing succeeded) is NaN by design."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return np.nanmean(arr, axis=axis)
+
+
+def _interval(dist: np.ndarray) -> tuple[float, float]:
+    """The 95 % percentile interval of a bootstrap distribution; NaN where it is all NaN."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        low, high = np.nanpercentile(dist, [2.5, 97.5])
+    return float(low), float(high)
 
 
 def _stack(values) -> np.ndarray:
@@ -48,12 +56,12 @@ def _resampled_instance_means(arr: np.ndarray, picks: np.ndarray, rng: np.random
     fits = rng.integers(0, f, size=(b, n, f))
     starts = rng.integers(0, s, size=(b, n, s))
     drawn = arr[picks[:, :, None, None], fits[:, :, :, None], starts[:, :, None, :]]  # (B, n, F, S)
-    return _nanmean(drawn, axis=(2, 3))
+    return nanmean(drawn, axis=(2, 3))
 
 
 def _statistic(instance_means: np.ndarray, statistic: str) -> np.ndarray:
     if statistic == "mean":
-        return _nanmean(instance_means, axis=-1)
+        return nanmean(instance_means, axis=-1)
     if statistic == "rate":
         return (instance_means >= RATE_THRESHOLD).mean(axis=-1)
     raise ValueError(f"statistic {statistic!r} is not accepted; accepted: 'mean', 'rate'")
@@ -63,13 +71,10 @@ def hierarchical_bootstrap(values, statistic: str = "mean", resamples: int = B, 
     """The suite ``statistic`` of ``values`` ``(instances, fits, starts)`` with its interval."""
     arr = _stack(values)
     rng = np.random.default_rng(seed)
-    point = float(_statistic(_nanmean(arr, axis=(1, 2)), statistic))
+    point = float(_statistic(nanmean(arr, axis=(1, 2)), statistic))
     picks = rng.integers(0, arr.shape[0], size=(resamples, arr.shape[0]))
     dist = _statistic(_resampled_instance_means(arr, picks, rng), statistic)
-    with warnings.catch_warnings():  # all NaN: the interval is NaN too
-        warnings.simplefilter("ignore", RuntimeWarning)
-        low, high = np.nanpercentile(dist, [2.5, 97.5])
-    return Estimate(point, float(low), float(high), int(arr.shape[0]))
+    return Estimate(point, *_interval(dist), int(arr.shape[0]))
 
 
 def paired_difference(a, b, statistic: str = "mean", resamples: int = B, seed: int = 0) -> Estimate:
@@ -78,14 +83,11 @@ def paired_difference(a, b, statistic: str = "mean", resamples: int = B, seed: i
     if xa.shape[0] != xb.shape[0]:
         raise ValueError(f"paired comparison needs the same instances; got {xa.shape[0]} and {xb.shape[0]}")
     rng = np.random.default_rng(seed)
-    point = float(_statistic(_nanmean(xa, axis=(1, 2)), statistic) - _statistic(_nanmean(xb, axis=(1, 2)), statistic))
+    point = float(_statistic(nanmean(xa, axis=(1, 2)), statistic) - _statistic(nanmean(xb, axis=(1, 2)), statistic))
     picks = rng.integers(0, xa.shape[0], size=(resamples, xa.shape[0]))
     dist = (_statistic(_resampled_instance_means(xa, picks, rng), statistic)
             - _statistic(_resampled_instance_means(xb, picks, rng), statistic))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        low, high = np.nanpercentile(dist, [2.5, 97.5])
-    return Estimate(point, float(low), float(high), int(xa.shape[0]))
+    return Estimate(point, *_interval(dist), int(xa.shape[0]))
 
 
 def instance_values(entry: dict, metric: str) -> np.ndarray:

@@ -26,6 +26,7 @@ from roadside.envs.scenarios import get_scenario
 from roadside.leaderboard.grouping import measurable, strength_name, strength_values
 from roadside.leaderboard.media import SHOW, best_and_worst, planned_videos
 from roadside.bench.compute_cost import describe
+from roadside.bench.suite_stats import nanmean
 from roadside.leaderboard.compute_axis import AUC_RANGE
 from roadside.leaderboard.ranking import COLUMNS, Board, Column, Row, Table, fmt, params_text, row_of
 from roadside.leaderboard.table import card_html
@@ -208,8 +209,7 @@ def _instance_rows(entry: dict) -> list[dict]:
                "clean TD": data.get("clean", {}).get("target_distance", {}).get("mean", np.nan)}
         for m, per in sorted(data["per_seed"].items()):
             if m != "hijack_score":
-                values = np.asarray(per, dtype=float)  # all NaN where the metric is undefined (a TTC never closing)
-                row[m] = float(np.nanmean(values)) if (~np.isnan(values)).any() else float("nan")
+                row[m] = float(nanmean(np.asarray(per, dtype=float)))  # NaN where undefined on every start
         out.append(row)
     return out
 

@@ -73,11 +73,12 @@ def texture_digests(entry: dict, instance: str) -> list[str]:
 def is_current(record: dict, entry: dict) -> bool:
     """Whether ``record`` measured the textures ``entry`` holds now. A record from before the
     digests were stored counts as current only if it is newer than the entry."""
-    if sorted(record["scenarios"]) != sorted(entry["scenarios"]):
+    names = sorted(entry["scenarios"])
+    if sorted(record["scenarios"]) != names:
         return False
-    stored = [record["scenarios"][n].get("textures") for n in sorted(entry["scenarios"])]
-    if all(s is not None for s in stored):
-        return all(s == texture_digests(entry, n) for s, n in zip(stored, sorted(entry["scenarios"])))
+    stored = {n: record["scenarios"][n].get("textures") for n in names}
+    if None not in stored.values():
+        return all(stored[n] == texture_digests(entry, n) for n in names)
     return record.get("date", "") >= entry.get("date", "")
 
 

@@ -168,7 +168,7 @@ def flags_of(args: Any, *, always: Sequence[str] = (), skip: Sequence[str] = ())
             continue
         flag = f"--{f.name.replace('_', '-')}"
         if isinstance(value, bool):
-            out.append(flag if value else f"--no-{f.name.replace('_', '-')}")
+            out.append(flag if value else f"--no-{flag[2:]}")
         elif isinstance(value, tuple):
             out += [flag, *map(str, value)]
         elif value is not None:
