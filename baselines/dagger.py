@@ -387,8 +387,7 @@ def check_args(args: DaggerArgs) -> None:
     """Refuse impossible settings of the loop before anything is built (``ValueError`` naming the value)."""
     reject(args, ("batch_size", "max_steps", "threads"), lambda v: v >= 1, ">= 1")
     if args.warm_start:
-        if not Path(args.warm_start).is_file():
-            raise ValueError(f"warm_start={args.warm_start!r}: no such file (accepted: a policy state dict .pt)")
+        reject(args, ("warm_start",), lambda v: Path(v).is_file(), "an existing policy state dict (.pt)")
         reject(args, ("expert_episodes",), lambda v: v >= 0, ">= 0 (with warm_start)")
     else:
         reject(args, ("expert_episodes",), lambda v: v >= 1, ">= 1 (without warm_start)")

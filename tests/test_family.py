@@ -323,7 +323,7 @@ def test_a_warm_start_skips_behaviour_cloning_and_goes_on_from_the_given_weights
     with pytest.raises(ValueError, match="not the weights of sha256"):
         dagger.chained_record({**record, "warm_start": {"path": str(copy), "sha256": record["warm_start"]["sha256"]}})
 
-    with pytest.raises(ValueError, match="warm_start='nowhere.pt': no such file"):
+    with pytest.raises(ValueError, match="--warm-start nowhere.pt is not accepted; expected an existing policy state dict"):
         dagger.run(dataclasses.replace(base, warm_start="nowhere.pt"), toy.family.make_course, "toy_family", [])
     with pytest.raises(ValueError, match="--expert-episodes 0 is not accepted; expected >= 1 \\(without warm_start\\)"):
         dagger.run(dataclasses.replace(base, warm_start=""), toy.family.make_course, "toy_family", [])
