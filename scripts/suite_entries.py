@@ -136,7 +136,29 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, estimate=estimate)
       for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "14 min"),
                                        ("targeted-trajectory", ("--iterations", "30"), "48 min"),
-                                       ("blackbox-cma", ("--iterations", "12"), "50 min"))),
+                                       ("blackbox-cma", ("--iterations", "12"), "50 min"),
+                                       ("untargeted", ("--iterations", "30"), "36 min"),
+                                       ("targeted", ("--iterations", "30"), "45 min"),
+                                       ("targeted-eot", ("--iterations", "30"), "45 min"))),
+    # issue #29's curves on all 150 instances: the subset runs' commands without --instances, so each
+    # extends its subset entry (same id) into a partial entry k/150 as far as it gets (`--cached-only`);
+    # estimates: ten times the subset's seconds in cells, on two workers
+    *(_run(suite, attack, victim, *budget, label=label, estimate=estimate)
+      for suite, victim, runs in (
+          ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h"), ("targeted-trajectory", "3.5 h"),
+                                                  ("untargeted", "1.9 h"), ("blackbox-cma", "53 min"))),
+          ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h"), ("targeted-trajectory", "1.8 h"),
+                                              ("untargeted", "2.2 h"), ("blackbox-cma", "34 min"))))
+      for attack, estimate in runs
+      for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
+    # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit); estimates: 10/3 of
+    # the 300-iteration subset run's seconds in cells, on two workers
+    *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
+           label=f"@1000 on {suite}-15", estimate=estimate)
+      for suite, victim, runs in (
+          ("carracing-test", "carracing-ppo-bc", (("targeted", "52 min"), ("targeted-trajectory", "71 min"))),
+          ("highway-test", "highway-ppo-bc", (("targeted", "50 min"), ("targeted-trajectory", "36 min"))))
+      for attack, estimate in runs),
 )
 
 
