@@ -152,7 +152,8 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, estimate in runs
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
     # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit); estimates: 10/3 of
-    # the 300-iteration subset run's seconds in cells, on two workers
+    # the 300-iteration subset run's seconds in cells, on two workers; carracing-test's `targeted` has a pilot of 3
+    # instances from before the rungs (2026-12-17), so run it with --replace to give every instance its curve
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
            label=f"@1000 on {suite}-15", estimate=estimate)
       for suite, victim, runs in (
