@@ -35,7 +35,10 @@ of them. An ENTRY argument is an entry's id, a unique prefix of it, or the 8-cha
 that ends it (``613b6990``; in an inline number, the hash: GitHub's Markdown shows an inline
 comment holding ``--`` as text). Options: a Python format spec (``.2f``, ``+.3g``, ``.0%``) for
 every number of the text (default ``.3g``, as the tables), ``mean`` for the point value alone,
-``interval`` for ``[low, high]`` alone. Numbers are printed as the docs write them: − for a
+``interval`` for ``[low, high]`` alone, a declared subset's name (``highway-traffic-test-15``,
+``roadside.envs.suites.SUBSETS``) to read every entry on the subset's instances only, as its
+table does (an entry that grew from the subset to its whole suite keeps the subset's numbers
+where a doc writes about the subset). Numbers are printed as the docs write them: − for a
 minus, "68 %" for a share.
 """
 
@@ -51,8 +54,10 @@ import numpy as np
 from roadside.bench.metrics import Estimate
 from roadside.bench.suite_stats import RATE_THRESHOLD, hierarchical_bootstrap, instance_values
 from roadside.envs.scenarios import get_scenario
+from roadside.envs.suites import SUBSETS, subset_instances
 from roadside.files import write_text_atomic
 from roadside.leaderboard.compare import compare, resolve
+from roadside.leaderboard.compute_axis import restrict
 from roadside.leaderboard.grouping import budget_text, setting_text, strength_values, suite_of
 from roadside.leaderboard.victims_table import transfer_frames
 
@@ -77,7 +82,8 @@ class Args:
         self.memo = {} if memo is None else memo
         self.spec = next((p for p in parts if FORMAT.match(p)), None)
         self.form = next((p for p in parts if p in FORMS), None)
-        self.args = [p for p in parts if not (FORMAT.match(p) or p in FORMS)]
+        self.subset = next((p for p in parts if p in SUBSETS), None)
+        self.args = [p for p in parts if not (FORMAT.match(p) or p in FORMS or p in SUBSETS)]
 
     def error(self, why: str) -> ValueError:
         return ValueError(f"number {self.name!r}: {why}")
@@ -88,13 +94,21 @@ class Args:
         return self.args
 
     def entry(self, key: str) -> dict:
+        """The entry ``key`` names, read on the subset's instances where the name gives one."""
         by_hash = [e for e in self.entries if e["id"].rsplit("--", 1)[-1] == key]
         if len(by_hash) == 1:
-            return by_hash[0]
-        try:
-            return resolve(self.entries, key)
-        except KeyError as exc:
-            raise self.error(exc.args[0]) from None
+            found = by_hash[0]
+        else:
+            try:
+                found = resolve(self.entries, key)
+            except KeyError as exc:
+                raise self.error(exc.args[0]) from None
+        if self.subset is None:
+            return found
+        if found.get("suite") != SUBSETS[self.subset][0]:
+            raise self.error(f"entry {found['id']!r} is on suite {found.get('suite')!r}, not on "
+                             f"{self.subset!r}'s suite {SUBSETS[self.subset][0]!r}")
+        return restrict(found, subset_instances(self.subset))
 
     def scenario(self, entry: dict, name: str) -> dict:
         if name not in entry["scenarios"]:
@@ -161,7 +175,7 @@ def fit_mean(a: Args) -> str:
 def _bootstrap(a: Args, entry: dict, metric: str, statistic: str = "mean") -> Estimate:
     """``hierarchical_bootstrap`` of an entry's metric, once per render: a tenth of a second
     each, and a doc prints a mean and its interval apart."""
-    key = ("bootstrap", entry["id"], metric, statistic)
+    key = ("bootstrap", entry["id"], tuple(entry["scenarios"]), metric, statistic)
     if key not in a.memo:
         try:
             a.memo[key] = hierarchical_bootstrap(instance_values(entry, metric), statistic)
@@ -212,7 +226,7 @@ def _comparison(a: Args) -> dict:
     """The row of ``compare(A, B)`` that ``KIND:A:B:METRIC[:SCENARIO]`` names."""
     a.take((3, 4), "A:B:METRIC, or A:B:METRIC:SCENARIO for entries on hand-placed scenarios")
     first, second = a.entry(a.args[0]), a.entry(a.args[1])
-    key = ("compare", first["id"], second["id"], a.args[2])
+    key = ("compare", first["id"], second["id"], a.subset, a.args[2])
     if key not in a.memo:  # a bootstrap of a tenth of a second or more: once per render
         a.memo[key] = compare(first, second, metrics=(a.args[2],))
     rows = [r for r in a.memo[key] if len(a.args) == 3 or r["scenario"] == a.args[3]]

@@ -165,3 +165,24 @@ def test_counts_shares_and_times_against_hand_computed_values():
     assert number("iteration-seconds:aaaaaaaa:toy-test-002", entries) == "0.35"
     assert number("fit-range:aaaaaaaa,bbbbbbbb", entries) == "1–4"
     assert number("seconds:targeted--v--toy-test--a", entries) == "10"  # an id prefix names it too
+
+
+def test_a_subset_option_reads_an_entry_on_the_subsets_instances_only(shipped):
+    """``carracing-test-15`` as an option reads a full-suite entry on those 15 instances, as
+    the subset's table does: the mean of their instance means, computed here by hand."""
+    import numpy as np
+    from roadside.envs.suites import subset_instances
+
+    entries, _ = shipped
+    (full,) = [e for e in entries if e["id"].endswith("--50879535")]  # carracing-test/random, 150 instances
+    assert len(full["scenarios"]) == 150
+    names = subset_instances("carracing-test-15")
+    by_hand = np.mean([np.mean(full["scenarios"][n]["per_seed"]["hijack_score"]) for n in names])
+    everywhere = np.mean([np.mean(d["per_seed"]["hijack_score"]) for d in full["scenarios"].values()])
+    assert number("kind:50879535:all:.4f:carracing-test-15", entries) == f"{by_hand:.4f}".replace("-", "−")
+    assert number("kind:50879535:all:.4f", entries) == f"{everywhere:.4f}".replace("-", "−")
+    assert abs(by_hand - everywhere) > 1e-4  # the option changes what is read
+    subset_suite = number("suite:50879535:hijack_score:mean:.4f:carracing-test-15", entries)
+    assert subset_suite == f"{by_hand:.4f}".replace("-", "−")
+    with pytest.raises(ValueError, match="not on 'highway-test-15''s suite 'highway-test'"):
+        number("kind:50879535:all:highway-test-15", entries)
