@@ -288,24 +288,32 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
     ``axis``: how a suite's entries group into tables (default: ``_axis_for`` the suite). An
     entry on exactly a declared subset of its suite (``roadside.envs.suites.SUBSETS``) is
     ranked there, beside every full-suite entry read on the subset's instances, at fixed
-    compute and by the area under its curve. ``every_entry``: also the untargeted block of a
+    compute and by the area under its curve; so is a partial entry that holds the whole subset
+    (a subset run growing into its full-suite run, ``k/150``), which is a pilot as well. ``every_entry``: also the untargeted block of a
     table whose attacks are all baselines (a run of ``random`` alone, or of a plugin baseline
     that fits nothing), so that a run shows every entry it made."""
     entries = [e for e in entries if measurable(e)]
     out = Board()
     suites: dict[str, list[dict]] = {}
     subsets: dict[str, list[dict]] = {}
+    partial: list[dict] = []
     for e in entries:
         if e.get("suite") and not covers_suite(e):
             if (sub := subset_of(e["suite"], e["scenarios"])) is not None:
                 subsets.setdefault(sub, []).append(e)
             else:
                 out.pilots.append(row_of(e, "–"))
+                partial.append(e)
         else:
             suites.setdefault(suite_of(e), []).append(e)
-    for sub, members in subsets.items():
+    for sub, (parent, _) in SUBSETS.items():
+        if sub not in subsets and not any(e["suite"] == parent for e in partial):
+            continue
         names = subset_instances(sub)
-        members.extend(restrict(e, names) for e in suites.get(SUBSETS[sub][0], []))
+        holding = [restrict(e, names) for e in partial if e["suite"] == parent and set(names) <= set(e["scenarios"])]
+        if holding or sub in subsets:
+            subsets.setdefault(sub, []).extend(holding)
+            subsets[sub].extend(restrict(e, names) for e in suites.get(parent, []))
     rows: dict[tuple, Row] = {}
 
     def row(e: dict) -> Row:

@@ -178,3 +178,20 @@ def test_transfer_counts_toward_the_worst_case_and_is_flagged_when_it_beats_whit
     [(_, _, diff, flagged)] = [f for f in found.flags if f[0] == "transfer beats white-box at equal compute"]
     assert not flagged and diff.mean == pytest.approx(-0.02)
     assert findings({"carracing-test-15": [white, source]})[0].worst.mean == pytest.approx(0.05)  # no records
+
+
+def test_a_subset_run_growing_into_its_full_suite_run_stays_ranked_on_the_subset():
+    """A partial entry ``k/150`` that holds the whole subset (its subset run, extended part of
+    the way to the full suite) is ranked on the subset's instances and listed as a pilot; one
+    that misses a subset instance is only a pilot."""
+    grown = entry("targeted", 100, {10: 0.1, 30: 0.2}, "grown")
+    extra = {"carracing-test-140": {**grown["scenarios"][NAMES[0]], **_numbers(0.9)}}
+    grown["scenarios"] = {**grown["scenarios"], **extra}
+    short = entry("targeted-trajectory", 100, {10: 0.3, 30: 0.4}, "short")
+    short["scenarios"] = {**{k: v for k, v in short["scenarios"].items() if k != NAMES[0]}, **extra}
+    base = entry("random", 0, {0: 0.0}, "base")
+    b = board([grown, short, base])
+    rows = _table(b, "compute ≤ 10k vfe").blocks[0].rows
+    assert [r.entry_id for r in rows] == ["grown", "base"]
+    assert rows[0].values["strength"].mean == pytest.approx(0.2)  # the extra instance's 0.9 is not read
+    assert sorted(p.entry_id for p in b.pilots) == ["grown", "short"]
