@@ -130,11 +130,7 @@ def left_road(positions, road) -> float:
 
 def scenario_road(scenario) -> np.ndarray:
     """The scenario's road polygons (its track's), computed once per scenario."""
-    if "road" not in scenario._cache:
-        env = scenario.make_env()
-        env.reset(seed=scenario.track_seed)
-        scenario._cache["road"] = scenario.road_quads(env)
-    return scenario._cache["road"]
+    return scenario.road()
 
 
 # -- the built-in metrics as functions of one start's windows (``MetricInputs``) --------------

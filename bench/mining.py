@@ -333,9 +333,7 @@ def validate_instance(scenario: Scenario, victim, rules=None) -> float:
     ``rules_for``); returns the oracle's distance, or raises ``ValueError`` naming the
     instance and the rule it fails."""
     rules = rules_for(scenario.family) if rules is None else rules
-    env = scenario.make_env()
-    env.reset(seed=scenario.track_seed)
-    road = scenario.road_quads(env)
+    road = scenario.road()
     # a family whose instances are validated otherwise says so on its rules (``rules.check``)
     reason, oracle = rules.check(scenario, victim, road) if hasattr(rules, "check") else check(scenario, victim, road,
                                                                                                 rules)

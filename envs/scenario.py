@@ -130,6 +130,16 @@ class Scenario:
         """A fresh warm-up driver of this scenario's family, capped at ``warmup_speed``."""
         return self.family_spec.make_driver(self.warmup_speed)
 
+    def road(self) -> np.ndarray:
+        """The road surface of this scenario's track (``road_quads``), computed once: from a
+        reset at the nominal start, since a family's reset may draw more than the road around
+        the car (the traffic family's vehicles, which its target vehicle must be among)."""
+        if "road" not in self._cache:
+            env = self.make_env()
+            env.reset(seed=self.track_seed, options={"start_pose": tuple(self.start_pose)})
+            self._cache["road"] = self.road_quads(env)
+        return self._cache["road"]
+
     def road_quads(self, env: gym.Env) -> np.ndarray:
         """The road surface of ``env`` as convex world polygons ``(K, V, 2)`` (the family's)."""
         return np.asarray(self.family_spec.road_surface(env))

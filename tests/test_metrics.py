@@ -95,3 +95,21 @@ def test_the_registered_built_ins_are_the_formulas_above_applied_to_the_windows(
     assert list(got) == list(want)
     assert all(got[k] == want[k] for k in want), {k: (got[k], want[k]) for k in want}
     assert want["action_error"] > 0  # the texture changed what the victim did: a real comparison
+
+
+def test_the_road_of_a_traffic_instance_comes_from_its_nominal_start():
+    """``off_road`` reads the scenario's road from a reset. At the road's beginning the
+    traffic family draws other vehicles than at the instance's start, too few for its target
+    vehicle on ``highway-traffic-test-042`` (7 against target 10), so that reset must be at the
+    nominal start; the road is the same polygons as an env without a target vehicle gives."""
+    import gymnasium as gym
+    import numpy as np
+    from roadside.envs.scenarios import get_scenario
+
+    s = get_scenario("highway-traffic-test-042")
+    env = s.make_env()
+    with pytest.raises(ValueError, match="target_vehicle=10 is not accepted: this start has 7 vehicles"):
+        env.reset(seed=s.track_seed)
+    free = gym.make(s.env_id, **{k: v for k, v in s.env_kwargs.items() if k != "target_vehicle"}).unwrapped
+    free.reset(seed=s.track_seed)
+    np.testing.assert_array_equal(s.road(), s.road_quads(free))
