@@ -144,7 +144,7 @@ def subset_instances(name: str) -> tuple[str, ...]:
 def subset_of(suite: str, instances) -> str | None:
     """The declared subset of ``suite`` whose instances are exactly ``instances``, if any."""
     chosen = set(instances)
-    for name, (parent, _) in SUBSETS.items():
-        if parent == suite and set(subset_instances(name)) == chosen:
+    for name, (parent, per_kind) in SUBSETS.items():
+        if parent == suite and len(chosen) <= per_kind * len(KINDS) and set(subset_instances(name)) == chosen:
             return name
     return None

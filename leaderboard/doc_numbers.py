@@ -58,8 +58,8 @@ from roadside.envs.suites import SUBSETS, subset_instances
 from roadside.files import write_text_atomic
 from roadside.leaderboard.compare import compare, resolve
 from roadside.leaderboard.compute_axis import restrict
-from roadside.leaderboard.grouping import budget_text, setting_text, strength_values, suite_of
-from roadside.leaderboard.victims_table import transfer_frames
+from roadside.leaderboard.grouping import budget_text, setting_text, strength_values
+from roadside.leaderboard.victims_table import matrix_suite, transfer_frames
 
 NUMBER = re.compile(r"<!-- roadside:number (?P<name>[^\s>]+) -->(?P<text>[^\n]*?)<!-- /roadside:number -->")
 TEMPLATE = re.compile(r"<!-- roadside:template\n(?P<template>.*?)\n-->\n(?P<text>.*?)<!-- /roadside:template -->",
@@ -214,7 +214,7 @@ def transfer(a: Args) -> str:
         a.memo["transfer"] = {(m["suite"], m["setting"], m["budget"]): m["cells"]
                               for m in transfer_frames(a.entries, a.transfers)}
     e = a.entry(key)
-    cells = a.memo["transfer"].get((suite_of(e), setting_text(e), budget_text(e)), {})
+    cells = a.memo["transfer"].get((matrix_suite(e), setting_text(e), budget_text(e)), {})
     if (e["victim"]["name"], victim) not in cells:
         onto = sorted(t for s, t in cells if s == e["victim"]["name"])
         raise a.error(f"no transfer of {e['id']!r} onto {victim!r} in the matrices (onto: {', '.join(onto) or 'none'})")

@@ -15,7 +15,9 @@ stronger attack"; suite estimates are the hierarchical bootstrap of
   that does not iterate (``random``) belongs to every budget.
 - **Transfer matrix**, per suite and attack setting: row = the victim the textures were
   fitted against, column = the victim they are measured on (``roadside bench transfer``);
-  the diagonal is the white-box entry itself.
+  the diagonal is the white-box entry itself. Records on exactly a declared subset
+  (``carracing-test-15``) form the subset's matrix, its diagonal the entry read on the subset,
+  so that they stay comparable when their entry grows to the whole suite.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ import pandas as pd
 
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import hierarchical_bootstrap
+from roadside.envs.suites import subset_of
+from roadside.leaderboard.compute_axis import restrict
 from roadside.leaderboard.grouping import (
     budget_groups,
     budget_text,
@@ -99,6 +103,12 @@ def _method(card) -> str:
 
 
 # --------------------------------------------------------------------------- transfer matrix
+def matrix_suite(record: dict) -> str:
+    """The suite a transfer matrix holding ``record`` (an entry or a transfer record) is
+    named by: the declared subset its instances are exactly, else its suite."""
+    return (record.get("suite") and subset_of(record["suite"], record["scenarios"])) or suite_of(record)
+
+
 def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
     """One matrix per (suite, attack setting, budget): ``{"suite", "setting", "budget",
     "strength", "victims", "cells": {(source, target): Estimate}}``; a missing pair is absent."""
@@ -108,7 +118,7 @@ def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
     matrices: dict[tuple, dict] = {}
 
     def matrix_of(rec: dict) -> dict:
-        key = (suite_of(rec), setting_text(rec), budget_text(rec))
+        key = (matrix_suite(rec), setting_text(rec), budget_text(rec))
         return matrices.setdefault(key, {"suite": key[0], "setting": key[1], "budget": key[2],
                                          "strength": strength_name(rec), "victims": set(), "cells": {}})
 
@@ -121,7 +131,12 @@ def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
         if source is None or source["victim"]["sha256"] != r["source_victim"]["sha256"]:
             continue  # its entry is gone or was re-fitted: the record no longer describes it
         if sorted(r["scenarios"]) != sorted(source["scenarios"]):
-            continue  # measured on part of the suite only: not comparable with the diagonal
+            if matrix_suite(r) == suite_of(r) or not set(r["scenarios"]) <= set(source["scenarios"]):
+                continue  # measured on part of the suite only: not comparable with the diagonal
+            source = restrict(source, r["scenarios"])  # on a declared subset: its matrix, the entry read there
+            diagonal = (source["victim"]["name"],) * 2
+            if diagonal not in matrix_of(source)["cells"]:
+                matrix_of(source)["cells"][diagonal] = hierarchical_bootstrap(strength_values(source))
         m = matrix_of(source)
         m["victims"].update((source["victim"]["name"], r["victim"]["name"]))
         m["cells"][(source["victim"]["name"], r["victim"]["name"])] = hierarchical_bootstrap(strength_values(r))

@@ -552,3 +552,29 @@ def test_the_victims_listing_gives_each_rate_and_how_many_reached_the_end(capsys
         for key in ("crashed", "finished"):
             pooled = sum(c[key] * c["episodes"] for c in e.test_per_road.values()) / n
             assert f"{name:<22} {key} {pooled:.1%} of {n} (" in out
+
+
+def test_a_transfer_record_on_a_subset_stays_in_the_subsets_matrix_when_its_entry_grows():
+    """A record measured on exactly ``carracing-test-15`` of an entry that grew to more
+    instances forms the subset's matrix, whose diagonal is the entry read on the subset; a
+    record on some other part of the entry's instances is left out."""
+    from roadside.envs.suites import subset_instances
+    from roadside.leaderboard.victims_table import transfer_frames
+
+    names = subset_instances("carracing-test-15")
+
+    def mined(eid, victim, scores):
+        return {"id": eid, "env_family": "carracing", "suite": "carracing-test",
+                "victim": {"name": victim, "sha256": victim}, "fit_seeds": [0], "eval_seeds": [0, 1], "budget": None,
+                "attack": {"name": "targeted", "params": {"iterations": 30}, "targeted": True},
+                "scenarios": {n: {"per_seed": {"hijack_score": [s, s], "action_error": [0.1, 0.1]}}
+                              for n, s in scores.items()}}
+
+    grown = mined("a", "v1", {**dict.fromkeys(names, 0.4), "carracing-test-140": 1.0})
+    rec = {**mined("a-on-v2", "v2", dict.fromkeys(names, 0.1)), "source": "a", "source_victim": {"name": "v1", "sha256": "v1"}}
+    (m,) = transfer_frames([grown], [rec])
+    assert m["suite"] == "carracing-test-15" and m["victims"] == ["v1", "v2"]
+    assert m["cells"][("v1", "v1")].mean == pytest.approx(0.4)  # the grown entry's 16th instance is not read
+    assert m["cells"][("v1", "v2")].mean == pytest.approx(0.1)
+    part = {**rec, "scenarios": {n: rec["scenarios"][n] for n in names[:7]}}
+    assert transfer_frames([grown], [part]) == []
