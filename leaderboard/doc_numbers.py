@@ -250,11 +250,12 @@ def significance(a: Args) -> str:
 
 
 # --------------------------------------------------------------------------- instances of a suite
-def _of_kind(a: Args, key: str, kind: str) -> dict[str, float]:
-    """Each instance's mean hijack score (over fits and starts), of one kind (``all``: every one)."""
+def _of_kind(a: Args, key: str, kind: str, metric: str = "hijack_score") -> dict[str, float]:
+    """Each instance's mean of a metric (over fits and starts; default the hijack score), of
+    one kind (``all``: every one)."""
     e = a.entry(key)
     try:
-        means = dict(zip(sorted(e["scenarios"]), instance_values(e, "hijack_score").mean(axis=(1, 2)).tolist()))
+        means = dict(zip(sorted(e["scenarios"]), instance_values(e, metric).mean(axis=(1, 2)).tolist()))
     except ValueError as exc:
         raise a.error(str(exc)) from None
     chosen = means if kind == "all" else {n: v for n, v in means.items() if get_scenario(n).expected == kind}
@@ -284,10 +285,11 @@ def kind_rate(a: Args) -> str:
 
 
 def count(a: Args) -> str:
-    """``count:ENTRY:KIND:above|below:T``: instances (of a kind, or ``all``) whose mean hijack
-    score is above (below) T."""
-    key, kind, side, t = a.take(4, "ENTRY:KIND:above|below:T")
-    return str(int(a.side(side)(np.array(list(_of_kind(a, key, kind).values())), float(t)).sum()))
+    """``count:ENTRY:KIND:above|below:T[:METRIC]``: instances (of a kind, or ``all``) whose mean
+    hijack score (or METRIC, such as ``target_collision``) is above (below) T."""
+    key, kind, side, t, *metric = a.take((4, 5), "ENTRY:KIND:above|below:T, or ENTRY:KIND:above|below:T:METRIC")
+    means = np.array(list(_of_kind(a, key, kind, *metric).values()))
+    return str(int(a.side(side)(means, float(t)).sum()))
 
 
 def count_both(a: Args) -> str:

@@ -152,6 +152,10 @@ def test_counts_shares_and_times_against_hand_computed_values():
     entries = [a, b]
     assert number("count:aaaaaaaa:all:above:0.4", entries) == "1"
     assert number("count:aaaaaaaa:all:below:-0.2", entries) == "1"
+    for d, crashes in zip(a["scenarios"].values(), ([1.0, 1.0], [0.0, 1.0], [0.0, 0.0])):
+        d["per_seed"]["target_collision"] = crashes
+    assert number("count:aaaaaaaa:all:above:0:target_collision", entries) == "2"  # instances with a crash
+    assert number("count:aaaaaaaa:all:above:0.5:target_collision", entries) == "1"  # crashing on most starts
     assert number("kind:aaaaaaaa:all", entries) == "0.10"  # (0.6 + 0.2 − 0.5) / 3
     assert number("kind-rate:aaaaaaaa:all:.0%", entries) == "33 %"  # one instance of three at ≥ 0.5
     assert number("kind:bbbbbbbb:all:+.3f", entries) == "−0.017"  # the typographic minus
