@@ -38,10 +38,8 @@ def trajectories(path: Path, scenario_name: str, runs: dict[str, list[np.ndarray
     """``runs``: label → list of (T + 1, ≥2) state arrays (one per evaluation seed)."""
     plt = _plt()
     s = get_scenario(scenario_name)
-    env = s.make_env()
-    env.reset(seed=s.track_seed)
     fig, ax = plt.subplots(figsize=(5, 5))
-    for quad in s.road_quads(env):  # CarRacing's tiles and kerbs, or the highway's surface
+    for quad in s.road():  # CarRacing's tiles and kerbs, or the highway's surface
         ax.fill(quad[:, 0], quad[:, 1], color="0.75", lw=0)
     corners = np.vstack([s.corners, s.corners[:1]])
     ax.plot(corners[:, 0], corners[:, 1], "k-", lw=1.5, label="object Φ")
