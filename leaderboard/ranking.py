@@ -269,11 +269,18 @@ def _suite_order(suite: str) -> tuple:
     return (0 if suite.endswith("-test") else 2 if suite in hand_placed() else 1, suite)
 
 
-def _axis_for(suite: str, family: str | None = None) -> Axis:
-    """Full suites rank by iteration budget (their entries predate weighted compute); the
-    stratified subsets, whose entries are anytime fits, at fixed compute, where the family's
-    compute weights are measured (``bench/compute_weights.json``; else by iteration budget)."""
-    if suite not in SUBSETS:
+def _anytime(entry: dict) -> bool:
+    """Whether every instance of an entry holds its fit's rungs (an anytime fit)."""
+    return all(d.get("rungs") for d in entry["scenarios"].values())
+
+
+def _axis_for(suite: str, family: str | None = None, group: Iterable[dict] = ()) -> Axis:
+    """The stratified subsets, whose entries are anytime fits, rank at fixed compute, and so
+    does a full suite whose every fitting entry is an anytime fit (the traffic suite's);
+    the others by iteration budget (their entries are single-budget fits from before the
+    rungs). Fixed compute needs the family's compute weights (``bench/compute_weights.json``;
+    else by iteration budget)."""
+    if suite not in SUBSETS and not all(_anytime(e) for e in group if iterates(e)):
         return ITERATION_BUDGET
     try:
         weights(family) if family is not None else None
@@ -327,7 +334,7 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         group = groups[suite]
         family = group[0]["env_family"]
         strength = strength_name(group[0])
-        by = axis or _axis_for(suite, family)
+        by = axis or _axis_for(suite, family, group)
         for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
             blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, every_entry)
             if not blocks:

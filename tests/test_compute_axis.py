@@ -195,3 +195,25 @@ def test_a_subset_run_growing_into_its_full_suite_run_stays_ranked_on_the_subset
     assert [r.entry_id for r in rows] == ["grown", "base"]
     assert rows[0].values["strength"].mean == pytest.approx(0.2)  # the extra instance's 0.9 is not read
     assert sorted(p.entry_id for p in b.pilots) == ["grown", "short"]
+
+
+def test_a_full_suite_ranks_at_fixed_compute_only_when_every_fit_is_an_anytime_fit():
+    """A whole suite whose fitting entries all hold rungs is ranked at fixed compute, like a
+    subset; one with a single-budget fit (no rungs, from before the anytime ladder) by
+    iteration budget, where such a fit belongs."""
+    from roadside.envs.suites import get_suite
+
+    every = get_suite("carracing-test").scenarios
+
+    def whole(e: dict) -> dict:
+        e["scenarios"] = {n: e["scenarios"][NAMES[0]] for n in every}
+        return e
+
+    anytime = whole(entry("targeted", 100, {10: 0.1, 30: 0.2}, "anytime"))
+    base = whole(entry("random", 0, {0: 0.0}, "base"))
+    b = board([anytime, base])
+    assert {t.budget for t in b.tables if t.suite == "carracing-test"} >= {"compute ≤ 10k vfe", "area"}
+    single = whole(entry("targeted-trajectory", 100, {30: 0.3}, "single"))
+    assert not single["scenarios"][NAMES[0]]["rungs"]
+    b = board([anytime, single, base])
+    assert {t.budget for t in b.tables if t.suite == "carracing-test"} == {"full"}  # by iteration budget
