@@ -110,12 +110,12 @@ RUNS: tuple[SuiteRun, ...] = (
     # blackbox-cma at 12 generations (its 40 would take 35 min of the 2 cores here with 75-step windows)
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, "--instances",
            *subset_instances("highway-traffic-test-15"), label=" on highway-traffic-test-15", estimate=estimate)
-      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "3 min"),
-                                       ("targeted-trajectory", ("--iterations", "30"), "10 min"),
-                                       ("blackbox-cma", ("--iterations", "12"), "12 min"),
-                                       ("untargeted", ("--iterations", "30"), "8 min"),
-                                       ("targeted", ("--iterations", "30"), "8 min"),
-                                       ("targeted-eot", ("--iterations", "30"), "10 min"))),
+      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), ""),  # all run; the first three grew
+                                       ("targeted-trajectory", ("--iterations", "30"), ""),  # to the whole suite
+                                       ("blackbox-cma", ("--iterations", "12"), ""),
+                                       ("untargeted", ("--iterations", "30"), ""),
+                                       ("targeted", ("--iterations", "30"), ""),
+                                       ("targeted-eot", ("--iterations", "30"), ""))),
     # traffic-defended, the family's defended victim, on the same subset: the battery's first lines
     *(_run("highway-traffic-test", attack, "traffic-defended", "--param", "window=75", *budget, "--instances",
            *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15", estimate=estimate)
@@ -131,12 +131,12 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-traffic-test", "targeted-eot", "traffic-defended", "--param", "window=75", "--iterations", "30",
          "--instances", *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15",
          estimate="6 min"),
-    # the whole traffic test suite (150 instances), the first three attacks; estimates: ten times the
-    # subset's seconds in cells, on two workers
+    # the whole traffic test suite (150 instances), the first three attacks (run 2026-12-23), then the
+    # others; estimates: ten times the subset's seconds in cells, on two workers
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, estimate=estimate)
-      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), "14 min"),
-                                       ("targeted-trajectory", ("--iterations", "30"), "48 min"),
-                                       ("blackbox-cma", ("--iterations", "12"), "50 min"),
+      for attack, budget, estimate in (("random", ("--fit-seeds", "3"), ""),
+                                       ("targeted-trajectory", ("--iterations", "30"), ""),
+                                       ("blackbox-cma", ("--iterations", "12"), ""),
                                        ("untargeted", ("--iterations", "30"), "36 min"),
                                        ("targeted", ("--iterations", "30"), "45 min"),
                                        ("targeted-eot", ("--iterations", "30"), "45 min"))),
