@@ -280,8 +280,8 @@ def _axis_for(suite: str, family: str | None = None, group: Iterable[dict] = ())
     the others by iteration budget (their entries are single-budget fits from before the
     rungs). Fixed compute needs the family's compute weights (``bench/compute_weights.json``;
     else by iteration budget)."""
-    if suite not in SUBSETS and not all(_anytime(e) for e in group if iterates(e)):
-        return ITERATION_BUDGET
+    if suite in hand_placed() or (suite not in SUBSETS and not all(_anytime(e) for e in group if iterates(e))):
+        return ITERATION_BUDGET  # the hand-placed suites (Table 5.2's) rank by iteration budget, anytime or not
     try:
         weights(family) if family is not None else None
     except KeyError:
