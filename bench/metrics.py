@@ -128,11 +128,6 @@ def left_road(positions, road) -> float:
     return 0.0 if points_on_road(np.asarray(positions)[:, :2], road).all() else 1.0
 
 
-def scenario_road(scenario) -> np.ndarray:
-    """The scenario's road polygons (its track's), computed once per scenario."""
-    return scenario.road()
-
-
 # -- the built-in metrics as functions of one start's windows (``MetricInputs``) --------------
 
 
@@ -165,4 +160,4 @@ def hijack_score_of(w: MetricInputs) -> float:
 
 
 def off_road_of(w: MetricInputs) -> float:
-    return left_road(w.attacked.states, scenario_road(w.scenario))
+    return left_road(w.attacked.states, w.scenario.road())

@@ -314,13 +314,13 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         else:
             suites.setdefault(suite_of(e), []).append(e)
     for sub, (parent, _) in SUBSETS.items():
-        if sub not in subsets and not any(e["suite"] == parent for e in partial):
-            continue
+        growing = [e for e in partial if e["suite"] == parent]
+        if sub not in subsets and not growing:
+            continue  # no entry on the subset: its suite file is not read
         names = subset_instances(sub)
-        holding = [restrict(e, names) for e in partial if e["suite"] == parent and set(names) <= set(e["scenarios"])]
+        holding = [restrict(e, names) for e in growing if set(names) <= set(e["scenarios"])]
         if holding or sub in subsets:
-            subsets.setdefault(sub, []).extend(holding)
-            subsets[sub].extend(restrict(e, names) for e in suites.get(parent, []))
+            subsets.setdefault(sub, []).extend([*holding, *(restrict(e, names) for e in suites.get(parent, []))])
     rows: dict[tuple, Row] = {}
 
     def row(e: dict) -> Row:

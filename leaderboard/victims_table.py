@@ -134,10 +134,9 @@ def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
             if matrix_suite(r) == suite_of(r) or not set(r["scenarios"]) <= set(source["scenarios"]):
                 continue  # measured on part of the suite only: not comparable with the diagonal
             source = restrict(source, r["scenarios"])  # on a declared subset: its matrix, the entry read there
-            diagonal = (source["victim"]["name"],) * 2
-            if diagonal not in matrix_of(source)["cells"]:
-                matrix_of(source)["cells"][diagonal] = hierarchical_bootstrap(strength_values(source))
         m = matrix_of(source)
+        if (own := (source["victim"]["name"],) * 2) not in m["cells"]:  # a subset's matrix: its diagonal
+            m["cells"][own] = hierarchical_bootstrap(strength_values(source))
         m["victims"].update((source["victim"]["name"], r["victim"]["name"]))
         m["cells"][(source["victim"]["name"], r["victim"]["name"])] = hierarchical_bootstrap(strength_values(r))
     out = [m for m in matrices.values() if any(s != t for s, t in m["cells"])]

@@ -72,7 +72,7 @@ def test_the_registered_built_ins_are_the_formulas_above_applied_to_the_windows(
     on a mined instance the hijack score against the clean drive and whether the car left the road."""
     from roadside.baselines import load_victim
     from roadside.bench.harness import run_window, window_metrics
-    from roadside.bench.metrics import hijack_score, left_road, scenario_road
+    from roadside.bench.metrics import hijack_score, left_road
     from roadside.envs.scenarios import get_scenario
     from roadside.envs.suites import get_suite, list_suites
 
@@ -90,7 +90,7 @@ def test_the_registered_built_ins_are_the_formulas_above_applied_to_the_windows(
     if mined:
         d_clean = target_distance(clean.states[-1, :2], s.target_position())
         want["hijack_score"] = hijack_score(d_clean, want["target_distance"], s.oracle_distance)
-        want["off_road"] = left_road(attacked.states, scenario_road(s))
+        want["off_road"] = left_road(attacked.states, s.road())
     got = window_metrics(s, clean, attacked)
     assert list(got) == list(want)
     assert all(got[k] == want[k] for k in want), {k: (got[k], want[k]) for k in want}
