@@ -133,6 +133,19 @@ NUMBERS = ("per_seed", "clean", "metrics")  # a scenario's results; times and co
 PROVENANCE = ("date", "git_commit", "package_version")  # which run and code an entry's numbers come from
 
 
+def same_numbers(a, b) -> bool:
+    """Whether two recorded values (numbers, or lists and dicts of them) are equal, NaN equal
+    to NaN: a metric undefined in a window (``time_to_success`` where nothing crashed) is NaN
+    on both sides of a faithful recomputation, and ``nan != nan``."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_numbers(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same_numbers(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    return a == b
+
+
 def numbers_differ(old: dict, new: dict) -> list[str]:
     """Where a recomputed scenario's numbers differ from its record: the metrics (per start, the
     clean drive, the summaries) and the fitted textures' checksums, compared where both have
@@ -140,7 +153,7 @@ def numbers_differ(old: dict, new: dict) -> list[str]:
     changed = []
     for field in NUMBERS:
         a, b = old.get(field) or {}, new.get(field) or {}
-        changed += [f"{field}.{k}" for k in sorted(set(a) & set(b)) if a[k] != b[k]]
+        changed += [f"{field}.{k}" for k in sorted(set(a) & set(b)) if not same_numbers(a[k], b[k])]
     sums = lambda sc: [t.get("sha256") for t in sc.get("textures") or []]  # noqa: E731
     if sums(old) and sums(new) and sums(old) != sums(new):
         changed.append("textures")

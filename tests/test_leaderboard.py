@@ -195,6 +195,32 @@ def test_re_recording_other_numbers_keeps_the_entrys_and_says_so_unless_replaced
     assert json.loads(path.read_text())["scenarios"]["left"]["per_seed"]["target_distance"] == [9.000001, 9.000001]
 
 
+def test_a_recomputation_with_undefined_metrics_is_no_difference(tmp_path, capsys):
+    """A metric undefined in every window (``time_to_success`` where nothing crashed) is NaN in
+    the record and in a faithful recomputation; NaN != NaN made every such scenario "differ", so
+    a grown traffic entry re-ran each one's stored texture for its figures and a re-run kept the
+    old numbers with a false report. Equal NaNs are equal; a NaN against a number still differs."""
+    import dataclasses
+
+    from roadside.bench.grid import Cell
+    from roadside.leaderboard.entries import from_json
+    from roadside.leaderboard.record import numbers_differ, record
+
+    cell = Cell("left", "carracing-ppo-bc", "targeted", (("epsilon", 0.9),), (0, 1), None, 10)
+    nan = float("nan")
+    undefined = lambda res, v: dataclasses.replace(res, per_seed={**res.per_seed, "time_to_success": [v, nan]})  # noqa: E731
+    [path] = record({cell: undefined(fake_result(cell, 9.0), nan)}, tmp_path)
+    stored = from_json(path.read_text())["scenarios"]["left"]
+    assert stored["per_seed"]["time_to_success"][0] != stored["per_seed"]["time_to_success"][0]  # NaN, read back
+    capsys.readouterr()
+    record({cell: undefined(fake_result(cell, 9.0, commit="c2"), nan)}, tmp_path)
+    assert "differ" not in capsys.readouterr().err
+    assert json.loads(path.read_text())["scenarios"]["left"]["computed_at"] == "c2"  # equal numbers: updated
+    fresh = from_json(path.read_text())["scenarios"]["left"]
+    changed = {**fresh, "per_seed": {**fresh["per_seed"], "time_to_success": [0.4, nan]}}
+    assert numbers_differ(fresh, changed) == ["per_seed.time_to_success"]
+
+
 def test_re_recording_some_scenarios_keeps_the_others_wall_seconds(tmp_path):
     """An entry's wall time is the sum of its scenarios' own: re-recording one scenario
     replaces that one's time and keeps the others' (it used to count only the last run)."""
