@@ -131,15 +131,15 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-traffic-test", "targeted-eot", "traffic-defended", "--param", "window=75", "--iterations", "30",
          "--instances", *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15",
          estimate="6 min"),
-    # the whole traffic test suite (150 instances), the issue's first three attacks (run 2026-12-23), then the
-    # others; estimates: ten times the subset's seconds in cells, on two workers
+    # the whole traffic test suite (150 instances): the issue's first three attacks (run 2026-12-23), then the
+    # others (run 2026-12-24: 35, 42 and 45 min of cells on two workers)
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, estimate=estimate)
       for attack, budget, estimate in (("random", ("--fit-seeds", "3"), ""),
                                        ("targeted-trajectory", ("--iterations", "30"), ""),
                                        ("blackbox-cma", ("--iterations", "12"), ""),
-                                       ("untargeted", ("--iterations", "30"), "36 min"),
-                                       ("targeted", ("--iterations", "30"), "45 min"),
-                                       ("targeted-eot", ("--iterations", "30"), "45 min"))),
+                                       ("untargeted", ("--iterations", "30"), ""),
+                                       ("targeted", ("--iterations", "30"), ""),
+                                       ("targeted-eot", ("--iterations", "30"), ""))),
     # issue #29's curves on all 150 instances: the subset runs' commands without --instances, so each
     # extends its subset entry (same id) into a partial entry k/150 as far as it gets (`--cached-only`);
     # estimates: ten times the subset's seconds in cells, on two workers
