@@ -71,18 +71,20 @@ def _cut_name(s: str, width: int, shared: str = "") -> str:
 
 
 def _cut_attack(s: str, width: int, shared: str = "") -> str:
-    """The attack's name is cut before its parameters (``targeted-tra… (fits=3)``), down to a
-    few letters; then the parameters, inside their brackets."""
+    """The attack's name is cut before its parameters (``targe…ctory (fits=3)``), down to a
+    few letters; then the parameters, inside their brackets. The name is cut in its middle, so
+    that ``targeted-eot`` and ``targeted-trajectory`` stay apart (``targ…-eot``, ``targ…tory``)
+    where cutting their ends gave both ``targeted-…``."""
     name, bracket, params = s.partition(" (")
     if len(s) <= width or not bracket:
-        return _cut_end(s, width)
+        return _cut_name(s, width)
     tail = f" ({params}"
     if width - len(tail) >= min(len(name), _SHORTEST):
-        return _cut_end(name, width - len(tail)) + tail
-    short = _cut_end(name, _SHORTEST)  # at its shortest; then the parameters, in their brackets
+        return _cut_name(name, width - len(tail)) + tail
+    short = _cut_name(name, _SHORTEST)  # at its shortest; then the parameters, in their brackets
     if width >= len(short) + 5:  # room for " (p…)"
         return _cut_end(f"{short} ({params[:-1]}", width - 1) + ")"
-    return name + "…" if len(name) < width else name[: width - 1] + "…"
+    return name + "…" if len(name) < width else _cut_name(name, width)
 
 
 def _fields(lead: _Field, columns: Sequence[Column]) -> list[_Field]:

@@ -88,6 +88,18 @@ def test_long_names_are_cut_with_an_ellipsis_and_the_numbers_are_not():
     assert long_victim in wide and "…" not in wide.split("spent:")[0]  # (the legend may hold any text)
 
 
+def test_cut_attack_names_stay_apart():
+    """Two attacks whose names share a prefix must not be cut to the same text: on the traffic
+    suite, with parameters in brackets and a 10-character column, ``targeted-eot`` and
+    ``targeted-trajectory`` were both printed ``targeted-…``."""
+    names = ["targeted-eot", "targeted-trajectory", "targeted", "blackbox-cma", "random"]
+    for width in range(7, 30):
+        for params in ("", " (window=75)", " (fits=3, window=75)"):
+            cut = [terminal._cut_attack(n + params, width) for n in names]
+            assert all(len(c) <= width for c in cut), (width, cut)
+            assert len(set(cut)) == len(cut), (width, params, cut)
+
+
 def test_an_empty_board_is_one_line():
     assert terminal.text(board([])) == terminal.EMPTY
     assert terminal.markdown(board([])) == terminal.EMPTY
