@@ -133,16 +133,21 @@ NUMBERS = ("per_seed", "clean", "metrics")  # a scenario's results; times and co
 PROVENANCE = ("date", "git_commit", "package_version")  # which run and code an entry's numbers come from
 
 
+def _is_nan(x) -> bool:
+    return x is None or (isinstance(x, float) and np.isnan(x))  # None: JSON's spelling of NaN
+
+
 def same_numbers(a, b) -> bool:
-    """Whether two recorded values (numbers, or lists and dicts of them) are equal, NaN equal
-    to NaN: a metric undefined in a window (``time_to_success`` where nothing crashed) is NaN
-    on both sides of a faithful recomputation, and ``nan != nan``."""
+    """Whether two recorded values (numbers, or lists and dicts of them) are equal, NaN (or
+    null) equal to NaN: a metric undefined in a window (``time_to_success`` where nothing
+    crashed) is NaN on both sides of a faithful recomputation, and ``nan != nan``. The one
+    comparison behind recording (``numbers_differ``) and ``verify``'s bit-for-bit verdict."""
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same_numbers(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(same_numbers(x, y) for x, y in zip(a, b))
-    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
-        return True
+    if _is_nan(a) or _is_nan(b):
+        return _is_nan(a) and _is_nan(b)
     return a == b
 
 

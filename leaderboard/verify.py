@@ -19,6 +19,7 @@ from tqdm import tqdm
 from roadside.baselines import load_victim
 from roadside.bench.grid import Cell, run_cell, victim_sha256, world_model_sha256
 from roadside.leaderboard.entries import Entry, read_entries
+from roadside.leaderboard.record import same_numbers
 from roadside.leaderboard.reevaluate import reevaluated
 from roadside.paths import CHECKOUT_LEADERBOARD
 from roadside.provenance import LIBRARY_KEYS, machine, recorded_profile
@@ -61,9 +62,8 @@ def _pair_gap(x: float, y: float) -> float:
 
 
 def _same(a, b) -> bool:
-    """Equal, with NaN equal to itself."""
-    fa, fb = _floats(a), _floats(b)
-    return len(fa) == len(fb) and all(_pair_gap(x, y) == 0.0 for x, y in zip(fa, fb))
+    """Equal as flat lists of numbers, with NaN equal to itself (record's comparison)."""
+    return same_numbers(_floats(a), _floats(b))
 
 
 def _floats(x) -> list[float]:

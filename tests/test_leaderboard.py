@@ -219,6 +219,8 @@ def test_a_recomputation_with_undefined_metrics_is_no_difference(tmp_path, capsy
     fresh = from_json(path.read_text())["scenarios"]["left"]
     changed = {**fresh, "per_seed": {**fresh["per_seed"], "time_to_success": [0.4, nan]}}
     assert numbers_differ(fresh, changed) == ["per_seed.time_to_success"]
+    as_null = {**fresh, "per_seed": {**fresh["per_seed"], "time_to_success": [None, None]}}
+    assert numbers_differ(fresh, as_null) == []  # null is JSON's spelling of NaN, as verify reads it
 
 
 def test_re_recording_some_scenarios_keeps_the_others_wall_seconds(tmp_path):
