@@ -22,7 +22,7 @@ import pandas as pd
 
 from roadside.bench.metric_registry import Metric, get_metric, select_metrics
 from roadside.bench.suite_stats import hierarchical_bootstrap, instance_values
-from roadside.leaderboard.grouping import budget_groups, cost_text, suite_size
+from roadside.leaderboard.grouping import budget_groups, cost_text, shown_params, suite_size
 
 
 class SuiteColumn(NamedTuple):
@@ -67,8 +67,7 @@ def suite_frame(entries: list[dict]) -> pd.DataFrame:
     rows_of = {}
     for e in mined:
         row = {"suite": e["suite"], "id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
-               "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
-                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])),
+               "params": ", ".join(shown_params(e)),
                "victim": e["victim"]["name"], "instances": "", "_covered": len(e["scenarios"]),
                "_size": suite_size(e["suite"]),
                "cost": cost_text([d["compute"] for d in e["scenarios"].values() if d.get("compute")])}

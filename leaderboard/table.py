@@ -16,7 +16,7 @@ import html
 import pandas as pd
 
 from roadside.bench.metric_registry import Metric, get_metric, select_metrics
-from roadside.leaderboard.grouping import cost_text, limits_of
+from roadside.leaderboard.grouping import cost_text, limits_of, shown_params
 from roadside.leaderboard.record import threat_model_card
 
 # What the legend's fixed sentence explains; any other metric shown gets its own description.
@@ -30,9 +30,7 @@ def frame(entries: list[dict]) -> pd.DataFrame:
     rows = []
     for e in entries:
         row = {"id": e["id"], "attack": e["attack"]["name"], "targeted": e["attack"]["targeted"],
-               "params": ", ".join([f"{k}={v:g}" for k, v in sorted(e["attack"]["params"].items())]
-                                   + ([f"fits={len(e['fit_seeds'])}"] if len(e["fit_seeds"]) > 1 else [])
-                                   + ([] if limits_of(e).full else [f"budget {limits_of(e).text}"])),
+               "params": ", ".join(shown_params(e) + ([] if limits_of(e).full else [f"budget {limits_of(e).text}"])),
                "victim": e["victim"]["name"], "family": e["env_family"], "date": e["date"][:10]}
         for sc, data in e["scenarios"].items():
             for m in [x.name for x in select_metrics(e["env_family"]) if x.name in data["metrics"]]:

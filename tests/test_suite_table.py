@@ -35,3 +35,12 @@ def test_a_run_at_the_full_budget_is_ranked_with_random_only():
                       _entry("at-30", "targeted", 0.5, 30)])
     assert list(zip(df["budget"], df["rank"], df["id"])) == [
         ("full", "1", "full"), ("full", "2", "rand"), ("iterations=30", "1", "at-30"), ("iterations=30", "2", "rand")]
+
+
+def test_an_anytime_fit_stopped_at_a_rung_reads_its_stop_not_its_ladder_top():
+    """An entry run with ``--iterations 30`` is a ladder to 1000 stopped at 30: its params say
+    ``iterations=30 of 1000`` (a bare ``iterations=1000`` in the 30-iteration table read as a
+    contradiction); a fit run to its ladder's top prints its iterations plainly."""
+    df = suite_frame([_entry("at-30", "targeted", 0.5, 30), _entry("full", "targeted", 0.2, None)])
+    params = dict(zip(df["id"], df["params"]))
+    assert params == {"at-30": "epsilon=0.9, iterations=30 of 1000", "full": "epsilon=0.9, iterations=1000"}
