@@ -10,6 +10,7 @@ runs; ``+dirty`` marks a checkout whose tracked files differed from that commit.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import platform
 import subprocess
 from functools import lru_cache
@@ -32,18 +33,37 @@ def git_commit() -> str:
     return commit + ("+dirty" if dirty else "")
 
 
+PACKAGES = ("roadside", "roadside.envs", "roadside.attacks", "roadside.baselines", "roadside.bench",
+            "roadside.leaderboard")  # the folders the package maps (pyproject's package-dir)
+CODE_SUFFIXES = (".py", ".json")  # sources, and the scenario and suite definitions
+NOT_CODE = {"__pycache__", "weights", "zoo", "entries", "transfer", "site"}  # weights have their own digest; results
+
+
+def source_digest(roots: list[Path]) -> str:
+    """A digest of the code under ``roots`` as it is on disk: every ``.py`` and ``.json`` file's
+    path and bytes (``__pycache__``, the shipped weights and the recorded results excepted).
+    Docs, pages and entries are not code: committing a run's entries or editing a doc leaves
+    the digest as it was."""
+    h = hashlib.sha256()
+    for root in roots:
+        for path in sorted(p for p in Path(root).rglob("*") if p.suffix in CODE_SUFFIXES and p.is_file()
+                           and not NOT_CODE & set(p.relative_to(root).parts[:-1])):
+            h.update(f"{path.relative_to(root).as_posix()}\0".encode())
+            h.update(hashlib.sha256(path.read_bytes()).digest())
+    return h.hexdigest()[:16]
+
+
 @lru_cache(maxsize=1)
 def code_version() -> str:
-    """The commit, and for a checkout with uncommitted changes a digest of them too: what the
-    cell cache keys on, so that cells computed by other code are never served as this code's."""
-    commit = git_commit()
-    if not commit.endswith("+dirty"):
-        return commit
-    try:
-        diff = subprocess.run(["git", "diff", "HEAD"], capture_output=True, check=True, cwd=Path(__file__).parent).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return commit
-    return f"{commit}:{hashlib.sha256(diff).hexdigest()[:12]}"
+    """What the cell cache keys on, so that cells computed by other code are never served as
+    this code's: a digest of the package's sources, read at the process's first cell. A content
+    digest, not the commit: committing entries or docs between a stopped run and its resume
+    (every publish commits entries) used to make the resumed run recompute every cell."""
+    roots = []
+    for name in PACKAGES:
+        spec = importlib.util.find_spec(name)
+        roots += [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
+    return f"src:{source_digest(roots)}" if roots else git_commit()
 
 
 LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")

@@ -117,11 +117,34 @@ def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
     assert cell.key() != key  # another profile's cells are not this one's
     monkeypatch.undo()
     provenance.code_version.cache_clear()
-    monkeypatch.setattr(provenance, "git_commit", lambda: "0" * 40)
+    monkeypatch.setattr(provenance, "source_digest", lambda roots: "0" * 16)
     try:
-        assert cell.key() != key  # nor another commit's
+        assert cell.key() != key  # nor other code's
     finally:
         provenance.code_version.cache_clear()
+
+
+def test_the_code_digest_reads_sources_not_docs_or_results(tmp_path):
+    """The cache keys on the sources' bytes: an edited module changes the digest, a doc or a
+    recorded entry does not (a resume after committing a run's entries used to recompute every
+    cell, the commit being the key), and neither does the place the checkout lies in."""
+    from roadside.provenance import source_digest
+
+    def tree(root, module="x = 1\n", doc="# notes\n", entry="{}"):
+        (root / "entries").mkdir(parents=True, exist_ok=True)
+        (root / "mod.py").write_text(module)
+        (root / "suite.json").write_text('{"instances": 3}')
+        (root / "README.md").write_text(doc)
+        (root / "entries" / "e.json").write_text(entry)
+        return [root]
+
+    base = source_digest(tree(tmp_path / "a"))
+    assert source_digest(tree(tmp_path / "b")) == base  # another place, the same code
+    assert source_digest(tree(tmp_path / "b", doc="# edited\n", entry='{"id": 1}')) == base
+    assert source_digest(tree(tmp_path / "b", module="x = 2\n")) != base
+    tree(tmp_path / "b")
+    (tmp_path / "b" / "suite.json").write_text('{"instances": 4}')  # a suite's definition is code
+    assert source_digest([tmp_path / "b"]) != base
 
 
 @pytest.mark.parametrize("a_shape, b_shape", [((7, 3), (3, 2)), ((5, 4, 3), (3, 2)), ((4, 3, 3), (3, 6)),
