@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
-from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points
+from roadside.leaderboard.compute_axis import BUDGETS, vfe_text, entry_compute, points
 from roadside.leaderboard.grouping import iterates, strength_values
 
 
@@ -256,7 +256,7 @@ def markdown(found: list[Finding]) -> list[str]:
     if not found:
         return []
     lines = ["## Adaptive evaluation of the defended victims", "",
-             "Worst case over every attack and rung recorded against the victim within 100k vfe, textures "
+             f"Worst case over every attack and rung recorded against the victim within {vfe_text(max(BUDGETS))}, textures "
              "transferred from the undefended victims included (at their source fit's compute), and the signs of "
              "gradient masking, each a paired test over the suite's instances (flagged: the 95 % interval excludes "
              "no effect in the masking direction).", ""]
@@ -272,7 +272,7 @@ def section_html(found: list[Finding]) -> str:
     if not found:
         return ""
     parts = ['<h2 id="adaptive">Adaptive evaluation of the defended victims</h2><p>Worst case over every attack and '
-             "rung within 100k vfe, transferred textures included; the signs of gradient masking, each a paired "
+             f"rung within {vfe_text(max(BUDGETS))}, transferred textures included; the signs of gradient masking, each a paired "
              "test over instances.</p>"]
     for f in found:
         rows = "".join(f"<tr><td>{html.escape(s)}</td><td>{html.escape(w)}</td><td class='n'>{html.escape(_fmt(e))}</td>"

@@ -29,7 +29,7 @@ from roadside.bench.compute_cost import compute_units
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.leaderboard.grouping import iterates, measurable, strength_values
 
-BUDGETS = (1e4, 3e4, 1e5)  # vfe: the fixed-compute tables
+BUDGETS = (1e4, 3e4, 1e5, 3e5)  # vfe: the fixed-compute tables (3e5: the thesis's 1000 iterations of a gradient fit)
 AUC_RANGE = (1e3, 1e5)  # vfe: the range the area is taken over (stated in every table that shows it)
 
 
@@ -41,14 +41,14 @@ class ComputeBudget:
 
     @property
     def text(self) -> str:
-        return f"compute ≤ {_vfe(self.vfe)}"
+        return f"compute ≤ {vfe_text(self.vfe)}"
 
     @property
     def order(self) -> float:
         return -self.vfe
 
 
-def _vfe(x: float) -> str:
+def vfe_text(x: float) -> str:
     return f"{x / 1e3:g}k vfe" if x >= 1e3 else f"{x:g} vfe"
 
 
@@ -101,19 +101,22 @@ def setting_key(entry: dict) -> tuple:
 
 
 def compute_groups(entries: list[dict], budgets=BUDGETS) -> dict[ComputeBudget, list[dict]]:
-    """The fixed-compute tables of one suite's entries (an ``Axis``'s ``groups``)."""
+    """The fixed-compute tables of one suite's entries (an ``Axis``'s ``groups``). A budget whose
+    table would repeat the next smaller one's (no point of any attack between the two) is left
+    out: on a suite whose curves end at 100k vfe the 300k table says nothing new."""
     curves: dict[tuple, list[tuple[float, dict]]] = {}
     for e in entries:
         curves.setdefault(setting_key(e), []).extend(points(e))
-    out = {}
-    for b in budgets:
+    out, shown = {}, None
+    for b in sorted(budgets):
         chosen = []
         for pts in curves.values():
             under = [(c, v) for c, v in pts if c <= b]
             if under:
                 chosen.append(max(under, key=lambda p: (p[0], p[1].get("rung") or math.inf))[1])
-        if any(iterates(v) for v in chosen):
-            out[ComputeBudget(b)] = chosen
+        picked = [(v["id"], v.get("rung")) for v in chosen]
+        if any(iterates(v) for v in chosen) and picked != shown:
+            out[ComputeBudget(b)], shown = chosen, picked
     return out
 
 

@@ -217,3 +217,21 @@ def test_a_full_suite_ranks_at_fixed_compute_only_when_every_fit_is_an_anytime_f
     assert not single["scenarios"][NAMES[0]]["rungs"]
     b = board([anytime, single, base])
     assert {t.budget for t in b.tables if t.suite == "carracing-test"} == {"full"}  # by iteration budget
+
+
+def test_a_budget_table_is_shown_only_where_it_says_something_new():
+    """The thesis's 1000 iterations (about 300k vfe a gradient fit) get a table of their own,
+    ranked at 300k vfe; where every curve ends below a budget, that budget's table would repeat
+    the smaller one's and is left out."""
+    short = entry("targeted", 100, {10: 0.1, 30: 0.2, 300: 0.3}, "short")  # 1k, 3k, 30k frames
+    base = entry("random", 0, {0: 0.0}, "base")
+    shown = {t.budget for t in board([short, base]).tables if t.suite == "carracing-test-15"}
+    assert {"compute ≤ 10k vfe", "compute ≤ 30k vfe"} <= shown
+    assert not shown & {"compute ≤ 100k vfe", "compute ≤ 300k vfe"}
+    thesis = entry("targeted-trajectory", 250, {10: 0.1, 300: 0.2, 1000: 0.6}, "thesis")  # 2.5k, 75k, 250k frames
+    b = board([short, thesis, base])
+    assert {t.budget for t in b.tables if t.suite == "carracing-test-15"} >= {"compute ≤ 100k vfe", "compute ≤ 300k vfe"}
+    at_300k = _table(b, "compute ≤ 300k vfe").blocks[0].rows
+    assert [(r.entry_id, r.budget) for r in at_300k][:2] == [("thesis", "1000 it"), ("short", "300 it")]
+    at_100k = _table(b, "compute ≤ 100k vfe").blocks[0].rows
+    assert [(r.entry_id, r.budget) for r in at_100k][:2] == [("short", "300 it"), ("thesis", "300 it")]
