@@ -131,6 +131,11 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-traffic-test", "targeted-eot", "traffic-defended", "--param", "window=75", "--iterations", "30",
          "--instances", *subset_instances("highway-traffic-test-15"), label=" vs defended on highway-traffic-test-15",
          estimate="6 min"),
+    # the query-only attack at its default 40 generations against the defended traffic victim (issue #29's battery:
+    # the black-box attack at its full budget; 10/3 of the 12-generation run's time)
+    _run("highway-traffic-test", "blackbox-cma", "traffic-defended", "--param", "window=75", "--instances",
+         *subset_instances("highway-traffic-test-15"), label="@40 vs defended on highway-traffic-test-15",
+         estimate="33 min"),
     # the whole traffic test suite (150 instances): the issue's first three attacks (run 2026-12-23), then the
     # others (run 2026-12-24: 35, 42 and 45 min of cells on two workers)
     *(_run("highway-traffic-test", attack, "traffic-bc", "--param", "window=75", *budget, estimate=estimate)
