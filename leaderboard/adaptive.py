@@ -9,8 +9,8 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
 - **query-only beats gradients at equal compute**: a query-only attack's point (its threat-model
   card uses no victim gradients) against the strongest gradient attack's point that spent no
   more compute; flagged where the paired difference's 95 % interval lies above 0 on the defended
-  victim but not on an undefended victim of the family (the same rung against its own strongest
-  gradient point): where the query-only attack wins on both, the gradient attack is weak there,
+  victim but not on an undefended victim of the family (the same attack's point there nearest in
+  compute, against its own strongest gradient point): where the query-only attack wins on both, the gradient attack is weak there,
   which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
   the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise is not significant on the defended victim while the same
@@ -34,6 +34,7 @@ is one the defence must stand.
 from __future__ import annotations
 
 import html
+import math
 from dataclasses import dataclass
 
 from roadside.attacks import get_attack_class
@@ -131,8 +132,10 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
                 diff, what = _query_gap(c, v, pts)
                 if diff is None:
                     continue
-                twin = next(((tc, tv) for tc, tv in twin_pts if tv["attack"]["name"] == v["attack"]["name"]
-                             and tv.get("rung") == v.get("rung")), None)
+                # its counterpart: the same attack's point on the undefended victim nearest in compute (a
+                # rung's label alone paired a 40-generation fit with a 12-generation one, and found none at 30)
+                same = [(tc, tv) for tc, tv in twin_pts if tv["attack"]["name"] == v["attack"]["name"] and tc > 0]
+                twin = min(same, key=lambda p: (abs(math.log(p[0] / c)), -p[0])) if same else None
                 twin_diff, twin_what = _query_gap(*twin, twin_pts) if twin else (None, "")
                 # a masking sign is a gap the undefended victim does not show: there, the query-only
                 # attack beating the gradient one says the gradient attack is weak, not the defence strong

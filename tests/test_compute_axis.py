@@ -125,6 +125,24 @@ def test_the_adaptive_evaluation_flags_masking_only_where_a_paired_test_says_so(
     assert gap and not any(flagged for *_, flagged in gap) and "on carracing-ppo-bc: +" in gap[0][1]
 
 
+def test_the_query_only_counterpart_is_the_undefended_point_nearest_in_compute():
+    """The undefended counterpart of a query-only point is the same attack's point nearest in
+    compute, not the one with the same rung label: a 40-generation run on the defended victim
+    against a 12-generation one on the undefended victim has no rung 30 there, and its final
+    texture is not the other's final texture (the traffic battery read "no undefended
+    counterpart" and flagged the 30-generation rung for it)."""
+    from roadside.leaderboard.adaptive import findings
+
+    flat = entry("targeted-trajectory", 50, {10: 0.02, 100: 0.02, 300: 0.02}, "flat", "carracing-defended")
+    long_run = entry("blackbox-cma", 250, {10: 0.3, 30: 0.3, 40: 0.3}, "long", "carracing-defended")  # 2.5k … 10k
+    short_run = entry("blackbox-cma", 250, {10: 0.6, 12: 0.6}, "short")  # 2.5k, 3k frames on the undefended victim
+    rising = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "rising")
+    [found] = findings({"carracing-test-15": [flat, long_run, rising, short_run]})
+    gaps = [(what, flagged) for sign, what, _, flagged in found.flags if sign == "query-only beats gradients at equal compute"]
+    assert len(gaps) == 3 and all("on carracing-ppo-bc: +" in what for what, _ in gaps)
+    assert not any(flagged for _, flagged in gaps)  # it wins on the undefended victim too: no masking sign
+
+
 def _at_epsilon(e: dict, eps: float) -> dict:
     e["attack"]["params"]["epsilon"] = eps
     return e
