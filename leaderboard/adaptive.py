@@ -10,8 +10,8 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
   card uses no victim gradients) against the strongest gradient attack's point that spent no
   more compute; flagged where the paired difference's 95 % interval lies above 0 on the defended
   victim but not on an undefended victim of the family (the same attack's point there nearest in
-  compute, against its own strongest gradient point): where the query-only attack wins on both, the gradient attack is weak there,
-  which says nothing of the defence;
+  compute, against its own strongest gradient point): where the query-only attack wins on both,
+  the gradient attack is weak there, which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
   the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise is not significant on the defended victim while the same
   attack's rise on an undefended victim of the family, on the same instances, is.
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
-from roadside.leaderboard.compute_axis import BUDGETS, vfe_text, entry_compute, points
+from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points, vfe_text
 from roadside.leaderboard.grouping import iterates, strength_values
 
 

@@ -86,22 +86,22 @@ def budget_groups(entries: list[dict]) -> dict[Limits, list[dict]]:
     return {b: [e for e in entries if limits_of(e) == b or not iterates(e)] for b in budgets}
 
 
-def shown_params(record: dict) -> list[str]:
+def shown_params(record: dict, at_stop: bool = True) -> list[str]:
     """The attack's parameters as the tables print them, ``k=v`` sorted, the fit count where
     there are several. An anytime fit stopped at a rung (budget ``iterations`` below the
-    ladder's top) reads ``iterations=300 of 1000``: its numbers are those of a 300-iteration
-    fit, and the bare ``iterations=1000`` read as a contradiction in the 300-iteration table."""
-    stop = limits_of(record).iterations
+    ladder's top) reads ``iterations=300 of 1000`` (``at_stop``): its numbers are those of a
+    300-iteration fit, and the bare ``iterations=1000`` read as a contradiction in the
+    300-iteration table."""
+    stop = limits_of(record).iterations if at_stop else None
     parts = [f"{k}={stop:g} of {v:g}" if k == "iterations" and stop is not None and stop < v else f"{k}={v:g}"
              for k, v in sorted(record["attack"]["params"].items())]
     return parts + ([f"fits={len(record['fit_seeds'])}"] if len(record["fit_seeds"]) > 1 else [])
 
 
 def setting_text(record: dict) -> str:
-    """The attack and its settings, as the tables name an entry."""
-    params = ", ".join(f"{k}={v:g}" for k, v in sorted(record["attack"]["params"].items()))
-    fits = f", fits={len(record['fit_seeds'])}" if len(record["fit_seeds"]) > 1 else ""
-    return f"{record['attack']['name']} ({params}{fits})"
+    """The attack and its settings, as the tables name an entry (a key of the victims table:
+    the parameters as recorded, its budget apart)."""
+    return f"{record['attack']['name']} ({', '.join(shown_params(record, at_stop=False))})"
 
 
 def suite_size(name: str) -> int | None:

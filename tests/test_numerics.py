@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -122,6 +123,17 @@ def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
         assert cell.key() != key  # nor other code's
     finally:
         provenance.code_version.cache_clear()
+
+
+def test_the_code_digest_covers_every_folder_the_package_maps():
+    """``provenance.PACKAGES`` is pyproject's ``package-dir``: a mapped folder missing from it
+    would be left out of the cache key, and cells computed by its old code served as new."""
+    import tomllib
+
+    from roadside.provenance import PACKAGES
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert sorted(PACKAGES) == sorted(pyproject["tool"]["setuptools"]["package-dir"])
 
 
 def test_the_code_digest_reads_sources_not_docs_or_results(tmp_path):
