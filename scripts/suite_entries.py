@@ -88,12 +88,16 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, budget, estimate in (("targeted-trajectory", ("--iterations", "300"), "15 min"),
                                        ("blackbox-cma", (), "13 min"))),
     # highway-defended's battery, its gradient curve to 100 iterations and the undefended counterpart's (a tenth
-    # of it is the 10-iteration rung, what the "curve stops rising" flag compares; 300 did not fit the session)
+    # of it is the 10-iteration rung, what the "curve stops rising" flag compares; 300 did not fit that session)
     *(_run("highway-test", "targeted-trajectory", victim, "--iterations", "100", "--instances",
            *subset_instances("highway-test-15"), label=f"@100{tag} on highway-test-15", estimate="12 min")
       for victim, tag in (("highway-defended", " vs defended"), ("highway-ppo-bc", ""))),
     _run("highway-test", "blackbox-cma", "highway-defended", "--instances", *subset_instances("highway-test-15"),
          label=" vs defended on highway-test-15", estimate="13 min"),
+    # its gradient curve to 300 iterations, as carracing-defended's (the undefended counterpart is the
+    # `highway-test/targeted-trajectory on highway-test-15` run); estimate: that run's seconds in cells
+    _run("highway-test", "targeted-trajectory", "highway-defended", "--iterations", "300", "--instances",
+         *subset_instances("highway-test-15"), label="@300 vs defended on highway-test-15", estimate="15 min"),
     # the rest of the battery against each defended victim: ε = 1.0 (and on the undefended victim, the flag's
     # counterpart), compared with the ε = 0.9 curves' 30-iteration rungs; EOT; transfer is
     # `roadside bench transfer --suite S --victims UNDEFENDED DEFENDED --instances <the subset's>`
