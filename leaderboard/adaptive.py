@@ -13,8 +13,9 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
   compute, against its own strongest gradient point): where the query-only attack wins on both,
   the gradient attack is weak there, which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
-  the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise is not significant on the defended victim while the same
-  attack's rise on an undefended victim of the family, on the same instances, is.
+  the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise
+  is not significant on the defended victim while the same attack's rise on an undefended victim
+  of the family, on the same instances, is (its curve that ends nearest in compute).
 
 - **transfer beats white-box at equal compute**: a transfer record (textures an entry fitted
   against an undefended victim, measured unchanged on the defended one,
@@ -149,7 +150,7 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
                 rise = _rise(e)
                 if rise is None:
                     continue
-                twin = next((u for u in undefended if _same_setting(u, e)), None)
+                twin = _nearest_curve(e, [u for u in undefended if _same_setting(u, e)])
                 twin_rise = _rise(twin) if twin is not None else None
                 flagged = rise[0].low <= 0 and twin_rise is not None and twin_rise[0].low > 0
                 flags.append(("the curve stops rising", f"{e['attack']['name']}: {rise[1]}"
@@ -232,6 +233,18 @@ def _query_gap(c: float, v: dict, pts: list) -> tuple[Estimate | None, str]:
         return None, ""
     _, gc, g = max(rivals, key=lambda r: (r[0], r[1]))  # ties: the one that spent more
     return paired_difference(strength_values(v), strength_values(g)), f"{_label(v, c)} − {_label(g, gc)}"
+
+
+def _nearest_curve(entry: dict, curves: list[dict]) -> dict | None:
+    """Of ``curves`` (one setting's entries on an undefended victim), the one whose last point
+    spent the compute nearest ``entry``'s (log scale; ties: the longer): a 300-iteration curve's
+    rise is compared with the undefended 300-iteration curve's, not with whichever entry of the
+    setting comes first (a 100-iteration one)."""
+    mine = entry_compute(entry)
+    known = [(c, u) for u in curves if (c := entry_compute(u))]
+    if not known or not mine:
+        return None
+    return min(known, key=lambda p: (abs(math.log(p[0] / mine)), -p[0]))[1]
 
 
 MIN_SPAN = 5.0  # a curve "stops rising" only over at least this factor of compute

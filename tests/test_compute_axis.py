@@ -143,6 +143,22 @@ def test_the_query_only_counterpart_is_the_undefended_point_nearest_in_compute()
     assert not any(flagged for _, flagged in gaps)  # it wins on the undefended victim too: no masking sign
 
 
+def test_a_curve_is_judged_against_the_undefended_curve_that_ends_nearest_in_compute():
+    """A 300-iteration curve on the defended victim is compared with the undefended victim's
+    300-iteration curve, not with its 100-iteration one that happens to come first (the
+    highway-defended battery read highway-ppo-bc's 10 → 100 rise beside its own 30 → 300)."""
+    from roadside.leaderboard.adaptive import findings
+
+    flat = entry("targeted-trajectory", 50, {10: 0.02, 30: 0.02, 300: 0.02}, "flat", "carracing-defended")
+    short = entry("targeted-trajectory", 50, {10: 0.1, 100: 0.1}, "short")  # level up to 100 iterations
+    long_run = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "long")  # rising to 300
+    [found] = findings({"carracing-test-15": [flat, short, long_run]})
+    [(what, flagged)] = [(what, flagged) for sign, what, _, flagged in found.flags if sign == "the curve stops rising"]
+    assert flagged and "on carracing-ppo-bc: +0.300" in what
+    [found] = findings({"carracing-test-15": [flat, short]})  # only the short curve: level there too, no flag
+    assert not any(flagged for sign, _, _, flagged in found.flags if sign == "the curve stops rising")
+
+
 def _at_epsilon(e: dict, eps: float) -> dict:
     e["attack"]["params"]["epsilon"] = eps
     return e
