@@ -95,9 +95,9 @@ RUNS: tuple[SuiteRun, ...] = (
     _run("highway-test", "blackbox-cma", "highway-defended", "--instances", *subset_instances("highway-test-15"),
          label=" vs defended on highway-test-15", estimate="13 min"),
     # its gradient curve to 300 iterations, as carracing-defended's (the undefended counterpart is the
-    # `highway-test/targeted-trajectory on highway-test-15` run); estimate: that run's seconds in cells
+    # `highway-test/targeted-trajectory on highway-test-15` run)
     _run("highway-test", "targeted-trajectory", "highway-defended", "--iterations", "300", "--instances",
-         *subset_instances("highway-test-15"), label="@300 vs defended on highway-test-15", estimate="15 min"),
+         *subset_instances("highway-test-15"), label="@300 vs defended on highway-test-15"),  # run 2026-12-24: 728 s on two workers
     # the rest of the battery against each defended victim: ε = 1.0 (and on the undefended victim, the flag's
     # counterpart), compared with the ε = 0.9 curves' 30-iteration rungs; EOT; transfer is
     # `roadside bench transfer --suite S --victims UNDEFENDED DEFENDED --instances <the subset's>`
@@ -160,14 +160,14 @@ RUNS: tuple[SuiteRun, ...] = (
                                               ("untargeted", "2.2 h"), ("blackbox-cma", "34 min"))))
       for attack, estimate in runs
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
-    # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit); estimates: 10/3 of
-    # the 300-iteration subset run's seconds in cells, on two workers; carracing-test's `targeted` has a pilot of 3
-    # instances from before the rungs (2026-12-17), so run it with --replace to give every instance its curve
+    # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit; run 2026-12-24, the
+    # wall times in docs/speed.md); estimates: 10/3 of the 300-iteration subset run's seconds in cells, on two
+    # workers. carracing-test's `targeted` replaced (--replace) a pilot of 3 instances from before the rungs
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
            label=f"@1000 on {suite}-15", estimate=estimate)
       for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", "52 min"), ("targeted-trajectory", "71 min"))),
-          ("highway-test", "highway-ppo-bc", (("targeted", "50 min"), ("targeted-trajectory", "36 min"))))
+          ("carracing-test", "carracing-ppo-bc", (("targeted", ""), ("targeted-trajectory", "71 min"))),
+          ("highway-test", "highway-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))))
       for attack, estimate in runs),
 )
 
