@@ -19,10 +19,14 @@ from roadside.leaderboard.figures import KIND_COLORS, _plt
 
 
 def resolve(entries: list[dict], key: str) -> dict:
-    """An entry by id or unique id prefix; clear errors list the candidates."""
+    """An entry by id, by its hash (the id's last part, ``53587d09``: what the tables, the docs
+    and the commit messages print) or by a unique id prefix; clear errors list the candidates."""
     exact = [e for e in entries if e["id"] == key]
     if exact:
         return exact[0]
+    by_hash = [e for e in entries if e["id"].rsplit("--", 1)[-1] == key]
+    if len(by_hash) == 1:
+        return by_hash[0]
     hits = [e for e in entries if e["id"].startswith(key)]
     if len(hits) == 1:
         return hits[0]

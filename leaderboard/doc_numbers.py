@@ -95,14 +95,10 @@ class Args:
 
     def entry(self, key: str) -> dict:
         """The entry ``key`` names, read on the subset's instances where the name gives one."""
-        by_hash = [e for e in self.entries if e["id"].rsplit("--", 1)[-1] == key]
-        if len(by_hash) == 1:
-            found = by_hash[0]
-        else:
-            try:
-                found = resolve(self.entries, key)
-            except KeyError as exc:
-                raise self.error(exc.args[0]) from None
+        try:
+            found = resolve(self.entries, key)  # an id, its hash or a unique prefix
+        except KeyError as exc:
+            raise self.error(exc.args[0]) from None
         if self.subset is None:
             return found
         if found.get("suite") != SUBSETS[self.subset][0]:

@@ -80,6 +80,7 @@ def test_compare_and_resolve():
     assert not rows["action_error"]["significant"]
     assert "target_distance" in format_rows(a, b, compare(a, b))
     assert resolve([a, b], "targeted--")["id"] == a["id"]
+    assert resolve([a, b], b["id"].rsplit("--", 1)[-1])["id"] == b["id"]  # by its hash, as the tables print it
     with pytest.raises(KeyError, match="no entry matches"):
         resolve([a, b], "zzz")
     c = make_entry("targeted", True, [1.0], [0.1], victim="v2")
