@@ -166,7 +166,7 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
            label=f"@1000 on {suite}-15", estimate=estimate)
       for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", ""), ("targeted-trajectory", "71 min"))),
+          ("carracing-test", "carracing-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))),
           ("highway-test", "highway-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))))
       for attack, estimate in runs),
 )
