@@ -61,8 +61,8 @@ def entry_compute(entry: dict) -> float | None:
 
 
 def rung_view(entry: dict, iterations: int) -> dict | None:
-    """``entry`` with every scenario's numbers those of its rung at ``iterations`` (None unless
-    every scenario holds that rung)."""
+    """``entry`` with every scenario's numbers and textures those of its rung at ``iterations``
+    (None unless every scenario holds that rung)."""
     view = copy.copy(entry)
     view["scenarios"] = {}
     for name, data in entry["scenarios"].items():
@@ -70,7 +70,7 @@ def rung_view(entry: dict, iterations: int) -> dict | None:
         if rung is None:
             return None
         view["scenarios"][name] = {**data, "per_seed": rung["per_seed"], "metrics": rung["metrics"],
-                                   "compute": rung["compute"], "rungs": None}
+                                   "compute": rung["compute"], "textures": rung.get("textures"), "rungs": None}
     view["rung"] = iterations
     return view
 

@@ -73,6 +73,17 @@ def test_fixed_compute_ranks_by_compute_not_iterations():
     assert at_30k[0].values["strength"].mean == pytest.approx(0.5)
 
 
+def test_a_rung_view_holds_the_rung_s_numbers_and_textures():
+    e = entry("targeted", 50, {10: 0.1, 300: 0.4}, "e")
+    for name, data in e["scenarios"].items():
+        data["textures"] = [{"file": f"{name}-final.npy", "fit_seed": 0, "sha256": "f" * 64}]
+        data["rungs"][0]["textures"] = [{"file": f"{name}-rung10.npy", "fit_seed": 0, "sha256": "a" * 64}]
+    view = compute_axis.rung_view(e, 10)
+    assert all(d["per_seed"]["hijack_score"] == [0.1, 0.1] and d["textures"][0]["file"].endswith("-rung10.npy")
+               for d in view["scenarios"].values())
+    assert compute_axis.rung_view(e, 30) is None  # no such rung
+
+
 def test_area_is_the_mean_strength_over_log_compute():
     flat = entry("targeted", 100, {10: 0.4, 1000: 0.4}, "flat")  # 1k … 100k frames, 0.4 throughout
     base = entry("random", 0, {0: -0.2}, "base")
