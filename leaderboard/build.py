@@ -8,6 +8,7 @@ that records, and a table can always be rebuilt from the entries alone.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from roadside.files import write_text_atomic
@@ -44,7 +45,7 @@ def build(entries_dir: Path | None = None, out_dir: Path | None = None, figures:
     records = read_records(entries_dir.parent / "transfer")
     matrices = transfer_frames(entries, records)
     if entries_dir.resolve() == (CHECKOUT_LEADERBOARD / "entries").resolve():  # the docs quote the shipped entries
-        rewrite_docs(CHECKOUT, entries, records)
+        rewrite_docs(CHECKOUT, entries, records, say=lambda what: print(f"rewritten: {what}", file=sys.stderr))
     entries = [e for e in entries if not e.get("suite")]
     df = frame(entries)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -424,9 +424,15 @@ def doc_paths(root: Path) -> list[Path]:
     return [p for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))] if p.is_file()]
 
 
-def rewrite_docs(root: Path, entries: list[dict], transfers: list[dict] | None = None) -> list[Path]:
-    """Rewrite, atomically, each doc under ``root`` whose numbers are not the entries'; return those."""
+def rewrite_docs(root: Path, entries: list[dict], transfers: list[dict] | None = None,
+                 say: Callable[[str], None] | None = None) -> list[Path]:
+    """Rewrite, atomically, each doc under ``root`` whose numbers are not the entries'; return those.
+    ``say`` hears of each number it rewrites ("docs/speed.md: NAME: 'old' → 'new'"), so that a
+    re-recorded entry cannot move a figure a doc quotes unseen."""
     changed, memo = [], {}
+    if say is not None:
+        for path, what in stale_docs(root, entries, transfers, memo):
+            say(f"{path.relative_to(root)}: {what}")
     for path in doc_paths(root):
         text = path.read_text()
         new = render(text, entries, transfers, memo)
@@ -436,10 +442,11 @@ def rewrite_docs(root: Path, entries: list[dict], transfers: list[dict] | None =
     return changed
 
 
-def stale_docs(root: Path, entries: list[dict], transfers: list[dict] | None = None) -> list[tuple[Path, str]]:
+def stale_docs(root: Path, entries: list[dict], transfers: list[dict] | None = None,
+               memo: dict | None = None) -> list[tuple[Path, str]]:
     """What ``rewrite_docs`` would change: (doc, "NAME: 'old' → 'new'") per stale number, and
     (doc, "template: [old lines] → [new lines]") per stale stretch of a template."""
-    stale, memo = [], {}
+    stale, memo = [], {} if memo is None else memo
     for path in doc_paths(root):
         for _, _, name, old, new in _stretches(path.read_text(), entries, transfers, memo):
             if old == new:

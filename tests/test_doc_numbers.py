@@ -76,9 +76,11 @@ def test_a_number_edited_by_hand_is_reported_stale_and_rewritten(tmp_path, shipp
     (tmp_path / "README.md").write_text(edited)
     assert stale_docs(tmp_path, *shipped) == [(tmp_path / "README.md", f"{m['name']}: '999 %' → {m['text']!r}")]
     assert render(edited, *shipped) == readme
-    assert rewrite_docs(tmp_path, *shipped) == [tmp_path / "README.md"]
+    said = []
+    assert rewrite_docs(tmp_path, *shipped, say=said.append) == [tmp_path / "README.md"]
+    assert said == [f"README.md: {m['name']}: '999 %' → {m['text']!r}"]  # what a build prints of it
     assert (tmp_path / "README.md").read_text() == readme
-    assert rewrite_docs(tmp_path, *shipped) == []  # nothing left to change: the file is not written again
+    assert rewrite_docs(tmp_path, *shipped, say=said.append) == [] and len(said) == 1  # nothing left to change
 
 
 def test_a_line_of_a_template_edited_by_hand_is_reported_stale(tmp_path, shipped):
