@@ -35,13 +35,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the full tables instead (LEADERBOARD.md's and SUITES.md's: every scenario and metric), "
                         "as Markdown")
     s.set_defaults(handler=run_show)
-    c = lsub.add_parser("compare", help="compare two entries (ids or unique prefixes)")
+    c = lsub.add_parser("compare", help="compare two entries (ids, their 8-character hashes or unique prefixes)")
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
     c.set_defaults(handler=run_compare)
     v = lsub.add_parser("verify", help="re-run an entry from its record; exit 1 unless every number is reproduced")
-    v.add_argument("entry", nargs="*", help="entry id (or a unique prefix); several: one summary line each")
+    v.add_argument("entry", nargs="*", help="entry id (or its hash, or a unique prefix); several: one summary line each")
     v.add_argument("--all", action="store_true", help="every entry, one summary line each (exit 1 if any differs)")
     v.add_argument("--refit", action="store_true", help="fit again from the recorded seeds (slow) instead of "
                                                          "re-evaluating the stored textures")
@@ -49,7 +49,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     v.set_defaults(handler=run_verify)
     r = lsub.add_parser("reevaluate", help="re-evaluate entries from their stored textures and record the numbers "
                                            "(the numerics profile's re-evaluation)")
-    r.add_argument("entries", nargs="*", help="entry ids (or unique prefixes)")
+    r.add_argument("entries", nargs="*", help="entry ids (or their hashes, or unique prefixes)")
     r.add_argument("--all", action="store_true", help="every entry")
     r.add_argument("--replace", action="store_true", help="write the new numbers (without it: report how far "
                                                            "they moved, write nothing)")
