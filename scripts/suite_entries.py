@@ -77,10 +77,10 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run(suite, attack, victim, *budget, "--instances", *subset_instances(f"{suite}-15"), label=f" on {suite}-15",
            estimate=estimate)
       for suite, victim in (("carracing-test", "carracing-ppo-bc"), ("highway-test", "highway-ppo-bc"))
-      for attack, budget, estimate in (("targeted", ("--iterations", "300"), "12 min"),
-                                       ("targeted-trajectory", ("--iterations", "300"), "15 min"),
-                                       ("untargeted", ("--iterations", "300"), "9 min"),
-                                       ("blackbox-cma", (), "13 min"))),
+      for attack, budget, estimate in (("targeted", ("--iterations", "300"), ""),  # all run (highway-test's
+                                       ("targeted-trajectory", ("--iterations", "300"), ""),  # blackbox-cma
+                                       ("untargeted", ("--iterations", "300"), ""),  # has grown to the
+                                       ("blackbox-cma", (), ""))),  # whole suite)
     # the defended victim on the same subset (issue #29's adaptive evaluation): a gradient attack's curve beside
     # the query-only attack's, for the gradient-masking flag (query-only beating gradients at equal compute)
     *(_run("carracing-test", attack, "carracing-defended", *budget, "--instances", *subset_instances("carracing-test-15"),
