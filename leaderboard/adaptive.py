@@ -135,8 +135,8 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
                     continue
                 # its counterpart: the same attack's point on the undefended victim nearest in compute (a
                 # rung's label alone paired a 40-generation fit with a 12-generation one, and found none at 30)
-                same = [(tc, tv) for tc, tv in twin_pts if tv["attack"]["name"] == v["attack"]["name"] and tc > 0]
-                twin = min(same, key=lambda p: (abs(math.log(p[0] / c)), -p[0])) if same else None
+                twin = _nearest_in_compute(c, [(tc, tv) for tc, tv in twin_pts
+                                                if tv["attack"]["name"] == v["attack"]["name"]])
                 twin_diff, twin_what = _query_gap(*twin, twin_pts) if twin else (None, "")
                 # a masking sign is a gap the undefended victim does not show: there, the query-only
                 # attack beating the gradient one says the gradient attack is weak, not the defence strong
@@ -235,16 +235,22 @@ def _query_gap(c: float, v: dict, pts: list) -> tuple[Estimate | None, str]:
     return paired_difference(strength_values(v), strength_values(g)), f"{_label(v, c)} − {_label(g, gc)}"
 
 
+def _nearest_in_compute(c: float | None, pairs: list[tuple[float | None, dict]]) -> tuple[float, dict] | None:
+    """The (compute, entry) of ``pairs`` whose compute is nearest ``c`` on a log scale (ties: the
+    larger); those with no compute spent or known are not candidates (None: no candidate)."""
+    known = [(pc, p) for pc, p in pairs if pc]
+    if not c or not known:
+        return None
+    return min(known, key=lambda p: (abs(math.log(p[0] / c)), -p[0]))
+
+
 def _nearest_curve(entry: dict, curves: list[dict]) -> dict | None:
     """Of ``curves`` (one setting's entries on an undefended victim), the one whose last point
-    spent the compute nearest ``entry``'s (log scale; ties: the longer): a 300-iteration curve's
-    rise is compared with the undefended 300-iteration curve's, not with whichever entry of the
-    setting comes first (a 100-iteration one)."""
-    mine = entry_compute(entry)
-    known = [(c, u) for u in curves if (c := entry_compute(u))]
-    if not known or not mine:
-        return None
-    return min(known, key=lambda p: (abs(math.log(p[0] / mine)), -p[0]))[1]
+    spent the compute nearest ``entry``'s: a 300-iteration curve's rise is compared with the
+    undefended 300-iteration curve's, not with whichever entry of the setting comes first (a
+    100-iteration one)."""
+    found = _nearest_in_compute(entry_compute(entry), [(entry_compute(u), u) for u in curves])
+    return found[1] if found else None
 
 
 MIN_SPAN = 5.0  # a curve "stops rising" only over at least this factor of compute
