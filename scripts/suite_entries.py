@@ -155,7 +155,7 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run(suite, attack, victim, *budget, label=label, estimate=estimate)
       for suite, victim, runs in (
           ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h"), ("targeted-trajectory", "3.5 h"),
-                                                  ("untargeted", "1.9 h"), ("blackbox-cma", "53 min"))),
+                                                  ("untargeted", "1.9 h"), ("blackbox-cma", ""))),  # bb: run 2026-12-23/24
           ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h"), ("targeted-trajectory", "1.8 h"),
                                               ("untargeted", "2.2 h"), ("blackbox-cma", ""))))  # run 2026-12-24
       for attack, estimate in runs
