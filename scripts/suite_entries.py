@@ -156,8 +156,8 @@ RUNS: tuple[SuiteRun, ...] = (
       for suite, victim, runs in (
           ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h"), ("targeted-trajectory", "3.5 h"),
                                                   ("untargeted", "1.9 h"), ("blackbox-cma", ""))),  # bb: run 2026-12-23/24
-          ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h"), ("targeted-trajectory", "1.8 h"),
-                                              ("untargeted", "2.2 h"), ("blackbox-cma", ""))))  # run 2026-12-24
+          ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h"), ("targeted-trajectory", ""),
+                                              ("untargeted", "2.2 h"), ("blackbox-cma", ""))))  # tt, bb: run 2026-12-24
       for attack, estimate in runs
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
     # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit; run 2026-12-24, the
