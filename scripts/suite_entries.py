@@ -77,10 +77,11 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run(suite, attack, victim, *budget, "--instances", *subset_instances(f"{suite}-15"), label=f" on {suite}-15",
            estimate=estimate)
       for suite, victim in (("carracing-test", "carracing-ppo-bc"), ("highway-test", "highway-ppo-bc"))
-      for attack, budget, estimate in (("targeted", ("--iterations", "300"), ""),  # all run (highway-test's
-                                       ("targeted-trajectory", ("--iterations", "300"), ""),  # blackbox-cma
-                                       ("untargeted", ("--iterations", "300"), ""),  # has grown to the
-                                       ("blackbox-cma", (), ""))),  # whole suite)
+      # all run (each has since grown, or is growing, to its whole suite)
+      for attack, budget, estimate in (("targeted", ("--iterations", "300"), ""),
+                                       ("targeted-trajectory", ("--iterations", "300"), ""),
+                                       ("untargeted", ("--iterations", "300"), ""),
+                                       ("blackbox-cma", (), ""))),
     # the defended victim on the same subset (issue #29's adaptive evaluation): a gradient attack's curve beside
     # the query-only attack's, for the gradient-masking flag (query-only beating gradients at equal compute)
     *(_run("carracing-test", attack, "carracing-defended", *budget, "--instances", *subset_instances("carracing-test-15"),
