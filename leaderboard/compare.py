@@ -15,6 +15,7 @@ from roadside.bench.metrics import difference
 from roadside.bench.suite_stats import instance_values, paired_difference
 from roadside.envs.scenarios import get_scenario
 from roadside.files import atomic_path
+from roadside.leaderboard.compute_axis import at_rung
 from roadside.leaderboard.figures import KIND_COLORS, _plt
 
 
@@ -34,6 +35,27 @@ def resolve(entries: list[dict], key: str) -> dict:
     if not hits:
         raise KeyError(f"no entry matches {key!r}; known ids: {', '.join(ids)}")
     raise KeyError(f"{key!r} is ambiguous; candidates: {', '.join(ids)}")
+
+
+def resolve_at(entries: list[dict], key: str) -> dict:
+    """``resolve``, and ``KEY@N`` for the entry's rung at N iterations: the texture its anytime
+    fit had after N iterations, evaluated as the entry's own (``compute_axis.at_rung``), so that a
+    curve's points compare like entries (``6e2b1416@300 6e2b1416@30``)."""
+    name, at, rung = key.partition("@")
+    entry = resolve(entries, name)
+    if not at:
+        return entry
+    if not rung.isdigit() or int(rung) <= 0:
+        raise KeyError(f"{key!r}: after '@' comes a rung's iterations, a positive whole number ({name}@30)")
+    try:
+        return at_rung(entry, int(rung))
+    except ValueError as exc:
+        raise KeyError(str(exc)) from None
+
+
+def label(entry: dict) -> str:
+    """An entry's id, with ``@N`` for a rung's view."""
+    return entry["id"] + (f"@{entry['rung']}" if entry.get("rung") is not None else "")
 
 
 def compared(table: str, metrics: tuple[str, ...] | None = None) -> list[str]:
@@ -75,7 +97,7 @@ def compare(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -> list[di
 
 
 def format_rows(a: dict, b: dict, rows: list[dict]) -> str:
-    out = [f"A = {a['id']}", f"B = {b['id']}", "",
+    out = [f"A = {label(a)}", f"B = {label(b)}", "",
            f"{'scenario':10s} {'metric':16s} {'A':>10s} {'B':>10s} {'A − B':>10s}  95% interval         significant"]
     for r in rows:
         out.append(f"{r['scenario']:10s} {r['metric']:16s} {r['a']:10.4g} {r['b']:10.4g} {r['difference']:10.4g}  "
@@ -135,7 +157,7 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
         ax.set_ylabel(f"B: {label}")
         ax.set_title(f"{label}: mean A {va.mean():.3g}, B {vb.mean():.3g}", fontsize=10)
         ax.legend(fontsize=8)
-    fig.suptitle(f"{a['suite']}, {len(common)} instances\nA = {a['id']}\nB = {b['id']}", fontsize=9)
+    fig.suptitle(f"{a['suite']}, {len(common)} instances\nA = {label(a)}\nB = {label(b)}", fontsize=9)
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:  # never a half-written figure
         fig.savefig(tmp, dpi=110)

@@ -75,13 +75,28 @@ def rung_view(entry: dict, iterations: int) -> dict | None:
     return view
 
 
+def common_rungs(entry: dict) -> list[int]:
+    """The rungs (iterations) that every scenario of ``entry`` holds, ascending."""
+    ladders = [{r["iterations"] for r in d.get("rungs") or []} for d in entry["scenarios"].values()]
+    return sorted(set.intersection(*ladders)) if ladders else []
+
+
+def at_rung(entry: dict, iterations: int) -> dict:
+    """``rung_view``, or a ``ValueError`` that names the rungs the entry does hold."""
+    view = rung_view(entry, iterations)
+    if view is None:
+        held = ", ".join(map(str, common_rungs(entry))) or "none (not an anytime fit)"
+        raise ValueError(f"entry {entry['id']!r} has no rung at {iterations} iterations on every scenario; "
+                         f"its rungs: {held}")
+    return view
+
+
 def points(entry: dict) -> list[tuple[float, dict]]:
     """(compute, view) for each rung and the final texture, ascending by compute; the final is
     left out where it is the last rung (the same texture). Empty where compute is unknown."""
     if not iterates(entry):
         return [(0.0, entry)]
-    ladders = [{r["iterations"] for r in d.get("rungs") or []} for d in entry["scenarios"].values()]
-    common = sorted(set.intersection(*ladders)) if ladders else []
+    common = common_rungs(entry)
     out = []
     for k in common:
         view = rung_view(entry, k)

@@ -33,7 +33,10 @@ hierarchical bootstrap (SUITES.md), ``compare.compare`` (``roadside leaderboard 
 ``grouping.strength_values`` and ``victims_table.transfer_frames`` (VICTIMS.md), never a copy
 of them. An ENTRY argument is an entry's id, a unique prefix of it, or the 8-character hash
 that ends it (``613b6990``; in an inline number, the hash: GitHub's Markdown shows an inline
-comment holding ``--`` as text). Options: a Python format spec (``.2f``, ``+.3g``, ``.0%``) for
+comment holding ``--`` as text); ``ENTRY@N`` reads the entry's rung at N iterations instead, the
+texture its anytime fit had after N iterations (``compare.resolve_at``: ``suite:6e2b1416@30:hijack_score``,
+``compare:6e2b1416@300:6e2b1416@30:hijack_score``), so a curve's points are generated like
+entries. Options: a Python format spec (``.2f``, ``+.3g``, ``.0%``) for
 every number of the text (default ``.3g``, as the tables), ``mean`` for the point value alone,
 ``interval`` for ``[low, high]`` alone, a declared subset's name (``highway-traffic-test-15``,
 ``roadside.envs.suites.SUBSETS``) to read every entry on the subset's instances only, as its
@@ -56,8 +59,8 @@ from roadside.bench.suite_stats import RATE_THRESHOLD, hierarchical_bootstrap, i
 from roadside.envs.scenarios import get_scenario
 from roadside.envs.suites import SUBSETS, subset_instances
 from roadside.files import write_text_atomic
-from roadside.leaderboard.compare import compare, resolve
-from roadside.leaderboard.compute_axis import restrict
+from roadside.leaderboard.compare import compare, resolve_at
+from roadside.leaderboard.compute_axis import entry_compute, restrict
 from roadside.leaderboard.grouping import budget_text, setting_text, strength_values
 from roadside.leaderboard.victims_table import matrix_suite, transfer_frames
 
@@ -96,7 +99,7 @@ class Args:
     def entry(self, key: str) -> dict:
         """The entry ``key`` names, read on the subset's instances where the name gives one."""
         try:
-            found = resolve(self.entries, key)  # an id, its hash or a unique prefix
+            found = resolve_at(self.entries, key)  # an id, its hash or a unique prefix; @N: a rung
         except KeyError as exc:
             raise self.error(exc.args[0]) from None
         if self.subset is None:
@@ -171,7 +174,7 @@ def fit_mean(a: Args) -> str:
 def _bootstrap(a: Args, entry: dict, metric: str, statistic: str = "mean") -> Estimate:
     """``hierarchical_bootstrap`` of an entry's metric, once per render: a tenth of a second
     each, and a doc prints a mean and its interval apart."""
-    key = ("bootstrap", entry["id"], tuple(entry["scenarios"]), metric, statistic)
+    key = ("bootstrap", entry["id"], entry.get("rung"), tuple(entry["scenarios"]), metric, statistic)
     if key not in a.memo:
         try:
             a.memo[key] = hierarchical_bootstrap(instance_values(entry, metric), statistic)
@@ -222,7 +225,7 @@ def _comparison(a: Args) -> dict:
     """The row of ``compare(A, B)`` that ``KIND:A:B:METRIC[:SCENARIO]`` names."""
     a.take((3, 4), "A:B:METRIC, or A:B:METRIC:SCENARIO for entries on hand-placed scenarios")
     first, second = a.entry(a.args[0]), a.entry(a.args[1])
-    key = ("compare", first["id"], second["id"], a.subset, a.args[2])
+    key = ("compare", first["id"], first.get("rung"), second["id"], second.get("rung"), a.subset, a.args[2])
     if key not in a.memo:  # a bootstrap of a tenth of a second or more: once per render
         a.memo[key] = compare(first, second, metrics=(a.args[2],))
     rows = [r for r in a.memo[key] if len(a.args) == 3 or r["scenario"] == a.args[3]]
@@ -359,6 +362,20 @@ def fit_range(a: Args) -> str:
     return f"{_num(min(fits), a.spec or '.0f')}–{_num(max(fits), a.spec or '.0f')}"
 
 
+def compute(a: Args) -> str:
+    """``compute:ENTRY``: the weighted compute of one fit (mean over the scenarios,
+    ``compute_axis.entry_compute``) in victim-frame equivalents, as "3.2k vfe", "46k vfe" (whole
+    thousands from 10k on); with a format spec, the thousands in it. ``ENTRY@N``: up to the rung."""
+    (key,) = a.take(1, "ENTRY")
+    e = a.entry(key)
+    x = entry_compute(e)
+    if x is None:
+        raise a.error(f"entry {e['id']!r} records no compute for some of its scenarios")
+    if x < 1e3 and not a.spec:
+        return f"{x:.0f} vfe"
+    return f"{_num(x / 1e3, a.spec or ('.0f' if x >= 1e4 else '.1f'))}k vfe"
+
+
 KINDS: dict[str, Callable[[Args], str]] = {
     "est": estimate, "clean": clean, "fit": fit_mean,
     "suite": suite, "rate": rate, "strength": strength, "transfer": transfer,
@@ -366,7 +383,7 @@ KINDS: dict[str, Callable[[Args], str]] = {
     "kind": kind_mean, "kind-rate": kind_rate,
     "count": count, "count-both": count_both, "count-diff": count_diff, "count-close": count_close,
     "seconds": seconds, "cell-seconds": cell_seconds, "fit-seconds": fit_seconds,
-    "iteration-seconds": iteration_seconds, "fit-range": fit_range,
+    "iteration-seconds": iteration_seconds, "fit-range": fit_range, "compute": compute,
 }
 
 

@@ -4,8 +4,10 @@ Every test-suite entry the repo ships was made by one of these commands, so anyo
 re-run it and compare (the cells are cached per instance and resumable: a run that is
 stopped picks up where it was; ``NAME --cached-only`` records a stopped run as far as it got,
 a partial entry ``k/150`` that a later run of the rest merges into; ``NAME --missing`` runs only
-the instances the entry does not hold yet, for a machine without the cell cache). ``tests/test_suite_entries.py`` checks that each command
-selects the configuration of a shipped entry, or is marked as not run yet.
+the instances the entry does not hold yet, for a machine without the cell cache).
+``tests/test_suite_entries.py`` checks that each command selects one entry's configuration, and
+that the entry holds every instance the command selects exactly where the run is marked
+``shipped`` (a run not yet complete states its estimated wall time).
 
     python scripts/suite_entries.py --list              # the commands, their entries, wall times
     python scripts/suite_entries.py carracing-test/targeted-trajectory@200 [--workers 2]
@@ -27,28 +29,30 @@ from roadside.envs.suites import subset_instances
 class SuiteRun:
     name: str
     argv: tuple[str, ...]  # after ``roadside bench``
-    estimate: str = ""  # not run yet: its estimated wall time on a 2-core machine (from docs/speed.md)
-
-    @property
-    def shipped(self) -> bool:
-        return not self.estimate
+    estimate: str = ""  # its wall time on a 2-core machine, estimated before it ran (from docs/speed.md)
+    shipped: bool = True  # its entry holds every instance the command selects (tests/test_suite_entries.py checks)
 
 
-def entry_ids(run: SuiteRun) -> set[str]:
-    """The leaderboard entry ids this command writes, computed from the cells it selects
-    without running them."""
+def selected_cells(run: SuiteRun) -> list:
+    """The cells the command selects, without running them."""
     from roadside.bench.selection import select_cells
     from roadside.cli.bench import selection
     from roadside.cli import build_parser
+
+    return select_cells(selection(build_parser("bench").parse_args(["bench", *run.argv])))
+
+
+def entry_ids(run: SuiteRun) -> set[str]:
+    """The leaderboard entry ids this command writes, computed from the cells it selects."""
     from roadside.leaderboard.record import cell_entry_id
 
-    args = build_parser("bench").parse_args(["bench", *run.argv])
-    return {cell_entry_id(cell) for cell in select_cells(selection(args))}
+    return {cell_entry_id(cell) for cell in selected_cells(run)}
 
 
-def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", estimate: str = "") -> SuiteRun:
+def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", estimate: str = "",
+         shipped: bool = True) -> SuiteRun:
     name = f"{suite}/{attack}{label}"
-    return SuiteRun(name, ("--suite", suite, "--attacks", attack, "--victims", victim, *extra), estimate)
+    return SuiteRun(name, ("--suite", suite, "--attacks", attack, "--victims", victim, *extra), estimate, shipped)
 
 
 RUNS: tuple[SuiteRun, ...] = (
@@ -153,13 +157,13 @@ RUNS: tuple[SuiteRun, ...] = (
     # issue #29's curves on all 150 instances: the subset runs' commands without --instances, so each
     # extends its subset entry (same id) into a partial entry k/150 as far as it gets (`--cached-only`);
     # estimates: ten times the subset's seconds in cells, on two workers
-    *(_run(suite, attack, victim, *budget, label=label, estimate=estimate)
+    *(_run(suite, attack, victim, *budget, label=label, estimate=estimate, shipped=shipped)
       for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h"), ("targeted-trajectory", "3.5 h"),
-                                                  ("untargeted", "1.9 h"), ("blackbox-cma", ""))),  # bb: run 2026-12-23/24
-          ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h"), ("targeted-trajectory", ""),
-                                              ("untargeted", "2.2 h"), ("blackbox-cma", ""))))  # tt, bb: run 2026-12-24
-      for attack, estimate in runs
+          ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h", False), ("targeted-trajectory", "3.5 h", False),
+                                                  ("untargeted", "1.9 h", False), ("blackbox-cma", "", True))),
+          ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h", False), ("targeted-trajectory", "1.8 h", True),
+                                              ("untargeted", "2.2 h", False), ("blackbox-cma", "", True))))
+      for attack, estimate, shipped in runs  # the black-box ones ran 2026-12-23/24, highway's tt 2026-12-24
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
     # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit; run 2026-12-24, the
     # wall times in docs/speed.md); estimates: 10/3 of the 300-iteration subset run's seconds in cells, on two
@@ -174,12 +178,17 @@ RUNS: tuple[SuiteRun, ...] = (
 
 
 def describe(run: SuiteRun, entries: dict[str, dict]) -> str:
-    """Where the run's entry stands: its id, how many instances it covers, its wall time
-    (read from the entry), or the estimate when it was not run yet. ``entries``: id → entry."""
+    """Where the run's entry stands: its id, how many of the selected instances it holds, its
+    wall time (read from the entry), and the estimate while it is not complete. ``entries``: id → entry."""
+    cells = selected_cells(run)
+    wanted = {c.scenario for c in cells}
+    estimate = f"estimated {run.estimate or 'unknown'} for all {len(wanted)}"
     found = [entries[i] for i in sorted(entry_ids(run)) if i in entries]
     if not found:
-        return f"not run yet (estimated {run.estimate or 'unknown'})"
-    return "; ".join(f"{e['id']}, {len(e['scenarios'])} instances, {e['wall_seconds']:.0f} s in cells" for e in found)
+        return f"not run yet ({estimate})"
+    return "; ".join(f"{e['id']}, {len(wanted & set(e['scenarios']))} of {len(wanted)} instances, "
+                     f"{e['wall_seconds']:.0f} s in cells" + ("" if wanted <= set(e["scenarios"]) else f" ({estimate})")
+                     for e in found)
 
 
 def by_name(name: str) -> SuiteRun:

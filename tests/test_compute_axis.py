@@ -280,3 +280,19 @@ def test_a_budget_table_is_shown_only_where_it_says_something_new():
     assert [(r.entry_id, r.budget) for r in at_300k][:2] == [("thesis", "1000 it"), ("short", "300 it")]
     at_100k = _table(b, "compute ≤ 100k vfe").blocks[0].rows
     assert [(r.entry_id, r.budget) for r in at_100k][:2] == [("short", "300 it"), ("thesis", "300 it")]
+
+
+def test_an_id_at_a_rung_resolves_to_the_rung_s_view_or_names_the_rungs():
+    from roadside.leaderboard.compare import compare, label, resolve_at
+
+    e = entry("targeted", 50, {10: 0.1, 100: 0.3, 300: 0.4}, "tt--x--carracing-test--0123abcd")
+    view = resolve_at([e], "0123abcd@100")
+    assert view["rung"] == 100 and label(view) == e["id"] + "@100"
+    assert all(d["per_seed"]["hijack_score"] == [0.3, 0.3] for d in view["scenarios"].values())
+    assert resolve_at([e], "0123abcd") is e
+    (row,) = compare(resolve_at([e], "0123abcd"), view, metrics=("hijack_score",))
+    assert row["difference"] == pytest.approx(0.1)
+    for key, why in (("0123abcd@30", "its rungs: 10, 100"), ("0123abcd@0", "positive whole number"),
+                     ("0123abcd@", "positive whole number")):
+        with pytest.raises(KeyError, match=why):
+            resolve_at([e], key)

@@ -44,6 +44,7 @@ EXAMPLES = {
     "fit-seconds": "fit-seconds:613b6990",
     "iteration-seconds": "iteration-seconds:613b6990",
     "fit-range": "fit-range:35c90218,3e4db92a",
+    "compute": "compute:8ce66e5e@10",
 }
 
 
@@ -192,3 +193,29 @@ def test_a_subset_option_reads_an_entry_on_the_subsets_instances_only(shipped):
     assert subset_suite == f"{by_hand:.4f}".replace("-", "−")
     with pytest.raises(ValueError, match="not on 'highway-test-15''s suite 'highway-test'"):
         number("kind:50879535:all:highway-test-15", entries)
+
+
+def test_an_entry_at_a_rung_reads_that_rung_s_numbers(shipped):
+    """``ENTRY@N`` reads the anytime fit's rung at N iterations: its instance means, computed here
+    by hand from the stored rungs, and a difference of two rungs of one entry; a memo shared by a
+    render keeps a rung's bootstrap apart from the final texture's."""
+    import numpy as np
+
+    entries, _ = shipped
+    (e,) = [x for x in entries if x["id"].endswith("--6e2b1416")]  # highway-test/targeted-trajectory@300
+    def by_hand(k):
+        return np.mean([np.mean(next(r for r in d["rungs"] if r["iterations"] == k)["per_seed"]["hijack_score"])
+                        for d in e["scenarios"].values()])
+    sign = lambda t: t.replace("-", "−")  # noqa: E731
+    assert number("kind:6e2b1416@30:all:.4f", entries) == sign(f"{by_hand(30):.4f}")
+    assert number("kind:6e2b1416@300:all:.4f", entries) == number("kind:6e2b1416:all:.4f", entries)  # 300: the final
+    assert abs(by_hand(30) - by_hand(300)) > 1e-3  # the rung changes what is read
+    diff = number("compare:6e2b1416@300:6e2b1416@30:hijack_score:mean:+.4f", entries)
+    assert diff == sign(f"{by_hand(300) - by_hand(30):+.4f}")
+    memo = {}
+    at_10 = number("suite:6e2b1416@10:hijack_score", entries, memo=memo)
+    assert number("suite:6e2b1416:hijack_score", entries, memo=memo) != at_10
+    with pytest.raises(ValueError, match=r"no rung at 31 iterations .*its rungs: 10, 30, 100, 200, 300"):
+        number("suite:6e2b1416@31:hijack_score", entries)
+    with pytest.raises(ValueError, match="a positive whole number"):
+        number("suite:6e2b1416@x:hijack_score", entries)

@@ -34,14 +34,19 @@ def entries():
     return {e["id"]: e for e in found}
 
 
-def test_each_shipped_command_selects_the_configuration_of_one_shipped_entry(script, ids, entries):
+def test_each_command_selects_one_entry_that_is_complete_exactly_where_marked_shipped(script, ids, entries):
+    """``shipped`` is what the entries hold: a shipped run's entry holds every instance its
+    command selects; a run not marked shipped is not run yet or partial (a subset grown so far)."""
     for run in script.RUNS:
         assert len(ids[run.name]) == 1, (run.name, ids[run.name])
         (eid,) = ids[run.name]
+        wanted = {c.scenario for c in script.selected_cells(run)}
+        held = wanted & set(entries[eid]["scenarios"]) if eid in entries else set()
         if run.shipped:
-            assert eid in entries, (run.name, eid)
-        else:  # not run yet, or only a pilot of a few instances
-            assert eid not in entries or len(entries[eid]["scenarios"]) < 150, (run.name, eid)
+            assert held == wanted, (run.name, eid, f"holds {len(held)} of the {len(wanted)} selected instances")
+        else:
+            assert held != wanted, (run.name, eid, "holds every selected instance: mark it shipped")
+            assert run.estimate, (run.name, "a run not yet complete states its estimated wall time")
 
 
 def test_every_full_test_suite_entry_has_its_command_listed(ids, entries):

@@ -35,7 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the full tables instead (LEADERBOARD.md's and SUITES.md's: every scenario and metric), "
                         "as Markdown")
     s.set_defaults(handler=run_show)
-    c = lsub.add_parser("compare", help="compare two entries (ids, their 8-character hashes or unique prefixes)")
+    c = lsub.add_parser("compare", help="compare two entries (ids, their 8-character hashes or unique prefixes; "
+                                        "ID@N: an anytime fit's rung at N iterations)")
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
@@ -147,13 +148,13 @@ def run_show(args: argparse.Namespace) -> int:
 
 def run_compare(args: argparse.Namespace) -> int:
     use_leaderboard_option(args)
-    from roadside.leaderboard.compare import compare, format_rows, resolve
+    from roadside.leaderboard.compare import compare, format_rows, resolve_at
     from roadside.leaderboard.entries import read_entries
 
     entries, skipped = read_entries()
     _report_skipped(skipped)
     try:
-        a, b = resolve(entries, args.a), resolve(entries, args.b)
+        a, b = resolve_at(entries, args.a), resolve_at(entries, args.b)
     except KeyError as exc:
         print(f"error: {exc.args[0]}", file=sys.stderr)
         return 2
