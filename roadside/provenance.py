@@ -37,33 +37,48 @@ PACKAGES = ("roadside", "roadside.envs", "roadside.attacks", "roadside.baselines
             "roadside.leaderboard")  # the folders the package maps (pyproject's package-dir)
 CODE_SUFFIXES = (".py", ".json")  # sources, and the scenario and suite definitions
 NOT_CODE = {"__pycache__", "weights", "zoo", "entries", "transfer", "site"}  # weights have their own digest; results
+# The layers above roadside.bench (pyproject's layers contract): no cell imports them, so their code
+# computes no cell and is left out of the cell cache's key (a table or CLI commit keeps the cached cells)
+ABOVE_CELLS = ("roadside.cli", "roadside.leaderboard")
 
 
-def source_digest(roots: list[Path]) -> str:
+def source_digest(roots: list[Path], skip: tuple[Path, ...] = ()) -> str:
     """A digest of the code under ``roots`` as it is on disk: every ``.py`` and ``.json`` file's
-    path and bytes (``__pycache__``, the shipped weights and the recorded results excepted).
-    Docs, pages and entries are not code: committing a run's entries or editing a doc leaves
-    the digest as it was."""
+    path and bytes (``__pycache__``, the shipped weights, the recorded results and the folders
+    in ``skip`` excepted). Docs, pages and entries are not code: committing a run's entries or
+    editing a doc leaves the digest as it was."""
     h = hashlib.sha256()
+    skip = tuple(Path(s).resolve() for s in skip)
     for root in roots:
         for path in sorted(p for p in Path(root).rglob("*") if p.suffix in CODE_SUFFIXES and p.is_file()
-                           and not NOT_CODE & set(p.relative_to(root).parts[:-1])):
+                           and not NOT_CODE & set(p.relative_to(root).parts[:-1])
+                           and not any(p.resolve().is_relative_to(s) for s in skip)):
             h.update(f"{path.relative_to(root).as_posix()}\0".encode())
             h.update(hashlib.sha256(path.read_bytes()).digest())
     return h.hexdigest()[:16]
 
 
+def _folders(name: str) -> list[Path]:
+    spec = importlib.util.find_spec(name)
+    return [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
+
+
+def cell_code() -> tuple[list[Path], tuple[Path, ...]]:
+    """The folders whose code can compute a cell, and those inside them that cannot
+    (``ABOVE_CELLS``): ``code_version``'s roots and skips."""
+    roots = [f for name in PACKAGES if name not in ABOVE_CELLS for f in _folders(name)]
+    return roots, tuple(f for name in ABOVE_CELLS for f in _folders(name))
+
+
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """What the cell cache keys on, so that cells computed by other code are never served as
-    this code's: a digest of the package's sources, read at the process's first cell. A content
-    digest, not the commit: committing entries or docs between a stopped run and its resume
-    (every publish commits entries) used to make the resumed run recompute every cell."""
-    roots = []
-    for name in PACKAGES:
-        spec = importlib.util.find_spec(name)
-        roots += [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
-    return f"src:{source_digest(roots)}" if roots else git_commit()
+    this code's: a digest of the sources of the layers that compute cells (all but
+    ``ABOVE_CELLS``), read at the process's first cell. A content digest, not the commit:
+    committing entries or docs between a stopped run and its resume (every publish commits
+    entries) used to make the resumed run recompute every cell."""
+    roots, skip = cell_code()
+    return f"src:{source_digest(roots, skip)}" if roots else git_commit()
 
 
 LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")

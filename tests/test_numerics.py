@@ -118,7 +118,7 @@ def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
     assert cell.key() != key  # another profile's cells are not this one's
     monkeypatch.undo()
     provenance.code_version.cache_clear()
-    monkeypatch.setattr(provenance, "source_digest", lambda roots: "0" * 16)
+    monkeypatch.setattr(provenance, "source_digest", lambda roots, skip=(): "0" * 16)
     try:
         assert cell.key() != key  # nor other code's
     finally:
@@ -134,6 +134,38 @@ def test_the_code_digest_covers_every_folder_the_package_maps():
 
     pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     assert sorted(PACKAGES) == sorted(pyproject["tool"]["setuptools"]["package-dir"])
+
+
+def test_the_cell_code_is_every_layer_up_to_bench_and_none_above():
+    """The cell cache leaves out the code of the layers above ``roadside.bench`` (the tables and
+    the command line), which the layers contract keeps cells from importing; the list must be
+    exactly those layers, and the folders of all the others (the core's among them) are read."""
+    import tomllib
+
+    from roadside import provenance
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    (layers,) = [c["layers"] for c in pyproject["tool"]["importlinter"]["contracts"] if c["id"] == "layers"]
+    assert list(provenance.ABOVE_CELLS) == layers[:layers.index("roadside.bench")]
+    roots, skip = provenance.cell_code()
+    names = {p.name for p in roots}
+    assert {"roadside", "envs", "attacks", "baselines", "bench"} <= names and "leaderboard" not in names
+    assert sorted(p.name for p in skip) == ["cli", "leaderboard"]
+    assert any(p.name == "cli" and p.parent.name == "roadside" for p in skip)
+
+
+def test_the_code_digest_leaves_out_the_skipped_folders(tmp_path):
+    from roadside.provenance import source_digest
+
+    (tmp_path / "cli").mkdir()
+    (tmp_path / "mod.py").write_text("x = 1\n")
+    (tmp_path / "cli" / "main.py").write_text("y = 1\n")
+    base = source_digest([tmp_path], skip=(tmp_path / "cli",))
+    (tmp_path / "cli" / "main.py").write_text("y = 2\n")  # a CLI edit: the cells' code is the same
+    assert source_digest([tmp_path], skip=(tmp_path / "cli",)) == base
+    assert source_digest([tmp_path]) != source_digest([tmp_path], skip=(tmp_path / "cli",))
+    (tmp_path / "mod.py").write_text("x = 2\n")
+    assert source_digest([tmp_path], skip=(tmp_path / "cli",)) != base
 
 
 def test_the_code_digest_reads_sources_not_docs_or_results(tmp_path):
