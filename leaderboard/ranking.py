@@ -35,7 +35,7 @@ from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.envs.family import family_order
 from roadside.envs.suites import SUBSETS, hand_placed, subset_instances, subset_of
-from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, points, restrict, setting_key
+from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, entry_compute, points, restrict, setting_key
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
                                            metric_values, si, strength_name, strength_values, suite_of, suite_size)
 
@@ -269,22 +269,19 @@ def _suite_order(suite: str) -> tuple:
     return (0 if suite.endswith("-test") else 2 if suite in hand_placed() else 1, suite)
 
 
-def _anytime(entry: dict) -> bool:
-    """Whether every instance of an entry holds its fit's rungs (an anytime fit)."""
-    return all(d.get("rungs") for d in entry["scenarios"].values())
-
-
 def _axis_for(suite: str, family: str | None = None, group: Iterable[dict] = ()) -> Axis:
-    """The stratified subsets, whose entries are anytime fits, rank at fixed compute, and so
-    does a full suite whose every fitting entry is an anytime fit (the traffic suite's);
-    the others by iteration budget (their entries are single-budget fits from before the
-    rungs). Fixed compute needs the family's compute weights (``bench/compute_weights.json``;
-    else by iteration budget)."""
-    if suite in hand_placed() or (suite not in SUBSETS and not all(_anytime(e) for e in group if iterates(e))):
+    """A mined suite ranks at fixed compute (attacks of different per-iteration cost compare at
+    equal compute, not equal iterations): an anytime fit gives a point per rung, a single-budget
+    fit from before the rungs one point at its compute. By iteration budget instead: the
+    hand-placed suites (Table 5.2's), a family without compute weights
+    (``bench/compute_weights.json``), and a suite with an entry whose compute is unknown."""
+    if suite in hand_placed():
         return ITERATION_BUDGET  # the hand-placed suites (Table 5.2's) rank by iteration budget, anytime or not
     try:
         weights(family) if family is not None else None
     except KeyError:
+        return ITERATION_BUDGET
+    if any(entry_compute(e) is None for e in group):
         return ITERATION_BUDGET
     return COMPUTE
 

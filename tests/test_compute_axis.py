@@ -242,25 +242,34 @@ def test_a_subset_run_growing_into_its_full_suite_run_stays_ranked_on_the_subset
     assert sorted(p.entry_id for p in b.pilots) == ["grown", "short"]
 
 
-def test_a_full_suite_ranks_at_fixed_compute_only_when_every_fit_is_an_anytime_fit():
-    """A whole suite whose fitting entries all hold rungs is ranked at fixed compute, like a
-    subset; one with a single-budget fit (no rungs, from before the anytime ladder) by
-    iteration budget, where such a fit belongs."""
+def test_a_full_suite_ranks_at_fixed_compute_single_budget_fits_at_their_compute():
+    """A whole suite is ranked at fixed compute, like a subset: an anytime fit by its rungs, a
+    single-budget fit (no rungs, from before the anytime ladder) as one point at its compute;
+    a suite with an entry whose compute is unknown ranks by iteration budget instead."""
+    import copy
+
     from roadside.envs.suites import get_suite
 
     every = get_suite("carracing-test").scenarios
 
     def whole(e: dict) -> dict:
-        e["scenarios"] = {n: e["scenarios"][NAMES[0]] for n in every}
+        e["scenarios"] = {n: copy.deepcopy(e["scenarios"][NAMES[0]]) for n in every}
         return e
 
-    anytime = whole(entry("targeted", 100, {10: 0.1, 30: 0.2}, "anytime"))
+    anytime = whole(entry("targeted", 100, {10: 0.1, 30: 0.2}, "anytime"))  # rungs at 1k, 3k frames
     base = whole(entry("random", 0, {0: 0.0}, "base"))
     b = board([anytime, base])
     assert {t.budget for t in b.tables if t.suite == "carracing-test"} >= {"compute ≤ 10k vfe", "area"}
-    single = whole(entry("targeted-trajectory", 100, {30: 0.3}, "single"))
+    single = whole(entry("targeted-trajectory", 200, {30: 0.3}, "single"))  # 6k frames, no rungs
     assert not single["scenarios"][NAMES[0]]["rungs"]
     b = board([anytime, single, base])
+    rows = next(t for t in b.tables if t.suite == "carracing-test" and t.budget == "compute ≤ 10k vfe").blocks[0].rows
+    assert [(r.rank, r.entry_id, r.budget) for r in rows] == [("1", "single", "30 it"), ("2", "anytime", "30 it"),
+                                                              ("base", "base", "no fit")]
+    unknown = whole(entry("untargeted", 100, {30: -0.1}, "unknown"))
+    for d in unknown["scenarios"].values():
+        d["compute"] = None
+    b = board([anytime, single, base, unknown])
     assert {t.budget for t in b.tables if t.suite == "carracing-test"} == {"full"}  # by iteration budget
 
 
