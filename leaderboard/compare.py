@@ -145,7 +145,7 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
         kinds = {n: get_scenario(n).expected for n in common}
     plt = _plt()
     fig, axes = plt.subplots(1, len(PLOTTED), figsize=(5.2 * len(PLOTTED), 5))
-    for ax, (metric, label) in zip(axes, PLOTTED):
+    for ax, (metric, title) in zip(axes, PLOTTED):
         va = instance_values(a_shared, metric).mean(axis=(1, 2))
         vb = instance_values(b_shared, metric).mean(axis=(1, 2))
         for kind, color in KIND_COLORS.items():
@@ -153,9 +153,9 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
             ax.scatter(va[sel], vb[sel], s=14, color=color, alpha=0.75, label=f"{kind} ({len(sel)})")
         lo, hi = float(min(va.min(), vb.min())), float(max(va.max(), vb.max()))
         ax.plot([lo, hi], [lo, hi], color="0.5", lw=1, ls="--")
-        ax.set_xlabel(f"A: {label}")
-        ax.set_ylabel(f"B: {label}")
-        ax.set_title(f"{label}: mean A {va.mean():.3g}, B {vb.mean():.3g}", fontsize=10)
+        ax.set_xlabel(f"A: {title}")
+        ax.set_ylabel(f"B: {title}")
+        ax.set_title(f"{title}: mean A {va.mean():.3g}, B {vb.mean():.3g}", fontsize=10)
         ax.legend(fontsize=8)
     fig.suptitle(f"{a['suite']}, {len(common)} instances\nA = {label(a)}\nB = {label(b)}", fontsize=9)
     fig.tight_layout()
