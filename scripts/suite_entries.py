@@ -42,11 +42,12 @@ def selected_cells(run: SuiteRun) -> list:
     return select_cells(selection(build_parser("bench").parse_args(["bench", *run.argv])))
 
 
-def entry_ids(run: SuiteRun) -> set[str]:
-    """The leaderboard entry ids this command writes, computed from the cells it selects."""
+def entry_ids(run: SuiteRun, cells: list | None = None) -> set[str]:
+    """The leaderboard entry ids this command writes, computed from the cells it selects
+    (``cells``: those, where the caller has selected them already)."""
     from roadside.leaderboard.record import cell_entry_id
 
-    return {cell_entry_id(cell) for cell in selected_cells(run)}
+    return {cell_entry_id(cell) for cell in (selected_cells(run) if cells is None else cells)}
 
 
 def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", estimate: str = "",
@@ -183,7 +184,7 @@ def describe(run: SuiteRun, entries: dict[str, dict]) -> str:
     cells = selected_cells(run)
     wanted = {c.scenario for c in cells}
     estimate = f"estimated {run.estimate or 'unknown'} for all {len(wanted)}"
-    found = [entries[i] for i in sorted(entry_ids(run)) if i in entries]
+    found = [entries[i] for i in sorted(entry_ids(run, cells)) if i in entries]
     if not found:
         return f"not run yet ({estimate})"
     return "; ".join(f"{e['id']}, {len(wanted & set(e['scenarios']))} of {len(wanted)} instances, "
