@@ -23,8 +23,13 @@ def script():
 
 
 @pytest.fixture(scope="module")
-def ids(script):
-    return {run.name: script.entry_ids(run) for run in script.RUNS}
+def cells(script):
+    return {run.name: script.selected_cells(run) for run in script.RUNS}
+
+
+@pytest.fixture(scope="module")
+def ids(script, cells):
+    return {run.name: script.entry_ids(run, cells[run.name]) for run in script.RUNS}
 
 
 @pytest.fixture(scope="module")
@@ -34,13 +39,13 @@ def entries():
     return {e["id"]: e for e in found}
 
 
-def test_each_command_selects_one_entry_that_is_complete_exactly_where_marked_shipped(script, ids, entries):
+def test_each_command_selects_one_entry_that_is_complete_exactly_where_marked_shipped(script, cells, ids, entries):
     """``shipped`` is what the entries hold: a shipped run's entry holds every instance its
     command selects; a run not marked shipped is not run yet or partial (a subset grown so far)."""
     for run in script.RUNS:
         assert len(ids[run.name]) == 1, (run.name, ids[run.name])
         (eid,) = ids[run.name]
-        wanted = {c.scenario for c in script.selected_cells(run)}
+        wanted = {c.scenario for c in cells[run.name]}
         held = wanted & set(entries[eid]["scenarios"]) if eid in entries else set()
         if run.shipped:
             assert held == wanted, (run.name, eid, f"holds {len(held)} of the {len(wanted)} selected instances")
