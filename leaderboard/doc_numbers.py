@@ -125,9 +125,10 @@ class Args:
 def _num(x: float, spec: str) -> str:
     if isinstance(x, float) and np.isnan(x):
         return "—"
-    if x == 0:  # no sign on a zero difference, and never −0
-        x, spec = 0.0, spec.lstrip("+")
-    return format(x, spec).replace("-", "−").replace("%", " %")
+    text = format(x, spec)
+    if not any(c in "123456789" for c in text.split("e")[0]):  # zero as printed: no sign, never −0.000
+        text = format(0.0, spec.lstrip("+"))
+    return text.replace("-", "−").replace("%", " %")
 
 
 def _estimate(est: Estimate, a: Args, spec: str = ".3g") -> str:

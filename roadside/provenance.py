@@ -82,18 +82,21 @@ def code_version() -> str:
 
 
 LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")
-LIBRARY_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES)  # as computed_on names them
+# as computed_on names them; "libc" is the system's C library, whose maths functions (exp, tanh)
+# torch's default kernels call: it comes with the machine's image, not with the venv
+LIBRARY_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES) + ("libc",)
 
 
 def library_versions() -> dict[str, str]:
     """The installed version of every library on a result's path (a version change moves floats
     as surely as a CPU does)."""
     out = {}
-    for name, key in zip(LIBRARIES, LIBRARY_KEYS):
+    for name in LIBRARIES:
         try:
-            out[key] = metadata.version(name)
+            out[name.replace("-python-headless", "")] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            out[key] = "not installed"
+            out[name.replace("-python-headless", "")] = "not installed"
+    out["libc"] = " ".join(platform.libc_ver()).strip() or "unknown"
     return out
 
 
@@ -161,5 +164,9 @@ def why_numbers_differ(recorded_on: dict | None, recorded_at: str, here_on: dict
         return "other library versions: " + ", ".join(versions)
     if recorded_at and here_at and recorded_at.split("+")[0] != here_at.split("+")[0]:
         return f"other code: computed at {recorded_at[:10]}, this run at {here_at[:10]}"
+    vendors = recorded_on.get("vendor"), here_on.get("vendor")
+    if None not in vendors and vendors[0] != vendors[1]:
+        return (f"a refit on another CPU vendor ({vendors[0]} there, {vendors[1]} here): under the profile a stored "
+                "texture evaluates the same on both, a fit does not (docs/fidelity.md)")
     return ("a refit: the same code and numerics evaluate, but the entry's textures come from another fit"
             + (f" ({fitted})" if fitted else "") + ", and a fit amplifies the last bits of any difference")

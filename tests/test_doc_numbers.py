@@ -162,6 +162,9 @@ def test_counts_shares_and_times_against_hand_computed_values():
     assert number("kind:aaaaaaaa:all", entries) == "0.10"  # (0.6 + 0.2 − 0.5) / 3
     assert number("kind-rate:aaaaaaaa:all:.0%", entries) == "33 %"  # one instance of three at ≥ 0.5
     assert number("kind:bbbbbbbb:all:+.3f", entries) == "−0.017"  # the typographic minus
+    c = _toy("cccccccc", [0.0003, -0.0004, -0.0002], [1.0, 1.0, 1.0])  # mean −0.0001
+    assert number("kind:cccccccc:all:+.3f", [c]) == "0.000"  # zero as printed: no sign, never "−0.000"
+    assert number("kind:cccccccc:all:+.1e", [c]) == "−1.0e−04"  # a sign where a digit shows
     assert number("count-both:aaaaaaaa:above:0.4:bbbbbbbb:below:0.2:all", entries) == "1"
     assert number("count-diff:aaaaaaaa:bbbbbbbb:all:above:0.4", entries) == "1"  # 0.5, −0.05, −0.1
     assert number("count-close:aaaaaaaa:bbbbbbbb:all:0.06", entries) == "1"

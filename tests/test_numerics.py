@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -74,8 +75,13 @@ def test_pinned_numbers_do_not_depend_on_the_kernels_the_cpu_offers():
     print(f"\nCPU: {cpu_traits()}")
     assert pinned["profile"] == "pinned" and native["profile"] == "native"
     assert pinned_other == pinned  # bit for bit, fit and evaluation
-    if cpu_traits()["cpu_capability"] == "AVX512":  # there the switches pick other kernels than native's
-        assert native_other != native  # so the check above could have failed
+    traits = cpu_traits()
+    if traits["cpu_capability"] == "AVX512" and traits["vendor"] == "GenuineIntel":
+        # there the switches pick other kernels than native's (measured on an Intel Xeon), so the
+        # check above could have failed; on an AMD EPYC of AVX-512 (Zen 5, 2026-12-24) they leave
+        # this probe's native floats unchanged, ATen's own AVX2 kernels too (measured): the check
+        # cannot fail there, and what does differ across vendors is a fit (scripts/trace_fit.py)
+        assert native_other != native
 
 
 def test_torch_imported_first_runs_native_and_says_so():
@@ -106,6 +112,21 @@ def test_computed_on_records_the_profile_the_cpu_and_the_library_versions():
     assert on["vendor"] and on["torch_cpu_capability"] == "DEFAULT"
     for lib in LIBRARIES:
         assert on[lib.replace("-python-headless", "")] not in ("", None)
+    assert on["libc"].startswith("glibc ") or platform.system() != "Linux"  # the image's C library, beside the venv's
+
+
+def test_a_refit_on_another_cpu_vendor_or_libc_is_named_as_such():
+    """Under the profile a stored texture evaluates the same on an Intel and an AMD CPU but a
+    fit does not (docs/fidelity.md): the explanation names the vendors, or the C library."""
+    from roadside.provenance import machine, why_numbers_differ
+
+    here = machine()
+    other = "AuthenticAMD" if here["vendor"] == "GenuineIntel" else "GenuineIntel"
+    line = why_numbers_differ({**here, "vendor": other}, "a" * 40, here, "a" * 40)
+    assert line.startswith("a refit on another CPU vendor") and f"{other} there, {here['vendor']} here" in line
+    assert why_numbers_differ(dict(here), "a" * 40, here, "a" * 40).startswith("a refit: the same code")
+    line = why_numbers_differ({**here, "libc": "glibc 2.31"}, "a" * 40, here, "a" * 40)
+    assert line == f"other library versions: libc glibc 2.31 → {here['libc']}"
 
 
 def test_the_cache_key_holds_the_code_and_the_profile(monkeypatch):
