@@ -84,18 +84,19 @@ def code_version() -> str:
 LIBRARIES = ("torch", "numpy", "opencv-python-headless", "pymunk", "gymnasium", "highway-env", "scipy")
 # as computed_on names them; "libc" is the system's C library, whose maths functions (exp, tanh)
 # torch's default kernels call: it comes with the machine's image, not with the venv
-LIBRARY_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES) + ("libc",)
+PACKAGE_KEYS = tuple(name.replace("-python-headless", "") for name in LIBRARIES)
+LIBRARY_KEYS = PACKAGE_KEYS + ("libc",)
 
 
 def library_versions() -> dict[str, str]:
     """The installed version of every library on a result's path (a version change moves floats
     as surely as a CPU does)."""
     out = {}
-    for name in LIBRARIES:
+    for name, key in zip(LIBRARIES, PACKAGE_KEYS):
         try:
-            out[name.replace("-python-headless", "")] = metadata.version(name)
+            out[key] = metadata.version(name)
         except metadata.PackageNotFoundError:
-            out[name.replace("-python-headless", "")] = "not installed"
+            out[key] = "not installed"
     out["libc"] = " ".join(platform.libc_ver()).strip() or "unknown"
     return out
 

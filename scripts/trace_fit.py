@@ -33,6 +33,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_flatten
 
+from roadside.files import write_bytes_atomic
 from roadside.provenance import machine
 
 
@@ -144,10 +145,8 @@ def read(path: Path) -> dict:
 
 
 def write(data: dict, path: Path) -> None:
-    tmp = path.with_name(path.name + ".part")
-    with gzip.open(tmp, "wt") if path.suffix == ".gz" else open(tmp, "w") as f:
-        json.dump(data, f, separators=(",", ":"))
-    tmp.replace(path)  # never a half-written trace
+    raw = json.dumps(data, separators=(",", ":")).encode()
+    write_bytes_atomic(path, gzip.compress(raw, mtime=0) if path.suffix == ".gz" else raw)  # never half-written
 
 
 def main(argv: list[str] | None = None) -> int:
