@@ -175,6 +175,15 @@ RUNS: tuple[SuiteRun, ...] = (
           ("carracing-test", "carracing-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))),
           ("highway-test", "highway-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))))
       for attack, estimate in runs),
+    # the same 1000-iteration runs on all 150 instances: each extends its subset entry (same id), so the
+    # entry is partial (15/150) until a long resumable job has run the rest (`NAME --missing`, which the issue
+    # leaves to go on after the 300-iteration curves); estimates: ten times the subset's seconds in cells,
+    # on two workers
+    *(_run(suite, attack, victim, "--iterations", "1000", label="@1000", estimate=estimate, shipped=False)
+      for suite, victim, runs in (
+          ("carracing-test", "carracing-ppo-bc", (("targeted", "5.9 h"), ("targeted-trajectory", "6.2 h"))),
+          ("highway-test", "highway-ppo-bc", (("targeted", "5.9 h"), ("targeted-trajectory", "6.3 h"))))
+      for attack, estimate in runs),
 )
 
 
