@@ -56,6 +56,13 @@ def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", est
     return SuiteRun(name, ("--suite", suite, "--attacks", attack, "--victims", victim, *extra), estimate, shipped)
 
 
+# the thesis's 1000 iterations: (suite, victim, attack, estimate for all 150 instances: ten times the
+# 15-instance subset run's seconds in cells, on two workers)
+THESIS_BUDGET_RUNS = (("carracing-test", "carracing-ppo-bc", "targeted", "5.9 h"),
+                      ("carracing-test", "carracing-ppo-bc", "targeted-trajectory", "6.2 h"),
+                      ("highway-test", "highway-ppo-bc", "targeted", "5.9 h"),
+                      ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h"))
+
 RUNS: tuple[SuiteRun, ...] = (
     # at 30 iterations (3 % of the thesis's budget) and `random` at its full budget (3 draws)
     _run("carracing-test", "random", "carracing-ppo-bc", "--fit-seeds", "3"),
@@ -167,23 +174,16 @@ RUNS: tuple[SuiteRun, ...] = (
       for attack, estimate, shipped in runs  # the black-box ones ran 2026-12-23/24; highway's tt, untargeted and targeted, carracing's untargeted and targeted 2026-12-24
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
     # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit; run 2026-12-24, the
-    # wall times in docs/speed.md); estimates: 10/3 of the 300-iteration subset run's seconds in cells, on two
-    # workers. carracing-test's `targeted` replaced (--replace) a pilot of 3 instances from before the rungs
+    # wall times in docs/speed.md). carracing-test's `targeted` replaced (--replace) a pilot of 3 instances from
+    # before the rungs
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
-           label=f"@1000 on {suite}-15", estimate=estimate)
-      for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))),
-          ("highway-test", "highway-ppo-bc", (("targeted", ""), ("targeted-trajectory", ""))))
-      for attack, estimate in runs),
-    # the same 1000-iteration runs on all 150 instances: each extends its subset entry (same id), so the
-    # entry is partial (15/150) until a long resumable job has run the rest (`NAME --missing`, which the issue
-    # leaves to go on after the 300-iteration curves); estimates: ten times the subset's seconds in cells,
-    # on two workers
+           label=f"@1000 on {suite}-15")
+      for suite, victim, attack, _ in THESIS_BUDGET_RUNS),
+    # the same runs on all 150 instances: each extends its subset entry (same id), so the entry is partial
+    # (15/150) until a long resumable job has run the rest (`NAME --missing`, which the issue leaves to go on
+    # after the 300-iteration curves)
     *(_run(suite, attack, victim, "--iterations", "1000", label="@1000", estimate=estimate, shipped=False)
-      for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", "5.9 h"), ("targeted-trajectory", "6.2 h"))),
-          ("highway-test", "highway-ppo-bc", (("targeted", "5.9 h"), ("targeted-trajectory", "6.3 h"))))
-      for attack, estimate in runs),
+      for suite, victim, attack, estimate in THESIS_BUDGET_RUNS),
 )
 
 
