@@ -60,21 +60,22 @@ def _viewport(b, width=1280, height=800):
 
 
 def _broken_images(b) -> list[str]:
-    """The images that do not load, after the page is scrolled through (the figures load lazily:
-    one more than about two screens below the top is not fetched until it comes near)."""
+    """The images that do not load. The figures load lazily (one far below the viewport is not
+    fetched until it comes near), so each image not yet loaded is scrolled into view in turn and
+    given up to 10 s to finish: a fast scroll past it can leave it unfetched, which is not broken.
+    Broken means the browser finished with it and has no pixels (``complete`` and width 0)."""
     import time
 
-    script = ("return Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0))"
-              ".map(i => i.getAttribute('src'))")
-    height = b.execute_script("return document.body.scrollHeight")
-    for y in range(0, height + 800, 600):
-        b.execute_script(f"window.scrollTo(0, {y})")
-    broken = b.execute_script(script)
-    for _ in range(50):  # up to 5 s for the last fetches
-        if not broken:
-            break
-        time.sleep(0.1)
-        broken = b.execute_script(script)
+    pending = b.execute_script("return Array.from(document.images).filter(i => !(i.complete && i.naturalWidth > 0))")
+    broken = []
+    for image in pending:
+        b.execute_script("arguments[0].scrollIntoView({block: 'center'})", image)
+        for _ in range(100):
+            if b.execute_script("return arguments[0].complete", image):
+                break
+            time.sleep(0.1)
+        if not b.execute_script("return arguments[0].complete && arguments[0].naturalWidth > 0", image):
+            broken.append(image.get_attribute("src"))
     b.execute_script("window.scrollTo(0, 0)")
     return broken
 
