@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
@@ -76,7 +78,7 @@ class ProcessPool:
             if bars is not None:  # closed in reverse: the pool, then the pump (drained), then the manager
                 sink = stack.enter_context(ctx.Manager()).Queue()
                 stack.callback(bars.pump(sink))
-            pool = stack.enter_context(ProcessPoolExecutor(max_workers=self.workers or os.cpu_count(), mp_context=ctx))
+            pool = stack.enter_context(worker_pool(ctx, self.workers or os.cpu_count()))
             futures = {pool.submit(run_unit, runner, unit, sink): unit for unit in units}
             for fut in as_completed(futures):
                 unit = futures[fut]
@@ -85,6 +87,26 @@ class ProcessPool:
                 except Exception as exc:  # the worker died: every cell of its batch failed
                     outcome = _lost(unit, exc)
                 unit_done(unit, outcome)
+
+
+def worker_pool(ctx, workers: int) -> ProcessPoolExecutor:
+    """A process pool whose workers end when this process does, however it ends: a ``kill`` of
+    a run (SIGTERM or SIGKILL) runs none of its cleanup, and without this its workers went on
+    fitting textures that nobody would collect (a cell is cached only when it completes, so
+    nothing half-written is lost when they stop)."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),))
+
+
+def die_with_parent(parent: int, every: float = 1.0) -> None:
+    """Watch, from a daemon thread, that ``parent`` is still this process's parent; end this
+    process the moment it is not (an orphan is handed to another parent)."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
 @dataclass(frozen=True)
