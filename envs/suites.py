@@ -125,7 +125,9 @@ def get_suite(name: str) -> SuiteInfo:
 # 1000 iterations): the rule, fixed before any run, is the first ``per_kind`` instances of each
 # kind (straight, left, right) in name order. No instance is chosen by how an attack did on it.
 SUBSETS = {"carracing-test-15": ("carracing-test", 5), "highway-test-15": ("highway-test", 5),
-           "highway-traffic-test-15": ("highway-traffic-test", 5)}
+           "highway-traffic-test-15": ("highway-traffic-test", 5),
+           # issue #29's size for the 1000-iteration runs (10 per kind); each holds its 15-instance subset
+           "carracing-test-30": ("carracing-test", 10), "highway-test-30": ("highway-test", 10)}
 
 
 def subset_instances(name: str) -> tuple[str, ...]:

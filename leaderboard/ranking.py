@@ -293,7 +293,8 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
     entry on exactly a declared subset of its suite (``roadside.envs.suites.SUBSETS``) is
     ranked there, beside every full-suite entry read on the subset's instances, at fixed
     compute and by the area under its curve; so is a partial entry that holds the whole subset
-    (a subset run growing into its full-suite run, ``k/150``), which is a pilot as well. ``every_entry``: also the untargeted block of a
+    (a subset run growing into its full-suite run, ``k/150``), which is a pilot as well, and an
+    entry on exactly a larger subset that holds this one (``-30`` holds ``-15``). ``every_entry``: also the untargeted block of a
     table whose attacks are all baselines (a run of ``random`` alone, or of a plugin baseline
     that fits nothing), so that a run shows every entry it made."""
     entries = [e for e in entries if measurable(e)]
@@ -310,8 +311,11 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
                 partial.append(e)
         else:
             suites.setdefault(suite_of(e), []).append(e)
+    exact = {sub: list(members) for sub, members in subsets.items()}
     for sub, (parent, _) in SUBSETS.items():
-        growing = [e for e in partial if e["suite"] == parent]
+        # partial entries, and entries on exactly another (larger) subset, read on this one's instances
+        growing = [e for e in [*partial, *(e for other, es in exact.items() if other != sub for e in es)]
+                   if e["suite"] == parent]
         if sub not in subsets and not growing:
             continue  # no entry on the subset: its suite file is not read
         names = subset_instances(sub)

@@ -305,3 +305,23 @@ def test_an_id_at_a_rung_resolves_to_the_rung_s_view_or_names_the_rungs():
                      ("0123abcd@", "positive whole number")):
         with pytest.raises(KeyError, match=why):
             resolve_at([e], key)
+
+
+def test_an_entry_on_the_30_instance_subset_ranks_on_the_15_one_read_on_its_instances():
+    """A 1000-iteration run grown from 15 to 30 instances stays in the 15-instance tables (as a
+    partial entry on the way to 150 did), read there on those 15 only."""
+    wide = entry("targeted", 100, {10: 0.1, 30: 0.2}, "wide")
+    extra = entry("targeted", 100, {10: 0.9, 30: 1.0}, "wide")
+    thirty = subset_instances("carracing-test-30")
+    assert set(NAMES) < set(thirty) and len(thirty) == 30
+    template = next(iter(extra["scenarios"].values()))
+    wide["scenarios"].update({n: template for n in thirty if n not in NAMES})
+    b = board([wide, entry("random", 0, {0: 0.0}, "base")])
+
+    def rows(suite):
+        return [r for t in b.tables if t.suite == suite and t.budget == "compute ≤ 10k vfe" for blk in t.blocks
+                for r in blk.rows if r.entry_id == "wide"]
+
+    [on_15], [on_30] = rows("carracing-test-15"), rows("carracing-test-30")
+    assert on_15.values["strength"].mean == pytest.approx(0.2)  # its 15 instances only
+    assert on_30.values["strength"].mean == pytest.approx(0.6)  # half at 0.2, half at 1.0
