@@ -169,11 +169,11 @@ RUNS: tuple[SuiteRun, ...] = (
     # estimates: ten times the subset's seconds in cells, on two workers
     *(_run(suite, attack, victim, *budget, label=label, estimate=estimate, shipped=shipped)
       for suite, victim, runs in (
-          ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h", True), ("targeted-trajectory", "3.5 h", False),
+          ("carracing-test", "carracing-ppo-bc", (("targeted", "2.6 h", True), ("targeted-trajectory", "3.5 h", True),
                                                   ("untargeted", "1.9 h", True), ("blackbox-cma", "", True))),
           ("highway-test", "highway-ppo-bc", (("targeted", "2.5 h", True), ("targeted-trajectory", "1.8 h", True),
                                               ("untargeted", "2.2 h", True), ("blackbox-cma", "", True))))
-      for attack, estimate, shipped in runs  # the black-box ones ran 2026-12-23/24; highway's tt, untargeted and targeted, carracing's untargeted and targeted 2026-12-24
+      for attack, estimate, shipped in runs  # the black-box ones ran 2026-12-23/24, the others 2026-12-24
       for budget, label in ((((), "@40") if attack == "blackbox-cma" else (("--iterations", "300"), "@300")),)),
     # the thesis's 1000 iterations on the stratified subsets (rungs 10 ... 1000 of one fit; run 2026-12-24, the
     # wall times in docs/speed.md). carracing-test's `targeted` replaced (--replace) a pilot of 3 instances from
