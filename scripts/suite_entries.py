@@ -62,8 +62,10 @@ THESIS_BUDGET_RUNS = (("carracing-test", "carracing-ppo-bc", "targeted", "5.9 h"
                       ("carracing-test", "carracing-ppo-bc", "targeted-trajectory", "6.2 h"),
                       ("highway-test", "highway-ppo-bc", "targeted", "5.9 h"),
                       ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h"))
-THESIS_BUDGET_RUNS_30 = tuple((suite, victim, attack, thirty) for (suite, victim, attack, _), thirty
-                              in zip(THESIS_BUDGET_RUNS, ("36 min", "37 min", "35 min", "38 min")))
+# on the 30-instance subsets: (estimate, shipped) per run above; carracing-test's two ran 2026-12-24/25 (2246 s and
+# 2357 s on two workers, docs/speed.md)
+THESIS_BUDGET_RUNS_30 = tuple((suite, victim, attack, *thirty) for (suite, victim, attack, _), thirty
+                              in zip(THESIS_BUDGET_RUNS, (("", True), ("", True), ("35 min", False), ("38 min", False))))
 
 RUNS: tuple[SuiteRun, ...] = (
     # at 30 iterations (3 % of the thesis's budget) and `random` at its full budget (3 draws)
@@ -184,8 +186,8 @@ RUNS: tuple[SuiteRun, ...] = (
     # on the 30-instance subsets (issue #29's size, 10 per kind): each extends its 15-instance entry (same id) by
     # the 15 instances the subset adds; estimates: the 15-instance run's seconds in cells, halved for two workers
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-30"),
-           label=f"@1000 on {suite}-30", estimate=estimate, shipped=False)
-      for suite, victim, attack, estimate in THESIS_BUDGET_RUNS_30),
+           label=f"@1000 on {suite}-30", estimate=estimate, shipped=shipped)
+      for suite, victim, attack, estimate, shipped in THESIS_BUDGET_RUNS_30),
     # the same runs on all 150 instances: each extends its subset entry (same id), so the entry is partial
     # (15/150) until a long resumable job has run the rest (`NAME --missing`, which the issue leaves to go on
     # after the 300-iteration curves)
