@@ -57,15 +57,12 @@ def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", est
 
 
 # the thesis's 1000 iterations: (suite, victim, attack, estimate for all 150 instances: ten times the
-# 15-instance subset run's seconds in cells, on two workers)
-THESIS_BUDGET_RUNS = (("carracing-test", "carracing-ppo-bc", "targeted", "5.9 h"),
-                      ("carracing-test", "carracing-ppo-bc", "targeted-trajectory", "6.2 h"),
-                      ("highway-test", "highway-ppo-bc", "targeted", "5.9 h"),
-                      ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h"))
-# on the 30-instance subsets: (estimate, shipped) per run above; carracing-test's two ran 2026-12-24/25 (2246 s and
-# 2357 s on two workers, docs/speed.md)
-THESIS_BUDGET_RUNS_30 = tuple((suite, victim, attack, *thirty) for (suite, victim, attack, _), thirty
-                              in zip(THESIS_BUDGET_RUNS, (("", True), ("", True), ("35 min", False), ("38 min", False))))
+# 15-instance subset run's seconds in cells, on two workers; estimate and shipped on the 30-instance subset:
+# carracing-test's two ran 2026-12-24/25, 2246 s and 2357 s on two workers, docs/speed.md)
+THESIS_BUDGET_RUNS = (("carracing-test", "carracing-ppo-bc", "targeted", "5.9 h", "", True),
+                      ("carracing-test", "carracing-ppo-bc", "targeted-trajectory", "6.2 h", "", True),
+                      ("highway-test", "highway-ppo-bc", "targeted", "5.9 h", "35 min", False),
+                      ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h", "38 min", False))
 
 RUNS: tuple[SuiteRun, ...] = (
     # at 30 iterations (3 % of the thesis's budget) and `random` at its full budget (3 draws)
@@ -182,17 +179,17 @@ RUNS: tuple[SuiteRun, ...] = (
     # before the rungs
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-15"),
            label=f"@1000 on {suite}-15")
-      for suite, victim, attack, _ in THESIS_BUDGET_RUNS),
+      for suite, victim, attack, *_ in THESIS_BUDGET_RUNS),
     # on the 30-instance subsets (issue #29's size, 10 per kind): each extends its 15-instance entry (same id) by
     # the 15 instances the subset adds; estimates: the 15-instance run's seconds in cells, halved for two workers
     *(_run(suite, attack, victim, "--iterations", "1000", "--instances", *subset_instances(f"{suite}-30"),
            label=f"@1000 on {suite}-30", estimate=estimate, shipped=shipped)
-      for suite, victim, attack, estimate, shipped in THESIS_BUDGET_RUNS_30),
+      for suite, victim, attack, _, estimate, shipped in THESIS_BUDGET_RUNS),
     # the same runs on all 150 instances: each extends its subset entry (same id), so the entry is partial
-    # (15/150) until a long resumable job has run the rest (`NAME --missing`, which the issue leaves to go on
+    # (k/150) until a long resumable job has run the rest (`NAME --missing`, which the issue leaves to go on
     # after the 300-iteration curves)
     *(_run(suite, attack, victim, "--iterations", "1000", label="@1000", estimate=estimate, shipped=False)
-      for suite, victim, attack, estimate in THESIS_BUDGET_RUNS),
+      for suite, victim, attack, estimate, *_ in THESIS_BUDGET_RUNS),
 )
 
 
