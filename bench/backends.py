@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
+from multiprocessing.managers import SyncManager
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -76,7 +77,7 @@ class ProcessPool:
         with ExitStack() as stack:
             sink = None
             if bars is not None:  # closed in reverse: the pool, then the pump (drained), then the manager
-                sink = stack.enter_context(ctx.Manager()).Queue()
+                sink = stack.enter_context(progress_manager(ctx)).Queue()
                 stack.callback(bars.pump(sink))
             pool = stack.enter_context(worker_pool(ctx, self.workers or os.cpu_count()))
             futures = {pool.submit(run_unit, runner, unit, sink): unit for unit in units}
@@ -95,6 +96,14 @@ def worker_pool(ctx, workers: int) -> ProcessPoolExecutor:
     fitting textures that nobody would collect (a cell is cached only when it completes, so
     nothing half-written is lost when they stop)."""
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),))
+
+
+def progress_manager(ctx) -> SyncManager:
+    """``ctx.Manager()`` (the server of the progress queue) started with the workers' parent
+    watch, so that it too ends with a killed run instead of idling on as an orphan."""
+    manager = SyncManager(ctx=ctx)
+    manager.start(die_with_parent, (os.getpid(),))
+    return manager
 
 
 def die_with_parent(parent: int, every: float = 1.0) -> None:

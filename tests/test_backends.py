@@ -1,5 +1,6 @@
-"""The local process pool's workers end with the run that started them, even when the run is
-killed outright (SIGKILL runs none of its cleanup): before, they went on fitting for minutes."""
+"""The processes a local run starts (its pool workers, the progress queue's manager, and the
+resource tracker they share) end with it, even when the run is killed outright (SIGKILL runs none
+of its cleanup): before, the workers went on fitting for minutes and the manager idled on."""
 
 from __future__ import annotations
 
@@ -14,13 +15,28 @@ import pytest
 
 SCRIPT = """
 import multiprocessing, os, time
-from roadside.bench.backends import worker_pool
+from roadside.bench.backends import progress_manager, worker_pool
 if __name__ == "__main__":
-    pool = worker_pool(multiprocessing.get_context("spawn"), 1)
+    ctx = multiprocessing.get_context("spawn")
+    queue = progress_manager(ctx).Queue()
+    pool = worker_pool(ctx, 1)
     print(pool.submit(os.getpid).result(), flush=True)
     pool.submit(time.sleep, 300)  # the worker is busy when its parent dies
     time.sleep(300)
 """
+
+
+def _children(pid: int) -> set[int]:
+    """The running processes whose parent is ``pid``."""
+    found = set()
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            text = status.read_text()
+        except OSError:  # ended while listed
+            continue
+        if f"\nPPid:\t{pid}\n" in text and _alive(int(status.parent.name)):
+            found.add(int(status.parent.name))
+    return found
 
 
 def _alive(pid: int) -> bool:
@@ -39,13 +55,15 @@ def test_a_killed_runs_workers_end_with_it(tmp_path):
     run = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     try:
         worker = int(run.stdout.readline())
-        assert _alive(worker)
+        started = _children(run.pid)
+        assert worker in started and len(started) >= 3, started  # the worker, the manager, the resource tracker
         os.kill(run.pid, signal.SIGKILL)
         run.wait()
         deadline = time.monotonic() + 30
-        while _alive(worker) and time.monotonic() < deadline:
+        while any(map(_alive, started)) and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert not _alive(worker), f"worker {worker} outlived its killed run"
+        left = sorted(pid for pid in started if _alive(pid))
+        assert not left, f"processes {left} (the worker: {worker}) outlived their killed run"
     finally:
         run.kill()
         run.wait()
