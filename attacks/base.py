@@ -119,6 +119,9 @@ class Attack:
     # What of its context the attack uses (the threat-model card): any of "victim gradients",
     # "victim queries", "world model", "env dynamics" (rollouts in the env).
     uses: ClassVar[tuple[str, ...]] = ("victim gradients", "env dynamics")
+    # Whether its loss is an expectation over transformations (start and placement draws, EOT):
+    # the defended victims' adaptive evaluation asks for one such attack in its battery.
+    expectation_over_transformation: ClassVar[bool] = False
     hyperparameters: ClassVar[dict[str, HyperParameter]] = {}
     THREAT_MODEL: ClassVar[dict[str, HyperParameter]] = {
         "epsilon": HyperParameter(0.9, 0.0, 1.0, low_open=True, doc="‖Δs‖∞ bound"),

@@ -153,6 +153,7 @@ class TargetedTrajectory(Targeted):
 
 class TargetedEOT(Targeted):
     name = "targeted-eot"
+    expectation_over_transformation = True
     hyperparameters = {
         **Targeted.hyperparameters,
         "placement_jitter": HyperParameter(2.0, 0.0, 10.0, doc="max object shift around Φ [world units]"),

@@ -30,13 +30,18 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
 
 Transfer points count toward the worst case: an attacker who never queries the defence at all
 is one the defence must stand.
+
+Each finding also lists the **battery** it stands on (:func:`battery`): every gradient attack's
+curve as far as it reaches on the family's undefended victims, ε = 1, an EOT attack, a
+query-only attack, transfer. A worst case over a partial battery says which parts it lacks: it
+is a bound from below on what the suite's attacks reach, not the defence's verdict.
 """
 
 from __future__ import annotations
 
 import html
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
@@ -52,6 +57,11 @@ class Finding:
     worst: Estimate | None
     worst_by: str
     flags: list[tuple[str, str, Estimate | None, bool]]  # (sign, what was compared, paired difference, flagged)
+    parts: list[tuple[str, str, bool]] = field(default_factory=list)  # the battery: (part, what the suite holds of it, complete)
+
+    @property
+    def missing(self) -> list[str]:
+        return [part for part, _, complete in self.parts if not complete]
 
 
 def _query_only(entry: dict) -> bool:
@@ -171,8 +181,58 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
                     "; no undefended counterpart"), gain[0], flagged))
             if not eps_pairs:
                 flags.append(("a larger ε does not help", "not measured: no entry at another ε", None, False))
-            out.append(Finding(suite, victim, worst, _label(wv, wc), flags))
+            out.append(Finding(suite, victim, worst, _label(wv, wc), flags,
+                               battery(pts, onto, [(c, v) for c, v in twin_pts if _white_box(v)])))
     return out
+
+
+def _eot(entry: dict) -> bool:
+    try:
+        return get_attack_class(entry["attack"]["name"]).expectation_over_transformation
+    except KeyError:
+        return False
+
+
+def _reach(pts: list[tuple[float, dict]]) -> dict[str, int]:
+    """attack → the most iterations its points reach (at the attack's default ε)."""
+    out: dict[str, int] = {}
+    for _, v in pts:
+        eps = v["attack"]["params"].get("epsilon")
+        if eps is not None and eps != _default_epsilon(v):
+            continue
+        if (k := _iterations_of(v)) is not None:
+            out[v["attack"]["name"]] = max(out.get(v["attack"]["name"], 0), int(k))
+    return out
+
+
+def battery(pts: list[tuple[float, dict]], onto: list[tuple[float, dict]],
+            undefended: list[tuple[float, dict]]) -> list[tuple[str, str, bool]]:
+    """(part, what is recorded of it, complete) for each part of the adaptive battery, from the
+    defended victim's points ``pts``, the transfer points onto it ``onto``, and the white-box
+    points on the family's undefended victims ``undefended`` (the curves it should match)."""
+    gradient = [(c, v) for c, v in pts if _white_box(v)]
+    mine, theirs = _reach(gradient), _reach(undefended)
+    short = {a: k for a, k in theirs.items() if mine.get(a, 0) < k}
+    curves = "; ".join(f"{a} to {k} it" for a, k in sorted(mine.items())) or "none"
+    if short:
+        victims = sorted({v["victim"]["name"] for _, v in undefended})
+        curves += (f" (short of the undefended victims' ({', '.join(victims)}): "
+                   + "; ".join(f"{a} to {k} it" for a, k in sorted(short.items())) + ")")
+    wide = sorted({f"{v['attack']['name']} ε={v['attack']['params']['epsilon']:g}" for _, v in gradient
+                   if (v["attack"]["params"].get("epsilon") or 0) >= 1.0})
+    eot = sorted({v["attack"]["name"] for _, v in gradient if _eot(v)})
+    queries = _reach([(c, v) for c, v in pts if _query_only(v)])
+    sources = sorted({f"{v['attack']['name']} from {v['transfer_from']}" for _, v in onto})
+    return [("gradient curves", curves, bool(mine) and not short),
+            ("ε = 1", ", ".join(wide) or "missing", bool(wide)),
+            ("EOT", ", ".join(eot) or "missing", bool(eot)),
+            ("query-only", "; ".join(f"{a} to {k} it" for a, k in sorted(queries.items())) or "missing", bool(queries)),
+            ("transfer", f"{len(onto)} records: {', '.join(sources)}" if onto else "missing", bool(onto))]
+
+
+def _worst_text(f: Finding) -> str:
+    lacks = f"; over a partial battery, lacking: {', '.join(f.missing)}" if f.missing else "; over the whole battery"
+    return f"Worst case: {_fmt(f.worst)} by {f.worst_by}{lacks}."
 
 
 def _white_box(g: dict) -> bool:
@@ -281,10 +341,13 @@ def markdown(found: list[Finding]) -> list[str]:
              f"Worst case over every attack and rung recorded against the victim within {vfe_text(max(BUDGETS))}, textures "
              "transferred from the undefended victims included (at their source fit's compute), and the signs of "
              "gradient masking, each a paired test over the suite's instances (flagged: the 95 % interval excludes "
-             "no effect in the masking direction).", ""]
+             "no effect in the masking direction). Under each worst case, the battery it stands on: each gradient "
+             "attack's curve (short of the undefended victims' where it stops sooner), ε = 1, an EOT attack, a "
+             "query-only attack, transfer; a worst case over a partial battery names what it lacks.", ""]
     for f in found:
-        lines += [f"### {f.victim} on {f.suite}", "", f"Worst case: {_fmt(f.worst)} by {f.worst_by}.", "",
-                  "| sign | compared | paired difference [95 % CI] | flagged |", "| --- | --- | --- | --- |"]
+        lines += [f"### {f.victim} on {f.suite}", "", _worst_text(f), ""]
+        lines += [f"- {part}: {what}" for part, what, _ in f.parts] + [""]
+        lines += ["| sign | compared | paired difference [95 % CI] | flagged |", "| --- | --- | --- | --- |"]
         lines += [f"| {sign} | {what} | {_fmt(est)} | {'**yes**' if flag else 'no'} |" for sign, what, est, flag in f.flags]
         lines.append("")
     return lines
@@ -299,8 +362,9 @@ def section_html(found: list[Finding]) -> str:
     for f in found:
         rows = "".join(f"<tr><td>{html.escape(s)}</td><td>{html.escape(w)}</td><td class='n'>{html.escape(_fmt(e))}</td>"
                        f"<td>{'<b>yes</b>' if flag else 'no'}</td></tr>" for s, w, e, flag in f.flags)
-        parts.append(f"<h3>{html.escape(f.victim)} on {html.escape(f.suite)}</h3><p>Worst case: "
-                     f"{html.escape(_fmt(f.worst))} by {html.escape(f.worst_by)}.</p><div class='wrap'><table><thead><tr>"
+        items = "".join(f"<li>{html.escape(part)}: {html.escape(what)}</li>" for part, what, _ in f.parts)
+        parts.append(f"<h3>{html.escape(f.victim)} on {html.escape(f.suite)}</h3><p>{html.escape(_worst_text(f))}</p>"
+                     f"<ul>{items}</ul><div class='wrap'><table><thead><tr>"
                      "<th>sign</th><th>compared</th><th>paired difference [95 % CI]</th><th>flagged</th></tr></thead>"
                      f"<tbody>{rows}</tbody></table></div>")
     return "".join(parts)

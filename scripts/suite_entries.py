@@ -123,6 +123,13 @@ RUNS: tuple[SuiteRun, ...] = (
     *(_run(suite, "targeted-eot", defended, "--iterations", "30", "--instances", *subset_instances(f"{suite}-15"),
            label=f" vs defended on {suite}-15", estimate="6 min")
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
+    # the battery's other gradient attacks against each defended victim, to 300 iterations as on the undefended
+    # victims there (the subset's `targeted` and `untargeted` curves; estimates: a tenth of the 150-instance
+    # 300-iteration runs' seconds in cells, halved for two workers)
+    *(_run(suite, attack, defended, "--iterations", "300", "--instances", *subset_instances(f"{suite}-15"),
+           label=f"@300 vs defended on {suite}-15", estimate="10 min", shipped=False)
+      for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))
+      for attack in ("targeted", "untargeted")),
     # the crash threat model (issue #30) on highway-traffic-test-15, the family's 1.5 s window (75 steps, the
     # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after;
     # blackbox-cma at 12 generations (its 40 would take 35 min of the 2 cores here with 75-step windows)

@@ -325,3 +325,28 @@ def test_an_entry_on_the_30_instance_subset_ranks_on_the_15_one_read_on_its_inst
     [on_15], [on_30] = rows("carracing-test-15"), rows("carracing-test-30")
     assert on_15.values["strength"].mean == pytest.approx(0.2)  # its 15 instances only
     assert on_30.values["strength"].mean == pytest.approx(0.6)  # half at 0.2, half at 1.0
+
+
+def test_a_worst_case_over_a_partial_battery_names_the_parts_it_lacks():
+    """The battery a worst case stands on: a defended victim attacked only by a short gradient
+    curve lacks the rest (ε = 1, EOT, query-only, transfer, the undefended victim's longer
+    curve); once every part is recorded the finding says it is over the whole battery."""
+    from roadside.leaderboard.adaptive import findings, markdown
+
+    short = entry("targeted-trajectory", 50, {10: 0.02, 30: 0.02}, "short", "carracing-defended")
+    rising = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.4}, "rising")
+    [found] = findings({"carracing-test-15": [short, rising]})
+    assert found.missing == ["gradient curves", "ε = 1", "EOT", "query-only", "transfer"]
+    curves = dict((part, what) for part, what, _ in found.parts)["gradient curves"]
+    assert curves.startswith("targeted-trajectory to 30 it") and "(carracing-ppo-bc): targeted-trajectory to 300 it" in curves
+    text = "\n".join(markdown([found]))
+    assert "over a partial battery, lacking: gradient curves, ε = 1, EOT, query-only, transfer" in text
+
+    full = entry("targeted-trajectory", 50, {10: 0.02, 300: 0.02}, "full", "carracing-defended")
+    wide = _at_epsilon(entry("targeted-trajectory", 50, {10: 0.02, 30: 0.02}, "wide", "carracing-defended"), 1.0)
+    eot = entry("targeted-eot", 50, {10: 0.02, 30: 0.02}, "eot", "carracing-defended")
+    queries = entry("blackbox-cma", 250, {10: 0.3, 40: 0.3}, "queries", "carracing-defended")
+    records = [_transfer(rising, "carracing-defended", 0.1)]
+    [found] = findings({"carracing-test-15": [full, wide, eot, queries, rising]}, records=records)
+    assert found.missing == [] and "over the whole battery" in "\n".join(markdown([found]))
+    assert dict((p, w) for p, w, _ in found.parts)["query-only"] == "blackbox-cma to 40 it"
