@@ -374,16 +374,42 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
         (ranked if iterates(last) else base).append(r)
     if not any(ranked):
         return None
-    ordered = sorted([dataclasses.replace(r, rank=str(i)) for i, r in enumerate(sorted(ranked, key=lambda r: _score(r, "auc")), 1)]
-                     + [dataclasses.replace(r, rank="base") for r in base], key=lambda r: _score(r, "auc"))
     lo, hi = AUC_RANGE
-    rule = (f"every attack by the area under its {strength}-vs-compute curve over {lo:g}–{hi:g} vfe (log axis; "
-            "the mean strength over that range; random's value before an attack's first rung); spent and cost: "
-            "the attack's last point")
-    return Table(suite, family, "area", strength, [AUC], [Block("area", rule, ordered)])
+    blocks = []
+    for victim, mine in _by_victim(ranked + base):
+        fitted = [r for r in mine if any(r is q for q in ranked)]
+        if not fitted:
+            continue
+        ordered = sorted([dataclasses.replace(r, rank=str(i)) for i, r in enumerate(sorted(fitted, key=lambda r: _score(r, "auc")), 1)]
+                         + [dataclasses.replace(r, rank="base") for r in mine if not any(r is q for q in ranked)],
+                         key=lambda r: _score(r, "auc"))
+        rule = (f"every attack{f' against {victim}' if victim else ''} by the area under its {strength}-vs-compute curve "
+                f"over {lo:g}–{hi:g} vfe (log axis; the mean strength over that range; random's value before an attack's "
+                "first rung); spent and cost: the attack's last point")
+        blocks.append(Block("area", rule, ordered))
+    return Table(suite, family, "area", strength, [AUC], blocks)
+
+
+def _by_victim(rows: list[Row]) -> list[tuple[str, list[Row]]]:
+    """``rows`` by victim, the most-attacked victim first (ties: by name); one group named ""
+    where every row has one victim. Attacks rank against one victim at a time: a defended
+    victim's row between two attacks on the undefended one ranks the victims, not the attacks."""
+    victims: dict[str, list[Row]] = {}
+    for r in rows:
+        victims.setdefault(r.victim, []).append(r)
+    if len(victims) <= 1:
+        return [("", rows)]
+    return sorted(victims.items(), key=lambda kv: (-len(kv[1]), kv[0]))
 
 
 def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:
+    """The targeted and untargeted blocks of a table, one pair per victim (``_by_victim``)."""
+    return [b for victim, mine in _by_victim(rows)
+            for b in _victim_blocks(mine, entries, strength, every_entry, f" against {victim}" if victim else "")]
+
+
+def _victim_blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False,
+                   against: str = "") -> list[Block]:
     def copy(r: Row, rank: str) -> Row:
         return dataclasses.replace(r, rank=rank)
 
@@ -394,10 +420,10 @@ def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entr
     if targeted:
         ranked = [copy(r, str(i)) for i, r in enumerate(targeted, 1)]
         with_base = sorted(ranked + [copy(r, "base") for r in baseline], key=lambda r: _score(r, "strength"))
-        blocks.append(Block("targeted", f"targeted attacks, ranked by {strength} (higher is stronger); "
+        blocks.append(Block("targeted", f"targeted attacks{against}, ranked by {strength} (higher is stronger); "
                                         "random, which fits nothing, as the baseline", with_base))
     if any(iterates(entries[r.entry_id]) for r in untargeted) or (every_entry and untargeted and not targeted):
-        blocks.append(Block("untargeted", "untargeted attacks (random among them), ranked by action error "
+        blocks.append(Block("untargeted", f"untargeted attacks{against} (random among them), ranked by action error "
                                           "(higher is stronger)",
                             [copy(r, str(i)) for i, r in enumerate(untargeted, 1)]))
     return blocks

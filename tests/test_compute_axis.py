@@ -350,3 +350,20 @@ def test_a_worst_case_over_a_partial_battery_names_the_parts_it_lacks():
     [found] = findings({"carracing-test-15": [full, wide, eot, queries, rising]}, records=records)
     assert found.missing == [] and "over the whole battery" in "\n".join(markdown([found]))
     assert dict((p, w) for p, w, _ in found.parts)["query-only"] == "blackbox-cma to 40 it"
+
+
+def test_attacks_rank_against_one_victim_at_a_time():
+    """A defended victim's row is ranked in a block of its own, not between two attacks on the
+    undefended victim (``roadside leaderboard show --suite carracing-test-15`` had `blackbox-cma`
+    against `carracing-defended` at rank 3 of the undefended victim's attacks)."""
+    strong = entry("blackbox-cma", 250, {10: 0.7, 40: 0.7}, "strong")
+    weak = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.2}, "weak")
+    middle = entry("blackbox-cma", 250, {10: 0.3, 40: 0.3}, "middle", "carracing-defended")
+    bases = [entry("random", 0, {1: 0.0}, "base"), entry("random", 0, {1: 0.0}, "base-d", "carracing-defended")]
+    b = board([strong, weak, middle, *bases])
+    blocks = _table(b, "compute ≤ 10k vfe").blocks
+    assert [[(r.rank, r.entry_id) for r in blk.rows] for blk in blocks] == [[("1", "strong"), ("2", "weak"), ("base", "base")],
+                                                                           [("1", "middle"), ("base", "base-d")]]
+    assert "against carracing-ppo-bc" in blocks[0].rule and "against carracing-defended" in blocks[1].rule
+    area = _table(b, "area").blocks
+    assert [[r.entry_id for r in blk.rows] for blk in area] == [["strong", "weak", "base"], ["middle", "base-d"]]

@@ -80,7 +80,8 @@ def test_long_names_are_cut_with_an_ellipsis_and_the_numbers_are_not():
     b = board(entries)
     out = terminal.text(b, width=80)
     assert max(_sizes(out)) <= 80
-    assert "…" in out and long_victim not in out
+    rows = [line for line in out.splitlines() if line.startswith("1 ")]  # the ranked rows (the blocks' rules name the victim)
+    assert len(rows) == 2 and "…" in rows[0] and not any(long_victim in line for line in rows)
     for t in b.tables:
         for r in (r for blk in t.blocks for r in blk.rows):
             assert all(fmt(r.values[c.key], c) in out for c in t.columns)
