@@ -125,11 +125,15 @@ RUNS: tuple[SuiteRun, ...] = (
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
     # the battery's other gradient attacks against each defended victim, to 300 iterations as on the undefended
     # victims there (the subset's `targeted` and `untargeted` curves; estimates: a tenth of the 150-instance
-    # 300-iteration runs' seconds in cells, halved for two workers)
+    # 300-iteration runs' seconds in cells, halved for two workers), and `random` against it, the baseline the
+    # area under a curve starts from (without it the area table leaves the defended victim out)
     *(_run(suite, attack, defended, "--iterations", "300", "--instances", *subset_instances(f"{suite}-15"),
            label=f"@300 vs defended on {suite}-15", estimate="10 min", shipped=False)
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))
       for attack in ("targeted", "untargeted")),
+    *(_run(suite, "random", defended, "--fit-seeds", "3", "--instances", *subset_instances(f"{suite}-15"),
+           label=f" vs defended on {suite}-15", estimate="3 min", shipped=False)
+      for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
     # the crash threat model (issue #30) on highway-traffic-test-15, the family's 1.5 s window (75 steps, the
     # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after;
     # blackbox-cma at 12 generations (its 40 would take 35 min of the 2 cores here with 75-step windows)
