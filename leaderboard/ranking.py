@@ -420,8 +420,8 @@ def _victim_blocks(rows: list[Row], entries: dict[str, dict], strength: str, eve
     if targeted:
         ranked = [copy(r, str(i)) for i, r in enumerate(targeted, 1)]
         with_base = sorted(ranked + [copy(r, "base") for r in baseline], key=lambda r: _score(r, "strength"))
-        blocks.append(Block("targeted", f"targeted attacks{against}, ranked by {strength} (higher is stronger); "
-                                        "random, which fits nothing, as the baseline", with_base))
+        blocks.append(Block("targeted", f"targeted attacks{against}, ranked by {strength} (higher is stronger)"
+                                        + ("; random, which fits nothing, as the baseline" if baseline else ""), with_base))
     if any(iterates(entries[r.entry_id]) for r in untargeted) or (every_entry and untargeted and not targeted):
         blocks.append(Block("untargeted", f"untargeted attacks{against} (random among them), ranked by action error "
                                           "(higher is stronger)",
