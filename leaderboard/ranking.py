@@ -336,6 +336,8 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         family = group[0]["env_family"]
         strength = strength_name(group[0])
         by = axis or _axis_for(suite, family, group)
+        if every_entry and by is COMPUTE and not any(iterates(e) for e in group):
+            by = ITERATION_BUDGET  # baselines alone (a run of random): no compute to rank at, one table all the same
         for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
             blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, every_entry)
             if not blocks:

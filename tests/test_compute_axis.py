@@ -367,3 +367,13 @@ def test_attacks_rank_against_one_victim_at_a_time():
     assert "against carracing-ppo-bc" in blocks[0].rule and "against carracing-defended" in blocks[1].rule
     area = _table(b, "area").blocks
     assert [[r.entry_id for r in blk.rows] for blk in area] == [["strong", "weak", "base"], ["middle", "base-d"]]
+
+
+def test_a_run_of_random_alone_on_a_mined_suite_shows_its_entry():
+    """``roadside bench`` prints the run's ranking with ``every_entry``: a run of random alone on
+    a subset printed "no cell holds the numbers a ranking needs", as no fixed-compute table has a
+    fitted attack; the leaderboard itself still shows no block of baselines alone."""
+    alone = [entry("random", 0, {1: -0.05}, "base", "carracing-defended")]
+    ran = board(alone, every_entry=True)
+    assert [r.entry_id for t in ran.tables for blk in t.blocks for r in blk.rows] == ["base"]
+    assert not board(alone).tables
