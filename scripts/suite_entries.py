@@ -132,7 +132,7 @@ RUNS: tuple[SuiteRun, ...] = (
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))
       for attack in ("targeted", "untargeted")),
     *(_run(suite, "random", defended, "--fit-seeds", "3", "--instances", *subset_instances(f"{suite}-15"),
-           label=f" vs defended on {suite}-15", estimate="3 min", shipped=False)
+           label=f" vs defended on {suite}-15")  # run 2026-12-25: 71 s and 63 s on one worker
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
     # the crash threat model (issue #30) on highway-traffic-test-15, the family's 1.5 s window (75 steps, the
     # attacks' window set to it); random, targeted-trajectory and the query-only attack first, the others after;
