@@ -128,9 +128,12 @@ RUNS: tuple[SuiteRun, ...] = (
     # 300-iteration runs' seconds in cells, halved for two workers), and `random` against it, the baseline the
     # area under a curve starts from (without it the area table leaves the defended victim out)
     *(_run(suite, attack, defended, "--iterations", "300", "--instances", *subset_instances(f"{suite}-15"),
-           label=f"@300 vs defended on {suite}-15", estimate="10 min", shipped=False)
-      for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))
-      for attack in ("targeted", "untargeted")),
+           label=f"@300 vs defended on {suite}-15", estimate=estimate, shipped=shipped)
+      for suite, defended, attack, estimate, shipped in (
+          ("carracing-test", "carracing-defended", "targeted", "", True),  # run 2026-12-25: 1652 s on one worker
+          ("carracing-test", "carracing-defended", "untargeted", "10 min", False),
+          ("highway-test", "highway-defended", "targeted", "10 min", False),
+          ("highway-test", "highway-defended", "untargeted", "10 min", False))),
     *(_run(suite, "random", defended, "--fit-seeds", "3", "--instances", *subset_instances(f"{suite}-15"),
            label=f" vs defended on {suite}-15")  # run 2026-12-25: 71 s and 63 s on one worker
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
