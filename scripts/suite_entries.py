@@ -58,11 +58,12 @@ def _run(suite: str, attack: str, victim: str, *extra: str, label: str = "", est
 
 # the thesis's 1000 iterations: (suite, victim, attack, estimate for all 150 instances: ten times the
 # 15-instance subset run's seconds in cells, on two workers; estimate and shipped on the 30-instance subset:
-# carracing-test's two ran 2026-12-24/25, 2246 s and 2357 s on two workers, docs/speed.md)
+# carracing-test's two ran 2026-12-24/25, 2246 s and 2357 s on two workers; highway-test's 2026-12-25, 4455 s
+# and 4739 s side by side on one worker each, docs/speed.md)
 THESIS_BUDGET_RUNS = (("carracing-test", "carracing-ppo-bc", "targeted", "5.9 h", "", True),
                       ("carracing-test", "carracing-ppo-bc", "targeted-trajectory", "6.2 h", "", True),
-                      ("highway-test", "highway-ppo-bc", "targeted", "5.9 h", "35 min", False),
-                      ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h", "38 min", False))
+                      ("highway-test", "highway-ppo-bc", "targeted", "5.9 h", "", True),
+                      ("highway-test", "highway-ppo-bc", "targeted-trajectory", "6.3 h", "", True))
 
 RUNS: tuple[SuiteRun, ...] = (
     # at 30 iterations (3 % of the thesis's budget) and `random` at its full budget (3 draws)
