@@ -132,7 +132,7 @@ RUNS: tuple[SuiteRun, ...] = (
            label=f"@300 vs defended on {suite}-15", estimate=estimate, shipped=shipped)
       for suite, defended, attack, estimate, shipped in (
           ("carracing-test", "carracing-defended", "targeted", "", True),  # run 2026-12-25: 1652 s on one worker
-          ("carracing-test", "carracing-defended", "untargeted", "10 min", False),
+          ("carracing-test", "carracing-defended", "untargeted", "", True),  # run 2026-12-25: 1511 s on one worker
           ("highway-test", "highway-defended", "targeted", "10 min", False),
           ("highway-test", "highway-defended", "untargeted", "10 min", False))),
     *(_run(suite, "random", defended, "--fit-seeds", "3", "--instances", *subset_instances(f"{suite}-15"),
