@@ -47,7 +47,7 @@ from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
 from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points, vfe_text
-from roadside.leaderboard.grouping import iterates, strength_values
+from roadside.leaderboard.grouping import iterates, limits_of, strength_values
 
 
 @dataclass
@@ -250,7 +250,10 @@ def _same_setting(a: dict, b: dict) -> bool:
 
 def _epsilon_pairs(entries: list[dict]) -> list[tuple[dict, dict]]:
     """(larger ε, smaller ε) pairs of entries of one victim, attack and parameters but ε and the
-    iterations, on the same instances; each larger-ε entry with its nearest smaller ε."""
+    iterations, on the same instances; each larger-ε entry with its nearest smaller ε. Among
+    several entries at that ε (refits of one computation: a separate 30-iteration fit and the
+    30-iteration rungs of longer ones), the one of the same budget, like with like, then by id:
+    which refit was taken flipped the carracing-defended flag between builds (2026-12-25)."""
     out = []
     for hi in entries:
         eps = hi["attack"]["params"].get("epsilon")
@@ -261,7 +264,8 @@ def _epsilon_pairs(entries: list[dict]) -> list[tuple[dict, dict]]:
                  and (le := lo["attack"]["params"].get("epsilon")) is not None and le < eps
                  and _params_but(lo, "epsilon", "iterations") == _params_but(hi, "epsilon", "iterations")]
         if below:
-            out.append((hi, max(below, key=lambda lo: lo["attack"]["params"]["epsilon"])))
+            out.append((hi, max(below, key=lambda lo: (lo["attack"]["params"]["epsilon"],
+                                                       limits_of(lo) == limits_of(hi), lo["id"]))))
     return out
 
 

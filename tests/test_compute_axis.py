@@ -377,3 +377,23 @@ def test_a_run_of_random_alone_on_a_mined_suite_shows_its_entry():
     ran = board(alone, every_entry=True)
     assert [r.entry_id for t in ran.tables for blk in t.blocks for r in blk.rows] == ["base"]
     assert not board(alone).tables
+
+
+def test_a_larger_epsilon_is_paired_with_the_smaller_epsilon_fit_of_its_own_budget():
+    """Where several smaller-ε entries hold the iteration count compared (a separate 30-iteration
+    fit and a longer fit's 30-iteration rung, refits of one computation), the ε = 1 fit of 30
+    iterations is paired with the 30-iteration fit, like with like, whatever the order of the
+    entries: which refit was taken flipped a flag between two builds."""
+    from roadside.leaderboard.adaptive import findings
+
+    def budget(e: dict, n: int) -> dict:
+        e["budget"] = {"iterations": n}
+        return e
+
+    wide = budget(_at_epsilon(entry("targeted-trajectory", 50, {10: 0.05, 30: 0.1}, "wide", "carracing-defended"), 1.0), 30)
+    short = budget(entry("targeted-trajectory", 50, {10: 0.05, 30: 0.1}, "short", "carracing-defended"), 30)
+    long_run = entry("targeted-trajectory", 50, {10: 0.05, 30: 0.0, 300: 0.2}, "long", "carracing-defended")
+    for group in ([wide, short, long_run], [long_run, wide, short]):
+        [found] = findings({"carracing-test-15": group})
+        [(_, what, gain, _)] = [f for f in found.flags if f[0] == "a larger ε does not help"]
+        assert gain.mean == pytest.approx(0.0), what  # against `short` (0.1), not `long`'s rung (0.0)
