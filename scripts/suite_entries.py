@@ -133,8 +133,8 @@ RUNS: tuple[SuiteRun, ...] = (
       for suite, defended, attack, estimate, shipped in (
           ("carracing-test", "carracing-defended", "targeted", "", True),  # run 2026-12-25: 1652 s on one worker
           ("carracing-test", "carracing-defended", "untargeted", "", True),  # run 2026-12-25: 1511 s on one worker
-          ("highway-test", "highway-defended", "targeted", "10 min", False),
-          ("highway-test", "highway-defended", "untargeted", "10 min", False))),
+          ("highway-test", "highway-defended", "targeted", "", True),  # run 2026-12-25: 1174 s on one worker
+          ("highway-test", "highway-defended", "untargeted", "", True))),  # run 2026-12-25: 894 s on one worker
     *(_run(suite, "random", defended, "--fit-seeds", "3", "--instances", *subset_instances(f"{suite}-15"),
            label=f" vs defended on {suite}-15")  # run 2026-12-25: 71 s and 63 s on one worker
       for suite, defended in (("carracing-test", "carracing-defended"), ("highway-test", "highway-defended"))),
