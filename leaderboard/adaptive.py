@@ -47,7 +47,7 @@ from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import read_index
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
 from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points, vfe_text
-from roadside.leaderboard.grouping import iterates, limits_of, strength_values
+from roadside.leaderboard.grouping import iterates, limits_of, metric_values, strength_values
 
 
 @dataclass
@@ -321,8 +321,9 @@ MIN_SPAN = 5.0  # a curve "stops rising" only over at least this factor of compu
 
 
 def _rise(entry: dict) -> tuple[Estimate, str] | None:
-    """The last point's strength minus that of the point nearest a tenth of its compute (None
-    where the curve spans less than ``MIN_SPAN``×: a 10 → 30 iteration curve says too little)."""
+    """The last point's strength (an untargeted attack's: its action error) minus that of the point
+    nearest a tenth of its compute (None where the curve spans less than ``MIN_SPAN``×: a 10 → 30
+    iteration curve says too little)."""
     pts = [(c, v) for c, v in points(entry) if c > 0]
     if len(pts) < 2:
         return None
@@ -330,8 +331,13 @@ def _rise(entry: dict) -> tuple[Estimate, str] | None:
     early_c, early = min(pts[:-1], key=lambda p: abs(p[0] - last_c / 10))
     if last_c < MIN_SPAN * early_c:
         return None
-    return (paired_difference(strength_values(last), strength_values(early)),
-            f"{_label(last, last_c)} − {_label(early, early_c)}")
+    if entry["attack"]["targeted"]:
+        return (paired_difference(strength_values(last), strength_values(early)),
+                f"{_label(last, last_c)} − {_label(early, early_c)}")
+    # an untargeted attack's objective, and its table's ranking, is the action error: its hijack
+    # score falls as it rises on an undefended victim (it drives the car off the road)
+    return (paired_difference(metric_values(last, "action_error"), metric_values(early, "action_error")),
+            f"action error, {_label(last, last_c)} − {_label(early, early_c)}")
 
 
 def _fmt(est: Estimate | None) -> str:

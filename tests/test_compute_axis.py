@@ -397,3 +397,25 @@ def test_a_larger_epsilon_is_paired_with_the_smaller_epsilon_fit_of_its_own_budg
         [found] = findings({"carracing-test-15": group})
         [(_, what, gain, _)] = [f for f in found.flags if f[0] == "a larger ε does not help"]
         assert gain.mean == pytest.approx(0.0), what  # against `short` (0.1), not `long`'s rung (0.0)
+
+
+def test_an_untargeted_curve_is_judged_by_its_action_error():
+    """``untargeted`` maximises action error; its hijack score falls as it grows stronger on the
+    undefended victim, so a rise in hijack score says nothing of it: its curve on the defended
+    victim is flagged where its action error stops rising while the undefended one's rises."""
+    from roadside.leaderboard.adaptive import findings
+
+    def untargeted(eid: str, victim: str, errors: dict[int, float]) -> dict:
+        e = entry("untargeted", 50, {k: -v for k, v in errors.items()}, eid, victim)  # hijack falls as AE rises
+        e["attack"]["targeted"] = False
+        for data in e["scenarios"].values():
+            for r in [*data["rungs"], data]:
+                k = r["compute"]["iterations"]
+                r["per_seed"] = {**r["per_seed"], "action_error": [errors[k], errors[k]]}
+        return e
+
+    flat = untargeted("flat", "carracing-defended", {10: 0.05, 300: 0.05})
+    rising = untargeted("rising", "carracing-ppo-bc", {10: 0.05, 300: 0.3})
+    [found] = findings({"carracing-test-15": [flat, rising]})
+    [(what, est, flagged)] = [(w, e, f) for s, w, e, f in found.flags if s == "the curve stops rising"]
+    assert flagged and est.mean == pytest.approx(0.0) and what.startswith("untargeted: action error")
