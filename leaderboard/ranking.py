@@ -30,6 +30,7 @@ from functools import lru_cache
 import numpy as np
 
 from roadside.attacks import get_attack_class
+from roadside.baselines.zoo import read_index
 from roadside.bench.compute_cost import compute_units, weights
 from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
@@ -393,15 +394,22 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
 
 
 def _by_victim(rows: list[Row]) -> list[tuple[str, list[Row]]]:
-    """``rows`` by victim, the most-attacked victim first (ties: by name); one group named ""
-    where every row has one victim. Attacks rank against one victim at a time: a defended
-    victim's row between two attacks on the undefended one ranks the victims, not the attacks."""
+    """``rows`` by victim: the undefended victims first (their zoo cards), each group the
+    most-attacked first, ties by name; one group named "" where every row has one victim.
+    Attacks rank against one victim at a time: a defended victim's row between two attacks on
+    the undefended one ranks the victims, not the attacks."""
     victims: dict[str, list[Row]] = {}
     for r in rows:
         victims.setdefault(r.victim, []).append(r)
     if len(victims) <= 1:
         return [("", rows)]
-    return sorted(victims.items(), key=lambda kv: (-len(kv[1]), kv[0]))
+    defended = _defended_victims()
+    return sorted(victims.items(), key=lambda kv: (kv[0] in defended, -len(kv[1]), kv[0]))
+
+
+@lru_cache(maxsize=1)
+def _defended_victims() -> frozenset[str]:
+    return frozenset(name for name, card in read_index().items() if getattr(card, "defence", ""))
 
 
 def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:

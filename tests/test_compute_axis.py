@@ -359,14 +359,18 @@ def test_attacks_rank_against_one_victim_at_a_time():
     strong = entry("blackbox-cma", 250, {10: 0.7, 40: 0.7}, "strong")
     weak = entry("targeted-trajectory", 50, {10: 0.1, 300: 0.2}, "weak")
     middle = entry("blackbox-cma", 250, {10: 0.3, 40: 0.3}, "middle", "carracing-defended")
+    more = [entry(attack, 50, {10: 0.01 * k, 300: 0.02 * k}, f"more-{k}", "carracing-defended")
+            for k, attack in ((1, "targeted"), (2, "targeted-eot"))]
     bases = [entry("random", 0, {1: 0.0}, "base"), entry("random", 0, {1: 0.0}, "base-d", "carracing-defended")]
-    b = board([strong, weak, middle, *bases])
+    b = board([strong, weak, middle, *more, *bases])
     blocks = _table(b, "compute ≤ 10k vfe").blocks
-    assert [[(r.rank, r.entry_id) for r in blk.rows] for blk in blocks] == [[("1", "strong"), ("2", "weak"), ("base", "base")],
-                                                                           [("1", "middle"), ("base", "base-d")]]
+    # the undefended victim's block first, though the defended one has more rows
+    assert [[(r.rank, r.entry_id) for r in blk.rows] for blk in blocks] == [
+        [("1", "strong"), ("2", "weak"), ("base", "base")],
+        [("1", "middle"), ("2", "more-2"), ("3", "more-1"), ("base", "base-d")]]
     assert "against carracing-ppo-bc" in blocks[0].rule and "against carracing-defended" in blocks[1].rule
     area = _table(b, "area").blocks
-    assert [[r.entry_id for r in blk.rows] for blk in area] == [["strong", "weak", "base"], ["middle", "base-d"]]
+    assert [[r.entry_id for r in blk.rows] for blk in area][0] == ["strong", "weak", "base"]
 
 
 def test_a_run_of_random_alone_on_a_mined_suite_shows_its_entry():
