@@ -138,7 +138,8 @@ def test_a_built_leaderboard_plays_its_videos_and_sorts(browser, tmp_path, monke
     cell = Cell("left", "carracing-ppo-bc", "random", (), (0,), 1, 1, 0)
     [path] = record({cell: run_cell(cell)}, entries)
     for attack, td in [("targeted", [5.0, 6.0]), ("targeted-eot", [2.0, 3.0]), ("untargeted", [9.0, 9.0])]:
-        write_entry(make_entry(attack, attack != "untargeted", td, [0.1, 0.2]), entries)
+        # against random's victim: a table ranks attacks against one victim at a time, random its baseline
+        write_entry(make_entry(attack, attack != "untargeted", td, [0.1, 0.2], victim="carracing-ppo-bc"), entries)
     entry = json.loads(path.read_text())
     written = draw_videos([entry], entries)
     assert [p.name for p in written] == [v.name for v in planned_videos(entry)] == ["left-attack.mp4"]
