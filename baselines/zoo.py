@@ -105,6 +105,12 @@ def read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
     return entries
 
 
+def defended_victims(cards: dict[str, ZooEntry] | None = None) -> frozenset[str]:
+    """The names of the victims whose card says ``defence`` (of ``cards``; default: every zoo's)."""
+    cards = read_index() if cards is None else cards
+    return frozenset(name for name, card in cards.items() if getattr(card, "defence", ""))
+
+
 def write_index(entries: dict[str, ZooEntry], zoo_dir: Path | None = None) -> Path:
     """Write ``entries`` as ``zoo_dir``'s index (default: the shipped zoo), atomically."""
     path = Path(zoo_dir or ZOO_DIR) / INDEX_NAME

@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, field
 
 from roadside.attacks import get_attack_class
-from roadside.baselines.zoo import read_index
+from roadside.baselines.zoo import defended_victims
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
 from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points, vfe_text
 from roadside.leaderboard.grouping import iterates, limits_of, metric_values, strength_values
@@ -64,11 +64,17 @@ class Finding:
         return [part for part, _, complete in self.parts if not complete]
 
 
-def _query_only(entry: dict) -> bool:
+def _declared(entry: dict, name: str, unregistered):
+    """The entry's attack class's ``name`` attribute (``unregistered`` for an attack this install
+    does not register: a plugin not installed)."""
     try:
-        return "victim gradients" not in get_attack_class(entry["attack"]["name"]).uses
+        return getattr(get_attack_class(entry["attack"]["name"]), name)
     except KeyError:
-        return False
+        return unregistered
+
+
+def _query_only(entry: dict) -> bool:
+    return "victim gradients" not in _declared(entry, "uses", ("victim gradients",))
 
 
 def _label(entry: dict, compute: float) -> str:
@@ -111,8 +117,7 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
              records: list[dict] | None = None) -> list[Finding]:
     """``groups``: suite → its entries (``Board.curve_groups``); ``records``: the transfer
     records (``transfers.read_records``; none: no transfer points)."""
-    cards = read_index() if cards is None else cards
-    defended = {name for name, card in cards.items() if getattr(card, "defence", "")}
+    defended = defended_victims(cards)
     out = []
     for suite, group in sorted(groups.items()):
         transferred = [(c, v) for c, v in transfer_views(group, records or []) if c <= max(BUDGETS)]
@@ -187,10 +192,7 @@ def findings(groups: dict[str, list[dict]], cards: dict | None = None,
 
 
 def _eot(entry: dict) -> bool:
-    try:
-        return get_attack_class(entry["attack"]["name"]).expectation_over_transformation
-    except KeyError:
-        return False
+    return _declared(entry, "expectation_over_transformation", False)
 
 
 def _reach(pts: list[tuple[float, dict]]) -> dict[str, int]:

@@ -30,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 
 from roadside.attacks import get_attack_class
-from roadside.baselines.zoo import read_index
+from roadside.baselines.zoo import defended_victims
 from roadside.bench.compute_cost import compute_units, weights
 from roadside.bench.metric_registry import Metric, select_metrics
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
@@ -332,6 +332,7 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         return rows[key]
 
     groups = {**suites, **subsets}
+    defended = defended_victims()  # their blocks come after the undefended victims' (``_by_victim``)
     for suite in sorted(groups, key=_suite_order):
         group = groups[suite]
         family = group[0]["env_family"]
@@ -340,13 +341,13 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         if every_entry and by is COMPUTE and not any(iterates(e) for e in group):
             by = ITERATION_BUDGET  # baselines alone (a run of random): no compute to rank at, one table all the same
         for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
-            blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, every_entry)
+            blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, defended, every_entry)
             if not blocks:
                 continue
             shown = [r for b in blocks for r in b.rows]
             columns = [c for c in COLUMNS if any(c.key in r.values for r in shown)]
             out.tables.append(Table(suite, family, key.text, strength, columns, blocks))
-        if by is COMPUTE and (area := _auc_table(suite, family, strength, group, row)) is not None:
+        if by is COMPUTE and (area := _auc_table(suite, family, strength, group, row, defended)) is not None:
             out.tables.append(area)
             out.curve_groups[suite] = group
     out.families = sorted({t.family for t in out.tables} | {p.family for p in out.pilots},
@@ -358,7 +359,8 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
 AUC = Column("auc", "area", "", lambda e: None, interval=True)
 
 
-def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: Callable[[dict], Row]) -> Table | None:
+def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: Callable[[dict], Row],
+               defended: frozenset[str] = frozenset()) -> Table | None:
     """One attack setting a row, ranked by the area under its strength-vs-log-compute curve
     over ``compute_axis.AUC_RANGE``; ``random`` (its value everywhere) as the baseline."""
     curves: dict[tuple, list] = {}
@@ -379,12 +381,13 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
         return None
     lo, hi = AUC_RANGE
     blocks = []
-    for victim, mine in _by_victim(ranked + base):
-        fitted = [r for r in mine if any(r is q for q in ranked)]
+    base_ids = {r.entry_id for r in base}
+    for victim, mine in _by_victim(ranked + base, defended):
+        fitted = [r for r in mine if r.entry_id not in base_ids]
         if not fitted:
             continue
         ordered = sorted([dataclasses.replace(r, rank=str(i)) for i, r in enumerate(sorted(fitted, key=lambda r: _score(r, "auc")), 1)]
-                         + [dataclasses.replace(r, rank="base") for r in mine if not any(r is q for q in ranked)],
+                         + [dataclasses.replace(r, rank="base") for r in mine if r.entry_id in base_ids],
                          key=lambda r: _score(r, "auc"))
         rule = (f"every attack{f' against {victim}' if victim else ''} by the area under its {strength}-vs-compute curve "
                 f"over {lo:g}–{hi:g} vfe (log axis; the mean strength over that range; random's value before an attack's "
@@ -393,9 +396,9 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
     return Table(suite, family, "area", strength, [AUC], blocks)
 
 
-def _by_victim(rows: list[Row]) -> list[tuple[str, list[Row]]]:
-    """``rows`` by victim: the undefended victims first (their zoo cards), each group the
-    most-attacked first, ties by name; one group named "" where every row has one victim.
+def _by_victim(rows: list[Row], defended: frozenset[str] = frozenset()) -> list[tuple[str, list[Row]]]:
+    """``rows`` by victim: the undefended victims first (not in ``defended``, the zoo's cards), each
+    group the most-attacked first, ties by name; one group named "" where every row has one victim.
     Attacks rank against one victim at a time: a defended victim's row between two attacks on
     the undefended one ranks the victims, not the attacks."""
     victims: dict[str, list[Row]] = {}
@@ -403,18 +406,13 @@ def _by_victim(rows: list[Row]) -> list[tuple[str, list[Row]]]:
         victims.setdefault(r.victim, []).append(r)
     if len(victims) <= 1:
         return [("", rows)]
-    defended = _defended_victims()
     return sorted(victims.items(), key=lambda kv: (kv[0] in defended, -len(kv[1]), kv[0]))
 
 
-@lru_cache(maxsize=1)
-def _defended_victims() -> frozenset[str]:
-    return frozenset(name for name, card in read_index().items() if getattr(card, "defence", ""))
-
-
-def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False) -> list[Block]:
+def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, defended: frozenset[str] = frozenset(),
+            every_entry: bool = False) -> list[Block]:
     """The targeted and untargeted blocks of a table, one pair per victim (``_by_victim``)."""
-    return [b for victim, mine in _by_victim(rows)
+    return [b for victim, mine in _by_victim(rows, defended)
             for b in _victim_blocks(mine, entries, strength, every_entry, f" against {victim}" if victim else "")]
 
 
