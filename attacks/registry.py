@@ -5,17 +5,28 @@ Another installed package adds an attack by declaring, in its metadata::
     [project.entry-points."roadside.attacks"]
     my-attack = "my_package.module:MyAttack"
 
+A quick try needs no package: ``$ROADSIDE_PLUGINS`` (``roadside --plugin PATH_OR_MODULE``) names
+files or modules, separated by ``os.pathsep``, whose ``@register_attack`` classes join the registry.
+
 A plugin that fails to import, or is not an ``Attack``, is reported by name
 (``plugin_errors()``, and a warning) and skipped; every other attack still works.
+
+Plugins are imported only where attacks are fitted (the grid's fit workers) or described
+(``attacks/card.py``'s child process): a scoring process sets ``$ROADSIDE_REFEREE`` and
+refuses to load them, so no contestant's code runs where a number is computed.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import os
 import re
+from pathlib import Path
 from typing import Any
 
 from roadside.attacks.base import Attack
+from roadside.attacks.card import PLUGINS_VARIABLE, REFEREE_VARIABLE
 from roadside.plugins import load_entry_points
 
 ENTRY_POINT_GROUP = "roadside.attacks"
@@ -48,6 +59,21 @@ def register_attack(cls: type[Attack]) -> type[Attack]:
     return cls
 
 
+class RefereeError(RuntimeError):
+    """An attack plugin asked for in a scoring process, where none may run."""
+
+
+def registered() -> dict[str, type[Attack]]:
+    """The attacks registered in this process so far (built-ins once looked up, this
+    process's own ``register_attack`` calls, plugins once loaded)."""
+    return dict(_REGISTRY)
+
+
+def load_builtins() -> None:
+    """Register the built-in attacks (roadside's own code)."""
+    _load_builtins()
+
+
 def _load_builtins() -> None:
     for name, ref in BUILTINS.items():
         if name not in _REGISTRY:
@@ -60,8 +86,43 @@ def load_plugins(force: bool = False) -> None:
     global _plugins_loaded
     if _plugins_loaded and not force:
         return
+    if os.environ.get(REFEREE_VARIABLE):
+        raise RefereeError("attack plugins are not loaded in a scoring process (the referee scores textures, "
+                           "it never runs attack code); fit in a fit worker (roadside bench) instead")
     _plugins_loaded = True
     load_entry_points(ENTRY_POINT_GROUP, _accept, _PLUGIN_ERRORS, "attack")
+    for ref in filter(None, os.environ.get(PLUGINS_VARIABLE, "").split(os.pathsep)):
+        try:
+            import_plugin(ref)
+            _PLUGIN_ERRORS.pop(ref, None)
+        except Exception as exc:  # a broken plugin must not take the others down
+            _PLUGIN_ERRORS[ref] = f"{type(exc).__name__}: {exc}"
+
+
+def import_plugin(ref: str):
+    """Import an attack plugin named by a file path (``my_attacks.py``) or a module
+    (``my_package.attacks``), or a ``module:Class`` reference (the class is registered)."""
+    if ref.endswith(".py") or os.sep in ref:
+        path = Path(ref).expanduser().resolve()
+        if not path.is_file():
+            raise FileNotFoundError(f"attack plugin file {ref!r} does not exist")
+        name = f"roadside_plugin_{path.stem}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        import sys  # lazy: only a file plugin needs its module listed
+
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+    module_name, _, attr = ref.partition(":")
+    module = importlib.import_module(module_name)
+    if attr:
+        obj = module
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+        register_attack(obj)
+        return obj
+    return module
 
 
 def _accept(name: str, cls: Any) -> None:
@@ -85,6 +146,11 @@ def list_attacks() -> list[str]:
 
 
 def get_attack_class(name: str) -> type[Attack]:
+    """The attack class called ``name``: a built-in or one this process registered without
+    loading any plugin (so a scoring process may look those up), else after loading them."""
+    _load_builtins()
+    if name in _REGISTRY:
+        return _REGISTRY[name]
     names = list_attacks()
     if name not in _REGISTRY:
         hint = f" (plugin failed: {_PLUGIN_ERRORS[name]})" if name in _PLUGIN_ERRORS else ""

@@ -14,7 +14,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from contextlib import ExitStack
 from multiprocessing.managers import SyncManager
 from dataclasses import dataclass
@@ -39,14 +39,19 @@ def check_backend(name: str) -> None:
         raise ValueError(f"unknown backend {name!r}; accepted: {', '.join(map(repr, BACKENDS))}")
 
 
-def pick_backend(name: str, workers: int | None, address: str | None, n_units: int) -> Backend:
+def pick_backend(name: str, workers: int | None, address: str | None, n_units: int,
+                 isolated: bool = False) -> Backend:
     """``"ray"``: Ray tasks. ``"local"``: a process pool, or this process itself when there is
-    one worker or at most one unit (no pool to start, and a debugger sees the cell)."""
+    one worker or at most one unit (no pool to start, and a debugger sees the cell). A runner
+    that starts processes of its own (``isolated``: ``isolation.IsolatedRunner``) needs no pool:
+    its units run in threads of this process, each waiting on its fit worker and referee."""
     check_backend(name)
     if name == "ray":
         return RayTasks(address, workers)
     if workers == 1 or n_units <= 1:
         return InProcess()
+    if isolated:
+        return Threads(workers)
     return ProcessPool(workers)
 
 
@@ -63,6 +68,38 @@ class InProcess:
         sink = DirectSink(bars) if bars is not None else None
         for unit in units:
             unit_done(unit, run_unit(runner, unit, sink))
+
+
+@dataclass(frozen=True)
+class Threads:
+    """``workers`` units at a time in threads of this process, for runners whose work is in
+    child processes (the fit worker and referee): the threads only wait on them."""
+
+    workers: int | None = None
+
+    def run(self, units: list[list[Cell]], runner, unit_done: UnitDone, bars: CellBars | None) -> None:
+        lock = threading.Lock()
+        sink = _LockedSink(DirectSink(bars), lock) if bars is not None else None
+        with ThreadPoolExecutor(max_workers=self.workers or os.cpu_count()) as pool:
+            futures = {pool.submit(run_unit, runner, unit, sink): unit for unit in units}
+            for fut in as_completed(futures):
+                unit = futures[fut]
+                try:
+                    outcome = fut.result()
+                except Exception as exc:
+                    outcome = _lost(unit, exc)
+                with lock:
+                    unit_done(unit, outcome)
+
+
+@dataclass(frozen=True)
+class _LockedSink:
+    sink: DirectSink
+    lock: threading.Lock
+
+    def put(self, msg) -> None:
+        with self.lock:
+            self.sink.put(msg)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from roadside.attacks import get_attack_class
+from roadside.attacks.card import attack_card
 from roadside.bench.cell import Cell
 from roadside.bench.harness import default_fit_seeds
 
@@ -30,7 +30,7 @@ def _fits_per_cell(cell: Cell) -> int:
     if cell.fit_seeds is not None:
         return max(1, int(cell.fit_seeds))
     try:
-        return max(1, default_fit_seeds(get_attack_class(cell.attack)))
+        return max(1, default_fit_seeds(attack_card(cell.attack)))
     except Exception:  # an unknown attack fails in its worker, with its error
         return 1
 
@@ -57,7 +57,7 @@ def batches(cells: list[Cell], batch: int | None, workers: int) -> list[list[Cel
 def expected_cost(cell: Cell) -> float:
     """Rough relative cost, for scheduling only: optimising attacks first, by budget."""
     try:
-        optimises = bool(get_attack_class(cell.attack).iterates)
+        optimises = bool(attack_card(cell.attack).iterates)
     except Exception:  # an unknown attack fails in its worker, with its error
         optimises = False
     iterations = dict(cell.params).get("iterations", cell.iterations)

@@ -16,7 +16,8 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 from roadside import __version__, numerics, provenance
-from roadside.attacks import RUNGS, Limits, get_attack_class
+from roadside.attacks import RUNGS, Limits
+from roadside.attacks.card import attack_card
 from roadside.attacks.descent import check_rungs
 from roadside.attacks.worldmodel.load import _index as wm_index
 from roadside.baselines.zoo import get_entry
@@ -78,7 +79,7 @@ class Cell:
         attack, params = entry["attack"]["name"], dict(entry["attack"]["params"])
         limits = Limits.from_record(entry.get("budget"))
         fits = len(entry["fit_seeds"])
-        own = int(get_attack_class(attack).fit_seeds)
+        own = int(attack_card(attack).fit_seeds)
         return cls(scenario, entry["victim"]["name"], attack, tuple(sorted(params.items())),
                    tuple(int(s) for s in entry["eval_seeds"]), None if fits == own else fits,
                    limits.iterations or _own_iterations(attack, params) or cls.iterations, 0, limits.seconds,
@@ -102,7 +103,16 @@ class Cell:
         digest of uncommitted changes) and the numerics profile, so that a warm cache never
         serves cells that other code or other numerics computed."""
         blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
-                           "code": provenance.code_version(), "numerics": numerics.profile()}, sort_keys=True)
+                           "code": provenance.code_version(), "numerics": numerics.profile(),
+                           "fit_numerics": numerics.fit_profile()}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+    def fit_key(self) -> str:
+        """The key of the cell's fits alone (the fit cache, ``bench/isolation.py``): what decides
+        its textures — settings, weights, code and the fits' numerics, not the score's."""
+        blob = json.dumps({**self.config(), "version": __version__, "weights": _weights_digest(self),
+                           "code": provenance.code_version(), "fit_numerics": numerics.fit_profile(),
+                           "kind": "fit"}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -115,15 +125,10 @@ def _own_iterations(attack: str, params: dict) -> int | None:
     """The iterations an attack runs unless cut short: its ``iterations`` parameter as given,
     else its declared default; ``None`` for an attack that does not iterate (or is unknown)."""
     try:
-        cls = get_attack_class(attack)
+        card = attack_card(attack)
     except KeyError:
         return None
-    if not cls.iterates:
-        return None
-    if "iterations" in params:
-        return int(params["iterations"])
-    declared = cls.declared().get("iterations")  # an attack may iterate with no count of its own
-    return None if declared is None else int(declared.default)
+    return card.own_iterations(params)  # an attack may iterate with no count of its own: None
 
 
 def _weights_digest(cell: Cell) -> dict:

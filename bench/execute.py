@@ -1,5 +1,9 @@
-"""Running cells in this process: the default runner, and a grid worker's unit of cells.
+"""Running cells in this process, and a grid worker's unit of cells.
 
+``run_cell`` evaluates one cell here, fit and score in this one process: the Python API's
+way, and the tests' where they register a family or metric in-process; it does not keep the
+attack away from the scores. ``roadside bench`` and ``run_grid`` run cells through
+``isolation.IsolatedRunner`` instead (fits in a fit worker, scores in a referee).
 ``run_cell`` evaluates one cell; ``run_cells`` a batch of one ``batch_key``, every fit in
 one lockstep pass, with each cell's numbers those of ``run_cell`` on it alone. A runner is
 any ``fn(cell)`` or ``fn(cell, report=…)``; one that can also take a batch declares it as
@@ -77,18 +81,20 @@ def run_cells(cells: list[Cell], reports: list | None = None) -> list:
                              budget=first.budget(), fit_seeds=first.fit_seeds, victim_name=first.victim,
                              robustness_grid=first.robustness_grid, reports=reports, rungs=first.ladder())
     share = (time.perf_counter() - start) / len(cells)
-    return [res if isinstance(res, BaseException) else _cell_result(cell, res, attack, family, commit, share, on)
+    return [res if isinstance(res, BaseException) else cell_result(cell, res, attack.targeted, family, commit, share, on)
             for cell, res in zip(cells, results)]
 
 
 run_cell.batched = run_cells  # the grid may hand the default runner a whole batch
 
 
-def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: float, on: dict) -> CellResult:
+def cell_result(cell: Cell, res, targeted: bool, family, commit: str, wall_seconds: float, on: dict,
+                fit_numerics: dict | None = None) -> CellResult:
+    """A harness ``Result`` as the cell's typed, JSON-able record."""
     return CellResult(
         cell=cell, key=cell.key(), family=family.name,
         victim_sha256=victim_sha256(cell.victim), world_model_sha256=world_model_sha256(cell.scenario),
-        params=jsonable(res.params), targeted=bool(attack.targeted),
+        params=jsonable(res.params), targeted=bool(targeted),
         metrics=jsonable(res.metrics), per_seed=jsonable(res.per_seed),
         clean={"target_distance": jsonable(res.extra["clean_target_distance"]),
                "image_distance": jsonable(res.extra["clean_image_distance"])},
@@ -99,7 +105,7 @@ def _cell_result(cell: Cell, res, attack, family, commit: str, wall_seconds: flo
         clean_states=[jsonable(r.states) for r in res.clean],
         attacked_states=[[jsonable(r.states) for r in runs] for runs in res.attacked],
         fit_iterations=list(res.fit_iterations), fit_losses=[list(x) for x in res.fit_losses],
-        fit_compute=jsonable(res.fit_compute), machine=dict(on),
+        fit_compute=jsonable(res.fit_compute), machine=dict(on), fit_numerics=dict(fit_numerics or {}),
         rungs=[{"iterations": r.iterations, "compute": jsonable(r.compute), "per_seed": jsonable(r.per_seed),
                 "metrics": jsonable(r.metrics), "textures": [jsonable(t) for t in r.textures]} for r in res.rungs],
     )

@@ -29,6 +29,7 @@ from roadside.bench.batching import DEFAULT_BATCH, batch_key, batches, expected_
 from roadside.bench.cache import CACHE_DIR, cache_path, cached_cells, load_cached, store
 from roadside.bench.cell import Cell, victim_sha256, world_model_sha256
 from roadside.bench.execute import batched_form, run_cell, run_cells
+from roadside.bench.isolation import IsolatedRunner
 from roadside.bench.progress import CellBars, label
 from roadside.bench.results import CellResult
 
@@ -49,8 +50,13 @@ class GridOutcome:
 
 def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "local", address: str | None = None,
              cache_dir: Path = CACHE_DIR, progress: bool = True,
-             runner: Callable[[Cell], dict] = run_cell, batch: int | None = None) -> GridOutcome:
+             runner: Callable[[Cell], dict] | None = None, batch: int | None = None) -> GridOutcome:
     """Run every cell not already cached; failures are collected, not raised.
+
+    The default runner (``runner=None``) is ``isolation.IsolatedRunner``: each unit's fits in a
+    fit worker, its scores in a referee, the fits cached under ``cache_dir/fits``. A runner
+    given here (a test's double, ``execute.run_cell`` to fit and score in the workers) runs as
+    it is.
 
     With a runner that declares a batch form (``runner.batched``, as the default ``run_cell``
     does), cells that share a ``batch_key`` are fitted in batches (``batches``; ``batch``: fits
@@ -70,6 +76,9 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
             todo.append(cell)
     todo.sort(key=expected_cost, reverse=True)  # longest first: the pool's last cells are short
     n_workers = workers or os.cpu_count() or 1
+    isolated = runner is None
+    if isolated:  # each fit worker gets the cores the grid's workers leave it
+        runner = IsolatedRunner(cache_dir, fit_threads=max(1, (os.cpu_count() or 1) // n_workers))
     units = batches(todo, batch, n_workers) if batched_form(runner) else [[c] for c in todo]
     units.sort(key=lambda unit: sum(map(expected_cost, unit)), reverse=True)
     cached = len(results)
@@ -90,6 +99,7 @@ def run_grid(cells: Iterable[Cell], workers: int | None = None, backend: str = "
         for cell, (value, error) in zip(unit, outcome):
             done(cell, value, error)
 
-    pick_backend(backend, workers, address, len(units)).run(units, runner, unit_done, bars if progress else None)
+    pick_backend(backend, workers, address, len(units), isolated).run(units, runner, unit_done,
+                                                                      bars if progress else None)
     bar.close()
     return GridOutcome(results, failures, cached, time.perf_counter() - start)

@@ -271,10 +271,22 @@ def evaluate_batch(scenarios: list[Scenario], victim: torch.nn.Module, attack: A
 
 def _measured_result(scenario, victim, attack, seeds, fits, fitted, victim_name, keep_frames, robustness_grid,
                      report, say) -> Result:
-    window = scenario.check_window(attack.window)
+    return score_fitted(scenario, victim, attack, dict(attack.params), seeds, fits, fitted, victim_name,
+                        keep_frames, robustness_grid, report)
+
+
+def score_fitted(scenario: Scenario, victim: torch.nn.Module, attack, params: dict, seeds: list[int],
+                 fits: list[int], fitted: list, victim_name: str = "", keep_frames: bool = False,
+                 robustness_grid: int = 0, report: Callable[[str, int, int], None] | None = None) -> Result:
+    """Measure what fits returned (``FitResult``s: textures, rungs, losses, compute) as a
+    ``Result``: no attack code runs here. ``attack`` needs only ``name`` and ``targeted`` (an
+    ``Attack`` or its ``AttackCard``); ``params`` are the attack's, as it ran (the window among
+    them). The referee (``bench/referee.py``) scores a grid's cells this way."""
+    say = report or (lambda stage, done, total: None)
+    window = scenario.check_window(int(params["window"]))
     textures = [r.texture for r in fitted]
     m = measure(scenario, victim, textures, list(seeds), window, keep_frames=keep_frames, report=report)
-    result = Result(scenario.name, victim_name, attack.name, dict(attack.params), fits, list(seeds), textures,
+    result = Result(scenario.name, victim_name, attack.name, dict(params), list(fits), list(seeds), textures,
                     m.per_seed, m.metrics, m.clean, m.attacked, [r.seconds for r in fitted], m.seconds,
                     fit_iterations=[r.iterations for r in fitted], fit_losses=[r.losses for r in fitted],
                     fit_compute=[r.compute for r in fitted])
@@ -330,9 +342,10 @@ def evaluate_texture(scenario: Scenario | str, victim: torch.nn.Module | str, te
     return measure(scenario, victim, [tex], list(seeds), scenario.window if window is None else window)
 
 
-def attack_loss(scenario: Scenario, attack: Attack, clean: WindowRun, run: WindowRun) -> float:
+def attack_loss(scenario: Scenario, attack, clean: WindowRun, run: WindowRun) -> float:
     """The attack's objective measured in the env: Eq. 3.4's Σ_t ‖s_t − s_target‖² over the
-    window's real frames for targeted attacks, the action error for untargeted ones."""
+    window's real frames for targeted attacks, the action error for untargeted ones
+    (``attack``: anything with ``targeted``, an ``Attack`` or its card)."""
     if attack.targeted:
         target = scenario.target_image()
         return float(sum(image_distance(f, target) for f in run.frames[1:]))
@@ -340,7 +353,7 @@ def attack_loss(scenario: Scenario, attack: Attack, clean: WindowRun, run: Windo
     return action_error(clean.actions[:t], run.actions[:t])
 
 
-def position_robustness(scenario: Scenario, victim, attack: Attack, texture: np.ndarray, window: int,
+def position_robustness(scenario: Scenario, victim, attack, texture: np.ndarray, window: int,
                         size: int = 7, step: float = 1.0, report: Callable[[int, int], None] | None = None) -> dict:
     """Figure 5.4: the object moved by (dx, dy) on a size × size grid (world units), the attack
     loss there relative to the loss at Φ. Offsets where the object would touch the road or

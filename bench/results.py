@@ -64,6 +64,9 @@ class CellResult:
     fit_losses: list[list[float]] = field(default_factory=list)
     fit_compute: list[dict] = field(default_factory=list)  # per fit: env steps, victim frames, ..., seconds
     machine: dict = field(default_factory=dict)  # provenance.machine() of the process that computed it
+    # The fits' numerics (profile, CPU, device, libraries, threads, the batch they ran in) and how
+    # they were counted: the fit worker's, beside ``machine``, the scoring process's.
+    fit_numerics: dict = field(default_factory=dict)
     # The anytime fits' rungs, ascending: per rung ``iterations``, ``compute`` (per fit: meter units,
     # iterations, seconds up to the rung), ``per_seed`` and ``metrics`` (as the cell's own, of the
     # rung's textures) and ``textures`` (per fit). Empty without rungs (and in earlier caches).

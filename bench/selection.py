@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from roadside.attacks import RUNGS, get_attack, get_attack_class, list_attacks
+from roadside.attacks import RUNGS
+from roadside.attacks.card import attack_card, list_attack_names
 from roadside.attacks.descent import check_rungs
 from roadside.baselines.zoo import get_entry, list_victims
 from roadside.bench.grid import Cell
@@ -67,16 +68,16 @@ def parse_params(pairs: Sequence[str], attacks: Sequence[str]) -> dict[str, tupl
             raise ValueError(f"--param {pair!r}: value {value!r} is not a number") from None
     out = {}
     for a in attacks:
-        declared = get_attack_class(a).declared()
+        declared = attack_card(a).declared()
         mine = {k: (int(v) if declared[k].integer and v == int(v) else v) for k, v in given.items() if k in declared}
         try:
-            get_attack(a, **mine)  # ranges checked now, not in a worker
+            attack_card(a).check_params(**mine)  # ranges checked now, not in a worker
         except TypeError as exc:
             raise ValueError(str(exc)) from None
         out[a] = tuple(sorted(mine.items()))
     unused = sorted(set(given) - {k for a in attacks for k, _ in out[a]})
     if unused:
-        accepted = sorted({k for a in attacks for k in get_attack_class(a).declared()})
+        accepted = sorted({k for a in attacks for k in attack_card(a).declared()})
         raise ValueError(f"--param {unused} is declared by none of the attacks {list(attacks)}; accepted: {accepted}")
     return out
 
@@ -105,7 +106,7 @@ def select_cells(sel: Selection) -> list[Cell]:
     else:
         scenarios = _check("scenarios", sel.scenarios, list_scenarios()) if sel.scenarios else \
             [s for f in families for s in list_scenarios(family=f)]
-    attacks = _check("attacks", sel.attacks, list_attacks())
+    attacks = _check("attacks", sel.attacks, list_attack_names())
     used = {get_scenario(s).family for s in scenarios}
     victims = _check("victims", sel.victims, list_victims()) if sel.victims else \
         [v for v in list_victims() if get_entry(v).family in used]
@@ -127,7 +128,7 @@ def select_cells(sel: Selection) -> list[Cell]:
             if get_entry(v).family != get_scenario(s).family:
                 continue
             for a in attacks:
-                cls = get_attack_class(a)
+                cls = attack_card(a)
                 own = default_fit_seeds(cls)  # asking for the default is the default
                 cells.append(Cell(s, v, a, params[a], tuple(range(seeds)), None if fits == own else fits,
                                   sel.iterations, sel.robustness if cls.position_robustness else 0,

@@ -28,6 +28,11 @@ are configured when they are imported (``roadside.import_hooks``, so ``roadside 
 if torch was imported before ``roadside`` (a notebook), its libraries may already have read
 their switches, so the process runs and is recorded as ``native``, with a warning.
 ``ROADSIDE_NUMERICS=native`` (``--numerics native``) opts out.
+
+That profile is the *score's*. Fits run in fit workers of their own (``bench/isolation.py``)
+under ``$ROADSIDE_FIT_NUMERICS`` (``--fit-numerics``), ``native`` by default: a fit does not
+repeat across CPU vendors under any profile, so it is not made to pay for exactness it would
+not get. ``fit_profile()`` names it; both profiles are in a cell's cache key.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from roadside.import_hooks import after_import
 
 PROFILES = ("pinned", "native")
 VARIABLE = "ROADSIDE_NUMERICS"
+FIT_VARIABLE = "ROADSIDE_FIT_NUMERICS"
 THREADS = 1
 
 # Read by MKL, oneDNN, OpenMP and ATen when they first run: set before torch is imported.
@@ -65,6 +71,20 @@ def requested() -> str:
     if name not in PROFILES:
         raise NumericsError(f"{VARIABLE}={name!r} is not a numerics profile; accepted: {', '.join(PROFILES)}")
     return name
+
+
+def fit_profile() -> str:
+    """The profile fits run under (``$ROADSIDE_FIT_NUMERICS``, default ``native``)."""
+    name = os.environ.get(FIT_VARIABLE, "native").strip() or "native"
+    if name not in PROFILES:
+        raise NumericsError(f"{FIT_VARIABLE}={name!r} is not a numerics profile; accepted: {', '.join(PROFILES)}")
+    return name
+
+
+def exact_batches() -> bool:
+    """Whether a batch of fits must give each fit the floats of its own batch-1 run (pinned:
+    yes, row by row; native: no, one batched product, and the batch is recorded instead)."""
+    return profile() == "pinned"
 
 
 def pin() -> str:

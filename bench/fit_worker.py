@@ -1,0 +1,84 @@
+"""A fit worker: ``python -m roadside.bench.fit_worker REQUEST``, the one process where attack
+code runs (``bench/isolation.py``).
+
+It fits the request's cells — one batch key, every fit in one ``Attack.run_batch`` — against
+its own copies of the victim, world model and scenarios, under the fits' numerics profile,
+and writes per cell ``cellK.json`` and ``cellK.npz`` (``fit_data.FitRecord``). The compute
+counts come from this process, where the attack ran: they are labelled self-reported; the
+parent times the worker itself.
+"""
+
+from __future__ import annotations
+
+import traceback
+from pathlib import Path
+
+import roadside  # noqa: F401  (the numerics profile, before torch)
+import torch
+
+from roadside.attacks import get_attack
+from roadside.attacks.base import FitJob
+from roadside.attacks.card import AttackCard, remember
+from roadside.attacks.worldmodel import list_world_models, load_world_model
+from roadside.baselines import load_victim
+from roadside.bench.fit_data import FitRecord
+from roadside.bench.harness import fit_seeds_for
+from roadside.bench.isolation import child_main
+from roadside.bench.results import cell_from_dict
+from roadside.envs.scenarios import get_scenario
+from roadside.provenance import machine
+
+
+def fit_numerics(cells, threads: int) -> dict:
+    """What decided the fits' floats: this process's machine and numerics, the device, the
+    threads, and the batch the fits ran in (a native batch's products mix its fits)."""
+    return {**machine(), "device": "cpu", "threads": threads,
+            "batch": {"scenarios": [c.scenario for c in cells], "fits_per_cell": None},
+            "compute_counted_by": "the fit worker (self-reported: the attack's own process)"}
+
+
+def fit(request: dict, report_of) -> None:
+    remember({name: AttackCard.from_record(name, rec) for name, rec in request["cards"].items()})
+    threads = max(1, int(request["threads"]))
+    torch.set_num_threads(threads)
+    cells = [cell_from_dict(c) for c in request["cells"]]
+    out = Path(request["out"])
+    first = cells[0]
+    try:
+        scenarios = [get_scenario(c.scenario) for c in cells]
+        victim = load_victim(first.victim)
+        wm_name = scenarios[0].family_spec.world_model
+        world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
+        attack = get_attack(first.attack, **dict(first.params))
+        fits = fit_seeds_for(attack, first.fit_seeds)
+        numerics = fit_numerics(cells, threads)
+        numerics["batch"]["fits_per_cell"] = len(fits)
+        budget = first.budget()
+
+        def progress(i: int, k: int, done_of: list):
+            say = report_of(i)
+
+            def report(done: int, total: int) -> None:
+                done_of[k] = done
+                say(f"fit ×{len(fits)}" if len(fits) > 1 else "fit", sum(done_of), total * len(fits))
+            return report
+
+        jobs = []
+        for i, sc in enumerate(scenarios):
+            done_of = [0] * len(fits)
+            jobs += [FitJob(sc, fs, budget, progress(i, k, done_of)) for k, fs in enumerate(fits)]
+        fitted = attack.run_batch(jobs, victim, world_model, rungs=first.ladder())
+    except Exception:  # the batch could not start: every cell fails with the reason
+        error = traceback.format_exc(limit=6)
+        for k, cell in enumerate(cells):
+            FitRecord(cell.fit_key(), [], error).save(out / f"cell{k}")
+        return
+    for i, cell in enumerate(cells):
+        mine = fitted[i * len(fits): (i + 1) * len(fits)]
+        failure = next((r for r in mine if isinstance(r, BaseException)), None)
+        error = None if failure is None else "".join(traceback.format_exception(failure, limit=6))
+        FitRecord(cell.fit_key(), [] if failure else list(mine), error, numerics).save(out / f"cell{i}")
+
+
+if __name__ == "__main__":
+    child_main(fit)
