@@ -28,7 +28,8 @@ import torch
 from roadside.attacks.declared import AttackError, Budget, HyperParameter, Limits  # noqa: F401
 # RUNGS and Rung are the anytime fit's vocabulary, importable from here.
 from roadside.attacks.descent import RUNGS, Descent, Optimised, Rung, check_rungs
-from roadside.meter import UNITS, count, metering_into, new_meter
+from roadside.meter import UNITS, count, metering_into, new_meter, unmetered
+from roadside.numerics import exact_batches
 
 
 @dataclass
@@ -193,15 +194,24 @@ class Attack:
             descent.close()
         return descent.result()
 
-    def optimise_batch(self, contexts: list[AttackContext], prepare, loss_fn, iterations: int, lr: float) -> list:
-        """K descents of ``optimise`` side by side, each bit-identical to its own ``optimise``.
+    def optimise_batch(self, contexts: list[AttackContext], prepare, loss_fn, iterations: int, lr: float,
+                       losses_fn=None) -> list:
+        """K descents of ``optimise`` side by side.
 
         Every iteration ``prepare({k: descent})`` of the live fits does the work they share
         (their rollouts, in lockstep; ``descent.delta``, ``descent.iteration``) and returns
         ``{k: exception}`` for fits it could not serve; then
         each live fit k steps on ``loss_fn(k, i, delta)``, counted in its own meter. An error
         (a NaN, a failed rollout) stops its own fit only: its entry is the exception.
+
+        Under exact batches (the pinned profile, ``numerics.exact_batches``) each fit is
+        bit-identical to its own ``optimise``. Otherwise, where the attack gives
+        ``losses_fn({k: descent}) -> (K,) losses``, the live fits' losses are one batched pass
+        and one backward over their sum (each Δs gets its own loss's gradient, the losses being
+        independent), its compute split evenly among them: a texture then depends on the batch
+        it ran in, which the fit worker records.
         """
+        batched = losses_fn is not None and not exact_batches()
         descents = [Descent(self.name, ctx, iterations, lr, self.epsilon) for ctx in contexts]
         failed: dict[int, BaseException] = {}
         try:
@@ -210,6 +220,9 @@ class Attack:
                 if not live:
                     break
                 failed.update(prepare({k: descents[k] for k in live}) or {})
+                if batched and len([k for k in live if k not in failed]) > 1:
+                    self._step_together(contexts, descents, [k for k in live if k not in failed], losses_fn, failed)
+                    continue
                 for k in live:
                     if k in failed:
                         continue
@@ -223,6 +236,35 @@ class Attack:
             for d in descents:
                 d.close()
         return [failed.get(k) or d.result() for k, d in enumerate(descents)]
+
+    @staticmethod
+    def _step_together(contexts, descents, live: list[int], losses_fn, failed: dict) -> None:
+        """One batched loss and backward for the live fits, then each fit's own Adam step."""
+        shared = new_meter()
+        try:
+            with unmetered(), metering_into(shared):
+                losses = losses_fn({k: descents[k] for k in live})
+                ok = [j for j, k in enumerate(live) if torch.isfinite(losses[j]).item()]
+                for j, k in enumerate(live):
+                    if j not in ok:
+                        failed[k] = AttackError(f"attack {descents[k].name!r}: NaN or inf at iteration "
+                                                f"{descents[k].iteration}; stopping (nothing written)")
+                if ok:
+                    losses[ok].sum().backward()
+        except Exception as exc:  # the shared pass failed: every fit of it stops
+            failed.update({k: exc for k in live if k not in failed})
+            return
+        n = len(live)
+        for u, total in shared.items():  # the K fits' windows are alike: an even split is each one's own
+            for j, k in enumerate(live):
+                contexts[k].compute[u] += total // n + (1 if j < total % n else 0)
+        for j, k in enumerate(live):
+            if k in failed:
+                continue
+            try:
+                descents[k].advance(losses[j])
+            except Exception as exc:
+                failed[k] = exc
 
     def run(self, scenario, victim: torch.nn.Module, world_model: torch.nn.Module | None = None,
             budget: Budget = Budget(), seed: int = 0, progress: bool = False,

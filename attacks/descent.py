@@ -107,6 +107,12 @@ class Descent:
         i = self.iteration
         nan_guard(self.name, i, loss)
         loss.backward()
+        self.advance(loss)
+
+    def advance(self, loss: torch.Tensor) -> None:
+        """The iteration after ``loss``'s gradient reached Δs (``step``'s own backward, or one
+        backward over the summed losses of a native batch): Adam, the projection, the record."""
+        i = self.iteration
         nan_guard(self.name, i, self.delta.grad)
         self.opt.step()
         with torch.no_grad():

@@ -130,7 +130,31 @@ class Targeted(Attack):
         def loss(k: int, i: int, delta: torch.Tensor) -> torch.Tensor:
             return self.loss(contexts[k], rolls[k], delta, targets[k])
 
-        return self.optimise_batch(contexts, prepare, loss, int(self.params["iterations"]), float(self.params["lr"]))
+        def losses(live: dict) -> torch.Tensor:
+            ks = list(live)
+            return self.batch_loss(contexts[0].victim, contexts[0].world_model, [rolls[k] for k in ks],
+                                   [live[k].delta for k in ks], [targets[k] for k in ks])
+
+        return self.optimise_batch(contexts, prepare, loss, int(self.params["iterations"]), float(self.params["lr"]),
+                                   losses_fn=losses)
+
+    def batch_loss(self, victim, world_model, rolls: list, textures: list[torch.Tensor],
+                   targets: list[torch.Tensor]) -> torch.Tensor:
+        """Eq. 3.4 for K fits' windows in one pass (the native batch): one victim pass over the K
+        windows' stacks and one world-model pass over K sequences; entry k is ``loss`` of fit k
+        in value (not in its last bits: the products are batched)."""
+        stacks = [attacked_stacks(r, t) for r, t in zip(rolls, textures)]
+        steps = len(stacks[0])
+        actions = victim(torch.cat(stacks)).view(len(rolls), steps, -1)
+        frames = torch.stack([clean_gray_frames(r, 0, steps) for r in rolls])  # (K, T, 1, 96, 96)
+        encoded = [r.derived(("world model", world_model, steps),
+                             lambda r=r: encode_window(world_model, clean_gray_frames(r, 0, steps)[None]))
+                   for r in rolls]
+        z = torch.cat([e[0] for e in encoded])
+        decoded = torch.cat([e[1] for e in encoded])
+        predicted = self.predict(world_model, z, actions, frames, decoded)  # (K, T, 1, 96, 96)
+        target = torch.stack(targets)[:, None]  # (K, 1, 1, 96, 96)
+        return ((predicted - target) ** 2).flatten(2).sum(2).sum(1)
 
 
 class TargetedTrajectory(Targeted):

@@ -21,6 +21,7 @@ import torch
 
 from roadside.baselines.rollout import lockstep
 from roadside.baselines.rowwise import exact_rows
+from roadside.numerics import exact_batches
 from roadside.envs.agent_state import AgentState
 from roadside.envs.composite_torch import composite as composite_torch
 from roadside.envs.composite_torch import check_texture, object_warp
@@ -115,7 +116,8 @@ def rollouts(starts: list[WindowEnv], victim: torch.nn.Module, textures: list[np
     and one victim frame per step of its window, as its own rollout would have counted. If
     the lockstep run fails, each window is run alone, so that entry k is the exception of
     the window that failed and its batch-mates still get their rollouts."""
-    exact = exact_rows(victim)
+    # Pinned: every row as its batch-1 pass (a fit as its own); native: one plain batched pass.
+    exact = exact_rows(victim) if exact_batches() else torch.no_grad()(victim)
 
     def policy(stacks) -> np.ndarray:
         x = torch.from_numpy(np.stack(stacks).astype(np.float32, copy=False))

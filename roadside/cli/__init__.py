@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -39,6 +40,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                         help="the numerics profile (default pinned: the same floats on every x86-64 CPU; native: "
                              "each library's fastest kernels for this CPU, recorded as such). Accepted anywhere "
                              "on the command line")
+    parser.add_argument("--fit-numerics", choices=PROFILES, default=None,
+                        help="the fits' numerics profile (default native: fits run in fit workers on the CPU's "
+                             "fastest kernels; pinned: refits that repeat across CPU classes of one vendor). "
+                             "Scores always run under --numerics. Accepted anywhere")
+    parser.add_argument("--plugin", action="append", default=None, metavar="PATH_OR_MODULE",
+                        help="an attack file (my_attacks.py) or module whose @register_attack classes join the "
+                             "registry, in the fit workers only; repeatable. Accepted anywhere")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=text, description=text)
@@ -52,25 +60,61 @@ def _command(argv: list[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
-def _split_numerics(argv: list[str]) -> tuple[str | None, list[str]]:
-    """``--numerics NAME`` (or ``--numerics=NAME``) wherever it stands, and the other arguments."""
-    rest, name, k = [], None, 0
+GLOBAL_OPTIONS = ("--numerics", "--fit-numerics", "--plugin")  # accepted anywhere on the command line
+
+
+def _split_globals(argv: list[str]) -> tuple[dict[str, list[str]], list[str]]:
+    """The global options (``--numerics NAME``, ``--fit-numerics NAME``, ``--plugin REF``, or
+    ``--option=VALUE``) wherever they stand, by option, and the other arguments."""
+    found: dict[str, list[str]] = {}
+    rest, k = [], 0
     while k < len(argv):
         arg = argv[k]
-        if arg == "--numerics" and k + 1 < len(argv):
-            name, k = argv[k + 1], k + 2
+        if arg in GLOBAL_OPTIONS and k + 1 < len(argv):
+            found.setdefault(arg, []).append(argv[k + 1])
+            k += 2
             continue
-        if arg.startswith("--numerics="):
-            name = arg.split("=", 1)[1]
+        name, eq, value = arg.partition("=")
+        if eq and name in GLOBAL_OPTIONS:
+            found.setdefault(name, []).append(value)
         else:
             rest.append(arg)
         k += 1
-    return name, rest
+    return found, rest
+
+
+def _apply_fit_options(found: dict[str, list[str]]) -> str | None:
+    """Set ``--fit-numerics`` and ``--plugin`` as the environment the fit workers inherit;
+    the error line for a bad value, or None."""
+    import os  # lazy: this path only
+
+    from roadside.numerics import FIT_VARIABLE
+
+    if "--fit-numerics" in found:
+        name = found["--fit-numerics"][-1]
+        if name not in PROFILES:
+            return f"roadside: error: --fit-numerics {name!r} is not a profile; accepted: {', '.join(PROFILES)}"
+        os.environ[FIT_VARIABLE] = name
+    refs = []
+    for ref in found.get("--plugin", []):
+        looks_like_file = ref.endswith(".py") or os.sep in ref
+        if looks_like_file and not os.path.isfile(ref):
+            return f"roadside: error: --plugin {ref!r}: no such file (a .py file, or a module name such as my_pkg.attacks)"
+        refs.append(os.path.abspath(ref) if looks_like_file else ref)
+    if refs:
+        old = os.environ.get("ROADSIDE_PLUGINS", "")
+        os.environ["ROADSIDE_PLUGINS"] = os.pathsep.join([*filter(None, old.split(os.pathsep)), *refs])
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    wanted, rest = _split_numerics(argv)
+    found, rest = _split_globals(argv)
+    wanted = found["--numerics"][-1] if "--numerics" in found else None
+    problem = _apply_fit_options(found)
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
     if wanted is not None:
         if wanted not in PROFILES:
             print(f"roadside: error: --numerics {wanted!r} is not a profile; accepted: {', '.join(PROFILES)}",
@@ -79,8 +123,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if wanted != profile():  # the libraries read their switches at load: a fresh process
             import subprocess  # lazy: only this path starts a child
 
-            return subprocess.run([sys.executable, "-m", "roadside", *rest],
-                                  env=child_environment(wanted)).returncode
+            env = {**child_environment(wanted), **{k: v for k, v in os.environ.items()
+                                                   if k in ("ROADSIDE_FIT_NUMERICS", "ROADSIDE_PLUGINS")}}
+            return subprocess.run([sys.executable, "-m", "roadside", *rest], env=env).returncode
     parser = build_parser(_command(rest))
     args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)

@@ -1,4 +1,7 @@
-"""``roadside attacks``: the registered attacks (built-ins and plugins), their hyper-parameters."""
+"""``roadside attacks``: the registered attacks (built-ins and plugins), their hyper-parameters.
+
+Read from the attacks' cards (``roadside.attacks.card``): a plugin is imported in a child
+process that describes it, never in this one."""
 
 from __future__ import annotations
 
@@ -10,16 +13,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from roadside.attacks import get_attack_class, list_attacks, plugin_errors
+    from roadside.attacks.card import attack_cards  # lazy: the command line starts without torch
 
-    names = list_attacks()
-    width = max([16, *map(len, names), *map(len, plugin_errors())])
+    cards, errors = attack_cards()
+    names = sorted(cards)
+    width = max([16, *map(len, names), *map(len, errors)])
     for name in names:
-        cls = get_attack_class(name)
-        kind = "targeted" if cls.targeted else "untargeted"
-        print(f"{name:{width}s} {kind:10s} {cls.__module__}.{cls.__qualname__}")
-        for hp_name, hp in cls.declared().items():
+        card = cards[name]
+        kind = "targeted" if card.targeted else "untargeted"
+        print(f"{name:{width}s} {kind:10s} {card.reference.replace(':', '.')}")
+        for hp_name, hp in card.declared().items():
             print(f"    {hp_name:18s} default {hp.default!s:8s} range {hp.describe():18s} {hp.doc}")
-    for name, reason in plugin_errors().items():
+    for name, reason in errors.items():
         print(f"{name:{width}s} SKIPPED (plugin failed to load: {reason})")
     return 0
