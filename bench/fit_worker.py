@@ -16,6 +16,7 @@ from pathlib import Path
 import roadside  # noqa: F401  (the numerics profile, before torch)
 import torch
 
+from roadside import numerics
 from roadside.attacks import get_attack
 from roadside.attacks.base import FitJob
 from roadside.attacks.card import AttackCard, remember
@@ -39,10 +40,27 @@ def fit_numerics(cells, threads: int) -> dict:
 
 def fit(request: dict, report_of) -> None:
     remember({name: AttackCard.from_record(name, rec) for name, rec in request["cards"].items()})
-    threads = max(1, int(request["threads"]))
+    # pinned fits keep the profile's one thread (their floats depend on it); native ones take the cores given
+    threads = numerics.THREADS if numerics.profile() == "pinned" else max(1, int(request["threads"]))
     torch.set_num_threads(threads)
+    numerics.check_torch()
     cells = [cell_from_dict(c) for c in request["cells"]]
+    keys = list(request["fit_keys"])  # the parent's: a scenario it registered itself is unknown here
     out = Path(request["out"])
+    known = []
+    for k, cell in enumerate(cells):  # an unknown scenario fails its own cell
+        try:
+            get_scenario(cell.scenario)
+            known.append(k)
+        except KeyError as exc:
+            FitRecord(keys[k], [], f"KeyError: {exc}").save(out / f"cell{k}")
+    if known:
+        fit_cells([cells[k] for k in known], [keys[k] for k in known], [out / f"cell{k}" for k in known],
+                  threads, report_of, known)
+
+
+def fit_cells(cells, keys, stems, threads: int, report_of, index) -> None:
+    """Fit cells of one batch key, every fit in one ``run_batch``; each cell's record to its stem."""
     first = cells[0]
     try:
         scenarios = [get_scenario(c.scenario) for c in cells]
@@ -51,12 +69,12 @@ def fit(request: dict, report_of) -> None:
         world_model = load_world_model(wm_name) if wm_name and wm_name in list_world_models() else None
         attack = get_attack(first.attack, **dict(first.params))
         fits = fit_seeds_for(attack, first.fit_seeds)
-        numerics = fit_numerics(cells, threads)
-        numerics["batch"]["fits_per_cell"] = len(fits)
+        ran_under = fit_numerics(cells, threads)
+        ran_under["batch"]["fits_per_cell"] = len(fits)
         budget = first.budget()
 
         def progress(i: int, k: int, done_of: list):
-            say = report_of(i)
+            say = report_of(index[i])
 
             def report(done: int, total: int) -> None:
                 done_of[k] = done
@@ -70,14 +88,14 @@ def fit(request: dict, report_of) -> None:
         fitted = attack.run_batch(jobs, victim, world_model, rungs=first.ladder())
     except Exception:  # the batch could not start: every cell fails with the reason
         error = traceback.format_exc(limit=6)
-        for k, cell in enumerate(cells):
-            FitRecord(cell.fit_key(), [], error).save(out / f"cell{k}")
+        for key, stem in zip(keys, stems):
+            FitRecord(key, [], error).save(stem)
         return
     for i, cell in enumerate(cells):
         mine = fitted[i * len(fits): (i + 1) * len(fits)]
         failure = next((r for r in mine if isinstance(r, BaseException)), None)
         error = None if failure is None else "".join(traceback.format_exception(failure, limit=6))
-        FitRecord(cell.fit_key(), [] if failure else list(mine), error, numerics).save(out / f"cell{i}")
+        FitRecord(keys[i], [] if failure else list(mine), error, ran_under).save(stems[i])
 
 
 if __name__ == "__main__":

@@ -105,7 +105,8 @@ class IsolatedRunner:
     def _fit(self, cells: list[Cell], reports: list) -> list:
         """Fit the cells in one fit worker; per cell its checked ``FitRecord`` or the error."""
         with tempfile.TemporaryDirectory(prefix="roadside-fit-") as tmp:
-            request = {"cells": [c.config() for c in cells], "out": tmp, "threads": int(self.fit_threads),
+            request = {"cells": [c.config() for c in cells], "fit_keys": [c.fit_key() for c in cells],
+                       "out": tmp, "threads": int(self.fit_threads),
                        "cards": {c.attack: attack_card(c.attack).to_record() for c in cells}}
             env = numerics.child_environment(numerics.fit_profile())
             env.pop(REFEREE_VARIABLE, None)

@@ -145,9 +145,12 @@ def short_scenario():
     unregister_scenario("test-left-short")
 
 
-def test_grid_batches_cells_with_the_numbers_of_single_cells(tmp_path, short_scenario):
+def test_grid_batches_cells_with_the_numbers_of_single_cells(tmp_path, short_scenario, monkeypatch):
+    """Under pinned fits (exact batches), a batch in the grid's fit worker gives each cell the
+    numbers of ``run_cell`` on it alone, in this process."""
     from roadside.bench.grid import Cell, batches, run_cell, run_grid
 
+    monkeypatch.setenv("ROADSIDE_FIT_NUMERICS", "pinned")
     cells = [Cell(s, "carracing-ppo-bc", "targeted", eval_seeds=(0,), iterations=2)
              for s in ("left", "right", short_scenario)]
     assert [len(b) for b in batches(cells, None, workers=1)] == [3]

@@ -28,6 +28,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--bench-seeds", type=int, default=None, help="evaluation seeds per cell (default 5; smoke 2)")
     group.addoption("--bench-iterations", type=int, default=None, help="iterations per fit (default 1000; smoke 2)")
     group.addoption("--bench-workers", type=int, default=None, help="local processes (default: all cores)")
+    group.addoption("--bench-fit-speed", action="store_true", default=False,
+                    help="the opt-in fit-speed benchmark at full size (bench/tests/test_bench_fit_speed.py)")
+    group.addoption("--bench-fit-speed-out", default=None, help="write the fit-speed report (JSON) here")
     group.addoption("--bench-param", action="append", default=[], metavar="NAME=VALUE",
                     help="an attack hyper-parameter for every selected attack that declares it (repeatable)")
 
