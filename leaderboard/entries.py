@@ -1,7 +1,8 @@
 """Leaderboard entries: one JSON file per (attack with its parameters, victim, env family).
 
 Entries are validated on read — a malformed file is reported by its name and skipped, the
-rest still build — and written atomically (temporary file, then rename). Numbers are stored
+rest still build; recording into it is refused (``EntryUnreadable``), never taken for an
+absent entry — and written atomically (temporary file, then rename). Numbers are stored
 as JSON numbers, never strings. Each scenario lists its fitted textures (``textures``: fit
 seed, file, sha256), stored losslessly as ``.npy`` in a folder named by the entry's id
 beside its JSON file; reading an entry checks that every listed file is there and matches.
@@ -24,6 +25,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
+import shlex
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -40,6 +43,18 @@ ESTIMATE_KEYS = ("mean", "low", "high", "n")
 
 class EntryError(ValueError):
     """A leaderboard entry that does not follow the schema."""
+
+
+class EntryUnreadable(EntryError):
+    """An entry file that is there but does not read as an entry (git merge-conflict markers,
+    a truncated or otherwise invalid file, a schema error, a texture missing or altered).
+    Recording refuses to touch it: treated as absent, its scenarios would be replaced and the
+    textures of its other instances pruned. The message is one line: the file, what is wrong
+    and what to do."""
+
+    def __init__(self, path: Path, problem: str, remedy: str) -> None:
+        super().__init__(f"{path}: {problem}; {remedy}")
+        self.path, self.problem, self.remedy = Path(path), problem, remedy
 
 
 def entry_id(attack: str, params: dict, victim: str, family: str, fits: int | None = None,
@@ -338,13 +353,57 @@ class Skipped:
     reason: str
 
 
+# A line git writes around the two sides of a conflict; an entry's JSON (sorted, indented) never starts one so.
+_CONFLICT_MARKER = re.compile(r"^(<{7}|>{7})( |$)", re.MULTILINE)
+
+
+def read_entry(path: Path, directory: Path | None = None) -> dict | None:
+    """The entry in ``path``, validated (with its texture files, under ``directory``, by default
+    the file's folder); ``None`` when there is no such file. A file that is there but does not
+    read raises ``EntryUnreadable`` saying what to do: whoever writes the entry next must not
+    take a damaged file for a missing one."""
+    path = Path(path)
+    directory = path.parent if directory is None else Path(directory)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return None
+    except UnicodeDecodeError as exc:
+        raise EntryUnreadable(path, f"not UTF-8 text ({exc.reason} at byte {exc.start})", _restore(path)) from exc
+    if _CONFLICT_MARKER.search(text):
+        raise EntryUnreadable(path, "it holds git merge-conflict markers",
+                              f"resolve the merge conflict in {path} (keep both sides' scenarios), then run again")
+    try:
+        entry = validate(from_json(text))
+    except json.JSONDecodeError as exc:
+        raise EntryUnreadable(path, f"invalid JSON (JSONDecodeError: {exc})", _restore(path)) from exc
+    except EntryError as exc:
+        raise EntryUnreadable(path, f"not a valid entry (EntryError: {exc})", _restore(path)) from exc
+    try:
+        validate_textures(entry, directory)
+    except EntryError as exc:
+        folder = directory / str(entry["id"])
+        raise EntryUnreadable(path, f"its textures do not match (EntryError: {exc})",
+                              _restore(path, folder)) from exc
+    return entry
+
+
+def _restore(path: Path, *more: Path) -> str:
+    files = " ".join(shlex.quote(str(p)) for p in (path, *more))
+    return f"restore it from git (`git checkout -- {files}`) or delete it to record afresh"
+
+
 def read_entries(directory: Path | None = None) -> tuple[list[dict], list[Skipped]]:
-    """Every valid entry, and the files skipped with the reason."""
+    """Every valid entry, and the files skipped with the reason: the tables build from the rest.
+    Whoever is about to write an entry reads its file with ``read_entry`` instead, which raises."""
     directory = entries_dir() if directory is None else directory
     entries, skipped = [], []
     for path in sorted(Path(directory).glob("*.json")):
         try:
-            entries.append(validate(from_json(path.read_text()), directory))
-        except (json.JSONDecodeError, EntryError, UnicodeDecodeError) as exc:
-            skipped.append(Skipped(path, f"{type(exc).__name__}: {exc}"))
+            entry = read_entry(path, directory)
+        except EntryUnreadable as exc:
+            skipped.append(Skipped(path, f"{exc.problem}; {exc.remedy}"))
+            continue
+        if entry is not None:  # None: removed since the folder was listed
+            entries.append(entry)
     return entries, skipped

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
-import json
 import sys
 from collections import defaultdict
 from collections.abc import Iterable
@@ -23,14 +22,12 @@ from roadside import __version__
 from roadside.attacks import get_attack, get_attack_class
 from roadside.bench.textures import save_texture
 from roadside.envs.scenarios import get_scenario
-from roadside.files import sha256_of
+from roadside.files import locked, sha256_of
 from roadside.leaderboard.entries import (
     SCHEMA_VERSION,
-    EntryError,
     entry_id,
-    from_json,
-    read_entries,
-    validate,
+    listed_textures,
+    read_entry,
     write_entry,
 )
 from roadside.paths import entries_dir as default_entries_dir
@@ -61,10 +58,20 @@ def cell_entry_id(cell) -> str:
 
 def unrecorded(cells: Iterable, entries_dir: Path | None = None) -> list:
     """The cells whose scenario their entry does not hold yet, so a partial entry is finished
-    on a machine without its cell cache (``roadside bench --missing``)."""
+    on a machine without its cell cache (``roadside bench --missing``). An entry file that is
+    there but does not read raises (``EntryUnreadable``): taken for absent, its scenarios would
+    all be run again only for the recording to refuse the file."""
+    cells = list(cells)
+    ids = {c: cell_entry_id(c) for c in cells}
+    held = {eid: set(e["scenarios"]) for eid, e in _entries_of(set(ids.values()), entries_dir).items()}
+    return [c for c in cells if c.scenario not in held.get(ids[c], ())]
 
-    held = {e["id"]: set(e["scenarios"]) for e in read_entries(entries_dir)[0]}
-    return [c for c in cells if c.scenario not in held.get(cell_entry_id(c), ())]
+
+def _entries_of(ids: Iterable[str], entries_dir: Path | None) -> dict[str, dict]:
+    """The entries with these ids that exist, read as ``record`` reads them (a damaged file raises)."""
+    folder = Path(default_entries_dir() if entries_dir is None else entries_dir)
+    found = {eid: read_entry(folder / f"{eid}.json", folder) for eid in sorted(ids)}
+    return {eid: e for eid, e in found.items() if e is not None}
 
 
 def budget_of(cell) -> dict | None:
@@ -242,16 +249,18 @@ def _store(entry_id: str, name: str, rung: str, fit_seeds, textures, entries_dir
     return listed
 
 
-def prune_textures(entry: dict, entries_dir: Path) -> None:
-    """Remove texture files in the entry's folder that it no longer lists."""
-    folder = Path(entries_dir) / entry["id"]
-    if not folder.is_dir():
-        return
-    keep = {Path(entries_dir) / t["file"] for sc in entry["scenarios"].values()
-            for t in [*(sc.get("textures") or []), *(t for r in sc.get("rungs") or [] for t in r.get("textures") or [])]}
-    for f in folder.glob("*.npy"):
-        if f not in keep:
-            f.unlink()
+def texture_files(entry: dict) -> set[str]:
+    """Every texture file an entry lists (its rungs' too), relative to the entries folder."""
+    return {t["file"] for name, sc in entry["scenarios"].items() for _, t in listed_textures(sc, name)}
+
+
+def prune_textures(entry: dict, entries_dir: Path, candidates: Iterable[str]) -> None:
+    """Remove the texture files among ``candidates`` (what the entry listed before this run,
+    and what this run stored) that the written ``entry`` no longer lists. Only those: a file in
+    the entry's folder that no entry read here ever listed (another checkout's, a half-finished
+    recording's) is not this run's to delete."""
+    for rel in set(candidates) - texture_files(entry):
+        (Path(entries_dir) / rel).unlink(missing_ok=True)
 
 
 def record(results: dict, entries_dir: Path | None = None, replace: bool = False) -> list[Path]:
@@ -260,27 +269,32 @@ def record(results: dict, entries_dir: Path | None = None, replace: bool = False
     A scenario the entry already has and whose recomputed numbers differ (another machine's
     floats, changed code) keeps the entry's numbers and is reported on stderr, so a run never
     silently changes a recorded number; ``replace=True`` (``roadside bench --replace``) takes
-    the new ones."""
-    entries_dir = default_entries_dir() if entries_dir is None else entries_dir
+    the new ones.
 
-    paths = []
+    Recording never loses data. The folder is locked for the whole call, so two recordings
+    into it at once (two ``--instances`` halves of one suite entry run side by side) merge one
+    after the other, each with the entry as the other left it. Every entry file the call will
+    write is read first, under the lock: one that is there but does not read (a merge
+    conflict, a truncated file) raises ``EntryUnreadable`` before a texture or an entry is
+    written, instead of being replaced, its other scenarios and their textures with it."""
+    entries_dir = Path(default_entries_dir() if entries_dir is None else entries_dir)
     groups = group_by_entry(results)
-    for entry in entries_from_results(results):
-        store_textures(entry, dict(groups[entry["id"]]), entries_dir)
-        path = Path(entries_dir) / f"{entry['id']}.json"
-        if path.exists():
-            try:
-                existing = validate(from_json(path.read_text()))
-            except (json.JSONDecodeError, EntryError):
-                existing = None  # a malformed old entry is replaced, not merged
-            if existing is not None:
-                differ = {n: changed for n, sc in entry["scenarios"].items() if n in existing["scenarios"]
-                          if (changed := numbers_differ(existing["scenarios"][n], sc))}
+    entries = entries_from_results(results)
+    paths = []
+    with locked(entries_dir):
+        existing = {e["id"]: read_entry(entries_dir / f"{e['id']}.json", entries_dir) for e in entries}
+        for entry in entries:
+            store_textures(entry, dict(groups[entry["id"]]), entries_dir)
+            old = existing[entry["id"]]
+            candidates = texture_files(entry) | (texture_files(old) if old is not None else set())
+            if old is not None:
+                differ = {n: changed for n, sc in entry["scenarios"].items() if n in old["scenarios"]
+                          if (changed := numbers_differ(old["scenarios"][n], sc))}
                 if differ:
-                    report_differences(entry["id"], existing, entry, differ, replace)
-                entry = merge(existing, entry, keep=() if replace else differ)
-        paths.append(write_entry(entry, entries_dir))
-        prune_textures(entry, entries_dir)
+                    report_differences(entry["id"], old, entry, differ, replace)
+                entry = merge(old, entry, keep=() if replace else differ)
+            paths.append(write_entry(entry, entries_dir))
+            prune_textures(entry, entries_dir, candidates)
     return paths
 
 
@@ -303,11 +317,13 @@ def report_differences(entry_id: str, existing: dict, new: dict, differ: dict, r
 
 
 def recorded_scenarios(results: dict, entries_dir=None) -> dict:
-    """Each cell's entry id and that entry's record of its scenario (where there is one)."""
-    entries = {e["id"]: e for e in read_entries(entries_dir)[0]}
+    """Each cell's entry id and that entry's record of its scenario (where there is one); an
+    entry file that is there but does not read raises, as ``record`` does."""
+    ids = {cell: cell_entry_id(cell) for cell in results}
+    entries = _entries_of(set(ids.values()), entries_dir)
     out = {}
     for cell in results:
-        eid = cell_entry_id(cell)
+        eid = ids[cell]
         if eid in entries and cell.scenario in entries[eid]["scenarios"]:
             e = entries[eid]
             fitted = f"fitted {e['date'][:10]} at {e['git_commit'][:10]}" + (

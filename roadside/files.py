@@ -1,13 +1,15 @@
 """Files that are never half-written, and files checked before they are trusted.
 
-The one copy of two mechanisms every folder needs: an atomic write (a temporary file
-beside the target, renamed into place) and checksum-then-load (a file's sha256 is checked
-against an index before a byte of it reaches a loader). It imports nothing of ``roadside``,
+The one copy of the mechanisms every folder needs: an atomic write (a temporary file
+beside the target, renamed into place), checksum-then-load (a file's sha256 is checked
+against an index before a byte of it reaches a loader) and an exclusive lock for a
+read-merge-write that two processes may run at once. It imports nothing of ``roadside``,
 so every folder (``envs`` included) may use it without breaking the layering.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
@@ -40,6 +42,25 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[str]:
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+@contextmanager
+def locked(folder: str | Path) -> Iterator[Path]:
+    """Hold an exclusive lock on ``folder`` (created if absent) for the block; another
+    process's ``locked`` on it waits until the block ends. An atomic write keeps a file whole,
+    not a merge: two processes that each read a file of the folder, add to it and write it back
+    leave only one's additions. The folder is locked through its own descriptor, so no lock
+    file is left among reviewed files, and the lock ends with the process however it ends
+    (``flock``), so a killed run leaves nothing to clean up. Not re-entrant: a second
+    ``locked`` on the same folder inside the block, in the same process, waits forever."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield folder
+    finally:
+        os.close(fd)  # closing the descriptor releases its lock
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

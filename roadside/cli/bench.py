@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import shlex
 import sys
 
 
@@ -105,7 +106,10 @@ def execute(cells, args):
     check_workers(args)
     if args.batch is not None and args.batch < 1:
         raise ValueError(f"--batch {args.batch} is not accepted; expected an integer >= 1 (fits per batch)")
-    outcome = run_grid(cells, workers=args.workers, backend=args.backend, address=args.address, batch=args.batch)
+    try:
+        outcome = run_grid(cells, workers=args.workers, backend=args.backend, address=args.address, batch=args.batch)
+    except KeyboardInterrupt:
+        raise Interrupted(cells) from None
     for cell, err in outcome.failures.items():
         print(f"FAILED {cell.attack} on {cell.scenario} ({cell.victim}): {err}", file=sys.stderr)
     print(f"{len(outcome.results)} cells done ({outcome.cached} from cache), {len(outcome.failures)} failed, "
@@ -133,7 +137,56 @@ def only_missing(cells: list) -> list:
     return todo
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C while the grid ran, with its cells, so the last line can count those kept."""
+
+    def __init__(self, cells: list) -> None:
+        super().__init__()
+        self.cells = cells
+
+
 def run(args: argparse.Namespace) -> int:
+    """``roadside bench``. Ctrl-C ends it with one line on stderr, not a traceback: what is
+    kept (each cell is cached as it finishes) and the command that resumes from there; exit
+    status 130, a shell's for a run stopped by SIGINT."""
+    try:
+        return run_selected(args)
+    except KeyboardInterrupt as stop:
+        close_bars()
+        print(interrupted_line(getattr(stop, "cells", None), args.what), file=sys.stderr)
+        return 130
+
+
+def close_bars() -> None:
+    """Close the progress bars an interrupt left open (ending their lines), so that the last
+    line stands on its own instead of trailing a half-drawn bar."""
+    from tqdm import tqdm
+
+    for bar in list(getattr(tqdm, "_instances", ())):
+        bar.close()
+
+
+def interrupted_line(cells: list | None, what: str = "run") -> str:
+    """What an interrupted run kept and how to resume it; ``cells``: the grid's, where it was
+    running (``transfer`` caches no cells: only the command is said)."""
+    from roadside.bench import cache
+    from roadside.numerics import profile
+
+    words = sys.argv[1:]
+    if profile() != "pinned" and not any(w.startswith("--numerics") for w in words):
+        words = ["--numerics", profile(), *words]  # a re-started child is not told its profile by its argv
+    program = [sys.executable, "-m", "roadside"] if sys.argv[0].endswith("__main__.py") else sys.argv[:1]
+    kept = "" if what == "transfer" else f"cells finished so far are kept in the cell cache ({cache.CACHE_DIR}); "
+    if cells is not None:
+        try:
+            kept = (f"{len(cache.cached_cells(cells))} of its {len(cells)} cells are finished and kept in the cell "
+                    f"cache ({cache.CACHE_DIR}); ")
+        except (Exception, KeyboardInterrupt):  # a second Ctrl-C while counting: the line without the count
+            pass
+    return f"roadside bench: interrupted; {kept}resume with: {shlex.join(program + words)}"
+
+
+def run_selected(args: argparse.Namespace) -> int:
     from roadside.bench.selection import select_cells
     from roadside.cli.leaderboard import use_leaderboard_option
 
