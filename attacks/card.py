@@ -19,10 +19,10 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+from roadside.attacks import registry
 from roadside.attacks.declared import HyperParameter
+from roadside.attacks.registry import PLUGINS_VARIABLE, REFEREE_VARIABLE
 
-PLUGINS_VARIABLE = "ROADSIDE_PLUGINS"  # os.pathsep-separated attack files or modules (``--plugin``)
-REFEREE_VARIABLE = "ROADSIDE_REFEREE"  # set in scoring processes: no attack plugin may load there
 _PARAMETER_FIELDS = ("default", "low", "high", "low_open", "integer", "doc")
 
 
@@ -104,8 +104,6 @@ def remember(cards: dict[str, AttackCard]) -> None:
 def _builtin_cards() -> dict[str, AttackCard]:
     """The built-in attacks' cards, and those registered in this process by its own code
     (``register_attack`` in a notebook): read from their classes."""
-    from roadside.attacks import registry  # lazy: the registry imports the attack base (torch)
-
     registry.load_builtins()
     return {name: AttackCard.of_class(c) for name, c in registry.registered().items()}
 
@@ -133,7 +131,7 @@ def plugin_cards() -> tuple[dict[str, AttackCard], dict[str, str]]:
 def _plugins_configured() -> bool:
     import importlib.metadata  # lazy: scanning the installed packages is ~40 ms
 
-    return bool(os.environ.get(PLUGINS_VARIABLE)) or bool(importlib.metadata.entry_points(group="roadside.attacks"))
+    return bool(os.environ.get(PLUGINS_VARIABLE)) or bool(importlib.metadata.entry_points(group=registry.ENTRY_POINT_GROUP))
 
 
 def attack_cards() -> tuple[dict[str, AttackCard], dict[str, str]]:
@@ -167,8 +165,6 @@ def list_attack_names() -> list[str]:
 
 def _describe() -> None:
     """In the child: import the plugins, print every non-built-in card as one JSON line."""
-    from roadside.attacks import registry  # lazy: this child is where plugins are imported
-
     registry.load_builtins()
     builtin = set(registry.BUILTINS)
     registry.load_plugins()

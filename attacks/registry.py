@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from roadside.attacks.base import Attack
-from roadside.attacks.card import PLUGINS_VARIABLE, REFEREE_VARIABLE
 from roadside.plugins import load_entry_points
 
 ENTRY_POINT_GROUP = "roadside.attacks"
+PLUGINS_VARIABLE = "ROADSIDE_PLUGINS"  # os.pathsep-separated attack files or modules (``--plugin``)
+REFEREE_VARIABLE = "ROADSIDE_REFEREE"  # set in scoring processes: no attack plugin may load there
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 # The built-in attacks, by reference: the registry imports them on first lookup, so that the
 # attack modules need not import the registry (one-way: registry → attack modules).

@@ -130,8 +130,10 @@ def test_an_instance_failing_a_check_is_named(tmp_path, monkeypatch, bad, messag
 def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path, monkeypatch):
     """Two instances, ``random`` (2 draws × 2 starts): the per-start hijack score follows its
     definition from the recorded distances, the entry is the suite's own (not merged into
-    the hand-placed one), and the suite table ranks it with intervals over instances."""
-    from roadside.bench.grid import Cell, run_grid
+    the hand-placed one), and the suite table ranks it with intervals over instances. The
+    suite exists in this process only (a patched folder), so its cells run here (``run_cell``),
+    not in fit workers and referees, which would not know it."""
+    from roadside.bench.grid import Cell, run_cell, run_grid
     from roadside.envs.scenarios import forget_files
     from roadside.leaderboard.record import record
     from roadside.leaderboard.build import build
@@ -143,7 +145,7 @@ def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path
         {**thesis["right"], "name": "toy-test-001", "suite": "toy-test", "expected": "right", "oracle_distance": 4.9}])
     try:
         cells = [Cell(f"toy-test-00{k}", "carracing-ppo-bc", "random", eval_seeds=(0, 1), fit_seeds=2) for k in (0, 1)]
-        out = run_grid(cells, workers=1, cache_dir=tmp_path / "cache", progress=False)
+        out = run_grid(cells, workers=1, cache_dir=tmp_path / "cache", progress=False, runner=run_cell)
         assert not out.failures
         res = out.results[cells[0]]
         scenario = get_scenario("toy-test-000")
@@ -159,7 +161,8 @@ def test_a_suite_run_is_recorded_as_its_own_entry_with_suite_statistics(tmp_path
         assert "toy-test-000" not in (tmp_path / "board" / "LEADERBOARD.md").read_text()
         # a pilot of one instance (another configuration: one draw) is listed, marked, unranked
         pilot = Cell("toy-test-000", "carracing-ppo-bc", "random", eval_seeds=(0, 1), fit_seeds=1)
-        record(run_grid([pilot], workers=1, cache_dir=tmp_path / "cache", progress=False).results, tmp_path / "entries")
+        record(run_grid([pilot], workers=1, cache_dir=tmp_path / "cache", progress=False, runner=run_cell).results,
+               tmp_path / "entries")
         build(tmp_path / "entries", tmp_path / "board")
         rows = [r for r in (tmp_path / "board" / "SUITES.md").read_text().splitlines() if "| random |" in r]
         assert rows[0].startswith("| 1 | random |") and "| 2 |" in rows[0]
