@@ -125,7 +125,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             env = {**child_environment(wanted), **{k: v for k, v in os.environ.items()
                                                    if k in ("ROADSIDE_FIT_NUMERICS", "ROADSIDE_PLUGINS")}}
-            return subprocess.run([sys.executable, "-m", "roadside", *rest], env=env).returncode
+            child = subprocess.Popen([sys.executable, "-m", "roadside", *rest], env=env)
+            while True:
+                try:  # Ctrl-C reaches the child too: it says what it kept; here we only wait for it
+                    return child.wait()
+                except KeyboardInterrupt:
+                    continue
     parser = build_parser(_command(rest))
     args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)
