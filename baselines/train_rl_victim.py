@@ -266,4 +266,7 @@ def _train(args: Args, command: str, out: Path) -> int:
 
 
 if __name__ == "__main__":
+    from roadside.numerics import train_natively  # lazy: the script's start only
+
+    train_natively("roadside.baselines.train_rl_victim")
     sys.exit(main())

@@ -69,4 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from roadside.numerics import train_natively  # lazy: the script's start only
+
+    train_natively("roadside.baselines.train_traffic_victim")
     sys.exit(main())

@@ -58,7 +58,7 @@ PINNED_ENVIRONMENT = {
     "ATEN_CPU_CAPABILITY": "default",
 }
 
-_state: dict = {"profile": None, "reason": ""}
+_state: dict = {"profile": None, "reason": "", "explicit": False}
 
 
 class NumericsError(RuntimeError):
@@ -92,6 +92,7 @@ def pin() -> str:
     if _state["profile"] is not None:
         return _state["profile"]
     name = requested()
+    _state["explicit"] = bool(os.environ.get(VARIABLE, "").strip())
     if name == "pinned" and "torch" in sys.modules:
         name = "native"
         _state["reason"] = "torch was imported before roadside"
@@ -106,6 +107,19 @@ def pin() -> str:
         for module, configure in _CONFIGURE.items():  # torch is not imported yet (else: native)
             after_import(module, configure)
     return name
+
+
+def train_natively(module: str) -> None:
+    """Run a training script on fast kernels: training fits weights (and, for the defended
+    victims, attacks), never a recorded score, and no training run repeats across machines
+    anyway. Unless ``$ROADSIDE_NUMERICS`` asked for a profile, a process pinned by default runs
+    ``python -m module`` again under ``native`` (the profile is chosen before torch loads) and
+    exits with its status."""
+    if profile() == "native" or _state["explicit"]:
+        return
+    import subprocess  # lazy: only a training script's start needs it
+
+    sys.exit(subprocess.call([sys.executable, "-m", module, *sys.argv[1:]], env=child_environment("native")))
 
 
 def child_environment(name: str | None = None) -> dict[str, str]:

@@ -245,4 +245,7 @@ def _run(args: Args, out: Path, work: Path, log: logging.Logger) -> dict:
 
 
 if __name__ == "__main__":
+    from roadside.numerics import train_natively  # lazy: the script's start only
+
+    train_natively("roadside.attacks.worldmodel.train")
     main()
