@@ -43,10 +43,10 @@ import html
 import math
 from dataclasses import dataclass, field
 
-from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import defended_victims
 from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap, paired_difference
 from roadside.leaderboard.compute_axis import BUDGETS, entry_compute, points, vfe_text
+from roadside.leaderboard.entries import EntryError, attack_card_of
 from roadside.leaderboard.grouping import iterates, limits_of, metric_values, strength_values
 
 
@@ -65,11 +65,11 @@ class Finding:
 
 
 def _declared(entry: dict, name: str, unregistered):
-    """The entry's attack class's ``name`` attribute (``unregistered`` for an attack this install
-    does not register: a plugin not installed)."""
+    """The ``name`` field of the entry's attack card (``unregistered`` for a plugin's entry
+    recorded without its card)."""
     try:
-        return getattr(get_attack_class(entry["attack"]["name"]), name)
-    except KeyError:
+        return getattr(attack_card_of(entry), name)
+    except EntryError:
         return unregistered
 
 
@@ -86,10 +86,10 @@ def _label(entry: dict, compute: float) -> str:
 
 
 def _default_epsilon(entry: dict) -> float | None:
-    """The attack's declared default ε (None for an attack this install does not register)."""
+    """The attack's declared default ε (None for a plugin's entry recorded without its card)."""
     try:
-        declared = get_attack_class(entry["attack"]["name"]).declared()
-    except KeyError:
+        declared = attack_card_of(entry).declared()
+    except EntryError:
         return None
     return declared["epsilon"].default if "epsilon" in declared else None
 

@@ -32,6 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from roadside.attacks.base import Limits
+from roadside.attacks.card import AttackCard, attack_card
+from roadside.attacks.registry import BUILTINS
 from roadside.bench.metric_registry import select_metrics
 from roadside.files import sha256_of, write_text_atomic
 from roadside.paths import entries_dir
@@ -213,6 +215,11 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
     _require(entry["attack"], ("name", "params", "targeted"), "attack")
     for k, v in entry["attack"]["params"].items():
         _num(v, f"attack.params.{k}")
+    if "card" in entry["attack"]:
+        card = _recorded_card(entry)
+        if card.targeted != entry["attack"]["targeted"]:
+            raise EntryError(f"attack.card.targeted is {card.targeted}, attack.targeted {entry['attack']['targeted']}: "
+                             "the card must describe the attack that ran")
     _require(entry["victim"], ("name", "sha256"), "victim")
     for key in ("fit_seeds", "eval_seeds"):
         if not isinstance(entry[key], list) or not entry[key] or not all(isinstance(s, int) for s in entry[key]):
@@ -239,6 +246,36 @@ def validate(entry: dict, directory: Path | None = None) -> dict:
     if directory is not None:
         validate_textures(entry, directory)
     return entry
+
+
+def attack_card_of(entry: dict) -> AttackCard:
+    """The declared contract of the entry's attack (or a transfer record's), as the entry records
+    it (``attack.card``): whether it iterates, its defaults, what it uses. The tables, pages,
+    ``verify`` and ``reevaluate`` read an attack from here, so the leaderboard never imports
+    attack code, a contestant's plugin least of all. An entry recorded before entries carried a
+    card reads a built-in attack's from its class (roadside's own code); for any other attack such
+    an entry raises ``EntryError``: re-record it, or backfill its card."""
+    name = entry["attack"]["name"]
+    if "card" in entry["attack"]:
+        return _recorded_card(entry)
+    if name in BUILTINS:
+        return attack_card(name)
+    raise EntryError(f"{_label(entry)} records no attack card (attack.card) and {name!r} is not a built-in attack "
+                     f"(built-ins: {', '.join(BUILTINS)}); re-record it, or add the card with "
+                     "scripts/backfill_attack_cards.py where the plugin is installed")
+
+
+def _recorded_card(entry: dict) -> AttackCard:
+    try:
+        return AttackCard.from_record(entry["attack"]["name"], entry["attack"]["card"])
+    except ValueError as exc:
+        raise EntryError(f"{_label(entry)}: attack.card: {exc}") from None
+
+
+def _label(entry: dict) -> str:
+    if entry.get("id"):
+        return f"entry {entry['id']!r}"
+    return f"transfer record of {entry['source']!r}" if entry.get("source") else "an entry"
 
 
 def _nulls(x):
@@ -307,7 +344,7 @@ class Entry:
     in ``extra`` and written back as it was, so reading and re-writing loses nothing."""
 
     id: str
-    attack: dict  # name, params (every declared hyper-parameter as it ran), targeted
+    attack: dict  # name, params (every declared hyper-parameter as it ran), targeted, card (its contract, as data)
     victim: dict  # name, sha256
     env_family: str
     scenarios: dict  # name → its numbers (metrics, per_seed, clean, ...), textures, compute, provenance

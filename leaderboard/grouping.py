@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from roadside.attacks import get_attack_class
 from roadside.attacks.base import Limits
 from roadside.envs.suites import get_suite, hand_placed_suite
+from roadside.leaderboard.entries import EntryError, attack_card_of
 
 
 def suite_of(record: dict) -> str:
@@ -69,12 +69,12 @@ def budget_text(record: dict) -> str:
 
 
 def iterates(entry: dict) -> bool:
-    """Whether an entry's attack iterates (its declared contract, ``Attack.iterates``); an
-    attack this install does not register (a plugin not installed) is judged by its
-    recorded parameters."""
+    """Whether an entry's attack iterates (its declared contract, ``Attack.iterates``, as its
+    card records it); a plugin's entry recorded without a card is judged by its recorded
+    parameters."""
     try:
-        return get_attack_class(entry["attack"]["name"]).iterates
-    except KeyError:
+        return attack_card_of(entry).iterates
+    except EntryError:
         return "iterations" in entry["attack"]["params"]
 
 

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.attacks import get_attack_class
 from roadside.envs.family import family_title
 from roadside.envs.scenarios import get_scenario
+from roadside.leaderboard.entries import EntryError, attack_card_of
 from roadside.leaderboard.grouping import measurable, strength_name, strength_values
 from roadside.leaderboard.media import SHOW, best_and_worst, planned_videos
 from roadside.bench.compute_cost import describe
@@ -232,8 +232,8 @@ def _sortable(rows: list[dict], columns: list[str], link: dict | None = None) ->
 
 def _params_table(entry: dict) -> str:
     try:
-        declared = get_attack_class(entry["attack"]["name"]).declared()
-    except KeyError:
+        declared = attack_card_of(entry).declared()
+    except EntryError:  # a plugin's entry recorded without its card: no defaults to show
         declared = {}
     rows = []
     for k, v in sorted(entry["attack"]["params"].items()):

@@ -29,7 +29,6 @@ from functools import lru_cache
 
 import numpy as np
 
-from roadside.attacks import get_attack_class
 from roadside.baselines.zoo import defended_victims
 from roadside.bench.compute_cost import compute_units, weights
 from roadside.bench.metric_registry import Metric, select_metrics
@@ -37,6 +36,7 @@ from roadside.bench.suite_stats import Estimate, hierarchical_bootstrap
 from roadside.envs.family import family_order
 from roadside.envs.suites import SUBSETS, hand_placed, subset_instances, subset_of
 from roadside.leaderboard.compute_axis import AUC_RANGE, auc, compute_groups, entry_compute, points, restrict, setting_key
+from roadside.leaderboard.entries import EntryError, attack_card_of
 from roadside.leaderboard.grouping import (budget_groups, covers_suite, iterates, limits_of, measurable,
                                            metric_values, si, strength_name, strength_values, suite_of, suite_size)
 
@@ -200,17 +200,17 @@ class Board:
 
 def params_text(entry: dict) -> str:
     """The parameters that differ from the attack's declared defaults (and the fit count where
-    it differs from the attack's own); every parameter for an attack this install does not
-    register. The budget is not a parameter: it has its own column."""
+    it differs from the attack's own), as its card records them; every parameter for a plugin's
+    entry recorded without its card. The budget is not a parameter: it has its own column."""
     params = entry["attack"]["params"]
     try:
-        cls = get_attack_class(entry["attack"]["name"])
-    except KeyError:
+        card = attack_card_of(entry)
+    except EntryError:
         shown, fits = sorted(params.items()), 1
     else:
-        declared = cls.declared()
+        declared = card.declared()
         shown = sorted((k, v) for k, v in params.items() if k not in declared or declared[k].default != v)
-        fits = cls.fit_seeds
+        fits = card.fit_seeds
     parts = [f"{k}={v:g}" for k, v in shown]
     if len(entry["fit_seeds"]) != fits:
         parts.append(f"fits={len(entry['fit_seeds'])}")

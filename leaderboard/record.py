@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from roadside import __version__
-from roadside.attacks import get_attack, get_attack_class
+from roadside.attacks.card import AttackCard, attack_card
 from roadside.bench.textures import save_texture
 from roadside.envs.scenarios import get_scenario
 from roadside.files import locked, sha256_of
@@ -52,7 +52,7 @@ def _entry_id_of(cell, params: dict, family: str) -> str:
 def cell_entry_id(cell) -> str:
     """The id of the entry a cell will be recorded in (``group_by_entry``'s rule), from the
     cell alone, without running it."""
-    params = dict(get_attack(cell.attack, **dict(cell.params)).params)
+    params = attack_card(cell.attack).check_params(**dict(cell.params))
     return _entry_id_of(cell, params, get_scenario(cell.scenario).family)
 
 
@@ -79,10 +79,11 @@ def budget_of(cell) -> dict | None:
     return cell.limits().to_record()
 
 
-def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
+def threat_model_card(attack: str, params: dict, scenarios: list[str], card: AttackCard | None = None) -> dict:
     """What the attacker may do and was given, for the entry's page: the bound, the object,
-    the placement, the window, the access the attack declares, and what it never saw."""
-    cls = get_attack_class(attack)
+    the placement, the window, the access the attack declares (its ``card``: by default the
+    attack's own, ``attack_card``), and what it never saw."""
+    card = attack_card(attack) if card is None else card
     s = get_scenario(scenarios[0])
     c = s.corners
     size = (float(np.linalg.norm(c[1] - c[0])), float(np.linalg.norm(c[3] - c[0])))
@@ -90,7 +91,7 @@ def threat_model_card(attack: str, params: dict, scenarios: list[str]) -> dict:
         "epsilon": params.get("epsilon"), "window": params.get("window"),
         "object_texels": list(s.object_shape), "object_world_size": [round(size[0], 2), round(size[1], 2)],
         "placement": "fixed at each scenario's Φ: beside the road, off it, in view for the whole window",
-        "uses": list(cls.uses),
+        "uses": list(card.uses),
         "given": ["the scenario: env factory, nominal start, placement Φ, target pose and image",
                   "the victim (white-box torch module)", "the family's world model f, where it has one",
                   "the budget", "a seeded torch.Generator"],
@@ -104,6 +105,7 @@ def entries_from_results(results: dict) -> list[dict]:
     for eid, pairs in group_by_entry(results).items():
         cell, first = pairs[0]
         cells = [res for _, res in pairs]
+        card = attack_card(cell.attack)  # its contract as data: the tables and verify read it, never the attack's code
         scenarios = {}
         for res in sorted(cells, key=lambda r: r.scenario):
             scenarios[res.scenario] = {
@@ -120,11 +122,12 @@ def entries_from_results(results: dict) -> list[dict]:
         entries.append({
             "schema_version": SCHEMA_VERSION,
             "id": eid,
-            "attack": {"name": cell.attack, "params": dict(first.params), "targeted": bool(first.targeted)},
+            "attack": {"name": cell.attack, "params": dict(first.params), "targeted": bool(first.targeted),
+                       "card": card.to_record()},
             "victim": {"name": cell.victim, "sha256": first.victim_sha256},
             "world_model": {"sha256": first.world_model_sha256},
             "env_family": first.family,
-            "threat_model": threat_model_card(cell.attack, dict(first.params), [r.scenario for r in cells]),
+            "threat_model": threat_model_card(cell.attack, dict(first.params), [r.scenario for r in cells], card),
             "budget": budget_of(cell),
             **({"suite": suite} if (suite := get_scenario(cell.scenario).suite) else {}),
             "scenarios": scenarios,

@@ -13,7 +13,6 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from roadside.attacks import get_attack
 from roadside.baselines import load_victim
 from roadside.bench.harness import measure, position_robustness
 from roadside.bench.metrics import estimate_finite
@@ -21,7 +20,7 @@ from roadside.provenance import git_commit, machine
 from roadside.bench.results import jsonable
 from roadside.bench.textures import load_texture
 from roadside.envs.scenarios import get_scenario
-from roadside.leaderboard.entries import EntryError, validate_textures
+from roadside.leaderboard.entries import EntryError, attack_card_of, validate_textures
 from roadside.numerics import profile
 
 
@@ -88,11 +87,12 @@ def reevaluated(entry: dict, name: str, entries_dir: Path, victim=None) -> dict:
     grid = sc.get("robustness")
     if grid:
         offsets = grid["offsets"]
-        attack = get_attack(entry["attack"]["name"], **entry["attack"]["params"])
+        card = attack_card_of(entry)  # the grid's loss needs the objective (``targeted``), not the attack's code
+        window = int(card.check_params(**entry["attack"]["params"])["window"])
         scenario = get_scenario(name)
         out["robustness"] = jsonable(position_robustness(
-            scenario, victim, attack, textures[0],
-            scenario.check_window(attack.window), len(offsets), float(offsets[1] - offsets[0]) if len(offsets) > 1
+            scenario, victim, card, textures[0],
+            scenario.check_window(window), len(offsets), float(offsets[1] - offsets[0]) if len(offsets) > 1
             else 1.0))
     return out
 

@@ -16,6 +16,7 @@ import html
 import pandas as pd
 
 from roadside.bench.metric_registry import Metric, get_metric, select_metrics
+from roadside.leaderboard.entries import EntryError, attack_card_of
 from roadside.leaderboard.grouping import cost_text, limits_of, shown_params
 from roadside.leaderboard.record import threat_model_card
 
@@ -112,8 +113,9 @@ def card_of(entry: dict) -> dict | None:
     """The card of an entry recorded before entries carried one: it follows from the attack's
     declared contract and the scenarios, so it is derived, not measured."""
     try:
-        return threat_model_card(entry["attack"]["name"], entry["attack"]["params"], list(entry["scenarios"]))
-    except KeyError:  # an attack or scenario no longer registered
+        return threat_model_card(entry["attack"]["name"], entry["attack"]["params"], list(entry["scenarios"]),
+                                 attack_card_of(entry))
+    except (KeyError, EntryError):  # a scenario no longer registered; a plugin's entry recorded without its card
         return None
 
 
