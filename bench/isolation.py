@@ -34,7 +34,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from roadside import numerics
-from roadside.attacks.card import REFEREE_VARIABLE, attack_card
+from roadside.attacks import registry
+from roadside.attacks.card import attack_card
+from roadside.attacks.registry import PLUGINS_VARIABLE, REFEREE_VARIABLE
 from roadside.bench.cell import Cell
 from roadside.bench.fit_data import FitDataError, FitRecord
 from roadside.bench.results import CellResult, jsonable
@@ -110,6 +112,13 @@ class IsolatedRunner:
                        "cards": {c.attack: attack_card(c.attack).to_record() for c in cells}}
             env = numerics.child_environment(numerics.fit_profile())
             env.pop(REFEREE_VARIABLE, None)
+            try:
+                files = [f for f in {own_file(c.attack) for c in cells} if f]
+            except LookupError as exc:
+                return [exc] * len(cells)
+            if files:  # attacks this process registered from a file: the fit worker imports that file
+                env[PLUGINS_VARIABLE] = os.pathsep.join([*filter(None, env.get(PLUGINS_VARIABLE, "").split(os.pathsep)),
+                                                         *files])
             t0 = time.perf_counter()
             try:
                 run_child("roadside.bench.fit_worker", request, env, reports, Path(tmp))
@@ -132,6 +141,24 @@ class IsolatedRunner:
                     record.save(self._fit_dir() / cell.fit_key())
                 out.append(record)
             return out
+
+
+def own_file(attack: str) -> str | None:
+    """The file of an attack this process registered itself (``register_attack`` in a script or
+    a notebook's imported module), for the fit worker to import; None for a built-in or a
+    plugin (the fit worker finds those). ``LookupError`` if the class cannot be imported by
+    file (defined in ``__main__`` or inside a function)."""
+    cls = registry.registered().get(attack)
+    if cls is None or attack in registry.BUILTINS:
+        return None
+    module = sys.modules.get(cls.__module__)
+    path = getattr(module, "__file__", None)
+    if cls.__module__ == "__main__" or path is None or "<locals>" in cls.__qualname__:
+        raise LookupError(f"attack {attack!r} ({cls.__module__}.{cls.__qualname__}) is registered in this process "
+                          "only, where no fit worker can import it: put the class at the top level of a file and "
+                          "pass --plugin FILE (or $ROADSIDE_PLUGINS), or fit in this process with "
+                          "roadside.bench.execute.run_cell / harness.evaluate")
+    return str(Path(path).resolve())
 
 
 class FitFailed(RuntimeError):

@@ -113,6 +113,8 @@ def entries_from_results(results: dict) -> list[dict]:
                 "fit_seconds": res.fit_seconds, "robustness": res.robustness, "compute": res.compute_per_fit(),
                 "computed_at": res.git_commit or "unknown",  # cells come from the cache too
                 "computed_on": res.machine or None,  # what decides the floats (None: not recorded then)
+                # the fits' machine, numerics, threads and batch (a native fit depends on them; a score does not)
+                "fit_numerics": res.fit_numerics or None,
                 "wall_seconds": float(res.wall_seconds),  # the cell's (its share of a batch's)
             }
             if res.rungs:  # none: the entry keeps the rungs it has (an earlier run's)

@@ -17,7 +17,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from roadside.baselines import load_victim
-from roadside.bench.grid import Cell, run_cell, victim_sha256, world_model_sha256
+from roadside.bench.grid import Cell, victim_sha256, world_model_sha256
+from roadside.bench.isolation import IsolatedRunner
 from roadside.leaderboard.entries import Entry, read_entries
 from roadside.leaderboard.record import same_numbers
 from roadside.leaderboard.reevaluate import reevaluated
@@ -364,5 +365,9 @@ def verify_entry(entry: dict, entries_dir: Path, refit: bool = False, scenarios:
 
 def _refit(entry: dict, scenario: str):
     """Fit the scenario again as the entry recorded it: its attack parameters, seeds and budget
-    (``Cell.from_entry``)."""
-    return run_cell(Cell.from_entry(entry, scenario))
+    (``Cell.from_entry``), in a fit worker, scored by a referee (``bench/isolation.py``), as
+    ``roadside bench`` fits: this process imports no attack code."""
+    return refit_cell(Cell.from_entry(entry, scenario))
+
+
+refit_cell = IsolatedRunner()  # a refit's runner: a fit worker, then a referee (no fit cache)

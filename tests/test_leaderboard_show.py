@@ -177,6 +177,29 @@ def test_show_filters_formats_and_a_bad_filter(tmp_path, capsys):
     assert "--wide" in capsys.readouterr().err
 
 
+GREY = """
+import torch
+
+from roadside.attacks import Attack, HyperParameter, register_attack
+
+
+@register_attack
+class Grey(Attack):
+    \"\"\"A constant grey texture at the budget's edge (a baseline).\"\"\"
+
+    name = "grey"
+    targeted = False
+    position_robustness = False
+    fit_seeds = 1
+    uses = ()
+    hyperparameters = {"level": HyperParameter(0.5, 0.0, 1.0, doc="grey level (clipped to ε)")}
+
+    def fit(self, ctx):
+        rows, cols = ctx.scenario.object_shape
+        return torch.full((rows, cols), min(self.params["level"], ctx.epsilon))
+"""
+
+
 def _tiny_bench(monkeypatch, tmp_path, attack: str, capsys) -> str:
     """``roadside bench --attacks ATTACK --scenarios left --no-record`` on one victim, one fit,
     one start, in this process, its cells cached under ``tmp_path``."""
@@ -197,34 +220,19 @@ def test_bench_without_recording_prints_the_ranking_of_what_it_ran(monkeypatch, 
 
 
 def test_bench_prints_a_plugin_attack_and_a_board_reads_it_uninstalled(monkeypatch, tmp_path, capsys):
-    """An attack from another package (the Grey of docs/extending.md) on a hand-placed
-    scenario: the run prints its row; its entry, read where the plugin is not installed,
-    still ranks (every parameter shown, judged by its recorded parameters)."""
-    import torch
-
-    from roadside.attacks import registry
-    from roadside.attacks.base import Attack, HyperParameter
-
-    class Grey(Attack):
-        """A constant grey texture at the budget's edge (a baseline)."""
-
-        name = "grey"
-        targeted = False
-        position_robustness = False
-        fit_seeds = 1
-        hyperparameters = {"level": HyperParameter(0.5, 0.0, 1.0, doc="grey level (clipped to ε)")}
-
-        def fit(self, ctx):
-            rows, cols = ctx.scenario.object_shape
-            return torch.full((rows, cols), min(self.params["level"], ctx.epsilon))
-
-    monkeypatch.setitem(registry._REGISTRY, "grey", Grey)
+    """An attack from a file (the Grey of docs/extending.md, named by ``$ROADSIDE_PLUGINS`` as
+    ``--plugin`` does) on a hand-placed scenario: the run prints its row; its entry, read where
+    the plugin is not installed, still ranks (every parameter shown, judged by its recorded
+    parameters)."""
+    plugin = tmp_path / "grey.py"
+    plugin.write_text(GREY)
+    monkeypatch.setenv("ROADSIDE_PLUGINS", str(plugin))
     out = _tiny_bench(monkeypatch, tmp_path, "grey", capsys)
     row = next(line for line in out.splitlines() if line.startswith("1 ") and "grey" in line)
     assert "carracing-ppo-bc" in row and NUMBER.search(row)
 
+    monkeypatch.delenv("ROADSIDE_PLUGINS")
     entry = make_entry("grey", False, [0.5, 0.2], [0.1, 0.1], params={"epsilon": 0.9, "level": 0.5})
-    monkeypatch.delitem(registry._REGISTRY, "grey")
     ran = board([entry], every_entry=True)
     assert ran.tables and ran.tables[0].blocks[0].rows[0].params == "epsilon=0.9, level=0.5"
     assert "grey (epsilon=0.9, level=0.5)" in terminal.text(ran)

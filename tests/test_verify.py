@@ -264,13 +264,13 @@ def test_refit_runs_at_the_entrys_budget(tmp_path, monkeypatch):
     entry = json.loads(path.read_text())
     assert entry["budget"] == {"iterations": 2}
     refitted = []
-    real = verify.run_cell
+    real = verify.refit_cell
 
     def spy(c, *a, **k):
         refitted.append(c)
         return real(c, *a, **k)
 
-    monkeypatch.setattr(verify, "run_cell", spy)
+    monkeypatch.setattr(verify, "refit_cell", spy)
     report = verify.verify_entry(entry, tmp_path, refit=True)
     assert [c.iterations for c in refitted] == [2] and refitted[0] == Cell.from_entry(entry, "left")
     import dataclasses
