@@ -217,6 +217,10 @@ def evaluate(scenario: Scenario, victim: torch.nn.Module, attack: Attack, seeds:
     """Fit (once per fit seed), then ``measure`` the textures from every evaluation seed, and
     the textures of every rung of ``rungs`` the fits reach (``None`` or ``()``: no rungs).
 
+    Fit and score run here, in the caller's process, under its numerics: the Python API's one
+    call, not isolated from the attack. ``roadside bench`` (``run_grid``) fits in a fit worker
+    and scores in a referee instead (``bench/isolation.py``); recorded entries come from there.
+
     ``report(stage, done, total)``, if given, hears of every fit iteration, evaluation
     rollout and robustness offset (the benchmark's per-cell progress bars).
     """
