@@ -43,6 +43,10 @@ def fit(request: dict, report_of) -> None:
     # pinned fits keep the profile's one thread (their floats depend on it); native ones take the cores given
     threads = numerics.THREADS if numerics.profile() == "pinned" else max(1, int(request["threads"]))
     torch.set_num_threads(threads)
+    if numerics.profile() == "native":  # OpenCV's own pool would also take every core, beside the other workers
+        import cv2  # lazy: the envs import it anyway; here only its thread count is set
+
+        cv2.setNumThreads(threads)
     numerics.check_torch()
     cells = [cell_from_dict(c) for c in request["cells"]]
     keys = list(request["fit_keys"])  # the parent's: a scenario it registered itself is unknown here

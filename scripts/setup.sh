@@ -9,4 +9,7 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install --quiet torch==2.13.0
 # every other package at the version the shipped numbers were computed with (requirements.lock)
 .venv/bin/python -m pip install --quiet -r requirements.lock
-.venv/bin/python -m pip install --quiet --no-deps -e ".[test]"
+# setuptools warns at length that the data folders (baselines/zoo, envs/suites) look like packages;
+# they are package data beside modules of the same name (zoo.py, suites.py), so the warning is noise here
+PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet --no-deps -e ".[test]"
+echo "roadside is set up in .venv ($(.venv/bin/python -c 'import roadside; print(roadside.__version__)'))"
