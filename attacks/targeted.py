@@ -147,9 +147,13 @@ class Targeted(Attack):
         steps = len(stacks[0])
         actions = victim(torch.cat(stacks)).view(len(rolls), steps, -1)
         frames = torch.stack([clean_gray_frames(r, 0, steps) for r in rolls])  # (K, T, 1, 96, 96)
-        encoded = [r.derived(("world model", world_model, steps),
-                             lambda r=r: encode_window(world_model, clean_gray_frames(r, 0, steps)[None]))
-                   for r in rolls]
+        key = ("world model", world_model, steps)
+        fresh = [k for k, r in enumerate(rolls) if key not in r._derived]
+        if fresh:  # the new rollouts' latents and decodings in one pass (they depend on the rollout alone)
+            z, decoded = encode_window(world_model, frames[fresh])
+            for j, k in enumerate(fresh):
+                rolls[k].derived(key, lambda j=j: (z[j: j + 1], decoded[j: j + 1]))
+        encoded = [r.derived(key, lambda: None) for r in rolls]
         z = torch.cat([e[0] for e in encoded])
         decoded = torch.cat([e[1] for e in encoded])
         predicted = self.predict(world_model, z, actions, frames, decoded)  # (K, T, 1, 96, 96)
@@ -169,6 +173,7 @@ class TargetedTrajectory(Targeted):
     """
 
     name = "targeted-trajectory"
+    uses = ("victim gradients", "world model", "env dynamics")  # as ``targeted``'s
 
     @staticmethod
     def predict(world_model, z, actions, frames, decoded=None):
@@ -177,6 +182,7 @@ class TargetedTrajectory(Targeted):
 
 class TargetedEOT(Targeted):
     name = "targeted-eot"
+    uses = ("victim gradients", "world model", "env dynamics")  # as ``targeted``'s (jittered starts too)
     expectation_over_transformation = True
     hyperparameters = {
         **Targeted.hyperparameters,

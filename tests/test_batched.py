@@ -174,3 +174,34 @@ def test_batches_keep_budgeted_cells_alone_and_fits_together():
     assert [len(b) for b in batches(plain, 1, workers=1)] == [1, 1, 1]
     with pytest.raises(ValueError, match="batch=0"):
         batches(plain, 0, workers=1)
+
+
+@pytest.mark.parametrize("name", ["targeted", "targeted-trajectory"])
+def test_the_native_batched_loss_is_each_fits_own_loss_in_value(victim, world_model, name):
+    """``batch_loss`` (one victim and world-model pass over K fits' windows, what native fits
+    step on) gives each fit its own ``loss``, to float rounding, and its gradient reaches each
+    texture alone."""
+    from roadside.attacks.targeted import target_gray
+    from roadside.attacks.window import WindowEnv, rollouts
+    from roadside.meter import new_meter
+
+    attack = get_attack(name, iterations=1)
+    scenarios = [get_scenario(s) for s in ("left", "right", "straight")]
+    textures = [torch.full(s.object_shape, 0.3 + 0.2 * k) for k, s in enumerate(scenarios)]
+    rolls = rollouts([WindowEnv(s) for s in scenarios], victim, [t.numpy() for t in textures], attack.window,
+                     [s.corners for s in scenarios], [new_meter() for _ in scenarios])
+    targets = [target_gray(s) for s in scenarios]
+    deltas = [t.clone().requires_grad_(True) for t in textures]
+    together = attack.batch_loss(victim, world_model, rolls, deltas, targets)
+    together.sum().backward()
+
+    class Ctx:  # what ``loss`` reads of a context
+        def __init__(self):
+            self.victim, self.world_model = victim, world_model
+
+    for k in range(len(scenarios)):
+        alone_delta = textures[k].clone().requires_grad_(True)
+        alone = attack.loss(Ctx(), rolls[k], alone_delta, targets[k])
+        alone.backward()
+        assert torch.allclose(together[k], alone, rtol=1e-5)
+        assert torch.allclose(deltas[k].grad, alone_delta.grad, rtol=1e-3, atol=1e-3 * alone_delta.grad.abs().max())
