@@ -118,8 +118,11 @@ class Attack:
     # Unset by a subclass: it iterates when it declares an ``iterations`` hyper-parameter.
     iterates: ClassVar[bool] = False
     # What of its context the attack uses (the threat-model card): any of "victim gradients",
-    # "victim queries", "world model", "env dynamics" (rollouts in the env).
-    uses: ClassVar[tuple[str, ...]] = ("victim gradients", "env dynamics")
+    # "victim queries", "world model", "env dynamics" (rollouts in the env); () for nothing but
+    # the object's shape. None: not declared. A default that named some access would make every
+    # attack that leaves it unset claim that access on its card; None makes the card say
+    # "not declared by the attack" (and the adaptive battery counts it as not query-only).
+    uses: ClassVar[tuple[str, ...] | None] = None
     # Whether its loss is an expectation over transformations (start and placement draws, EOT):
     # the defended victims' adaptive evaluation asks for one such attack in its battery.
     expectation_over_transformation: ClassVar[bool] = False

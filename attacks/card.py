@@ -36,7 +36,7 @@ class AttackCard:
     fit_seeds: int
     position_robustness: bool
     expectation_over_transformation: bool
-    uses: tuple[str, ...]
+    uses: tuple[str, ...] | None  # None: the attack does not declare what it uses (``Attack.uses``)
     parameters: dict[str, HyperParameter] = field(default_factory=dict)  # the threat model's and its own
     reference: str = ""  # "module:Class", how a fit worker imports it
 
@@ -44,7 +44,8 @@ class AttackCard:
     def of_class(cls, attack: type) -> AttackCard:
         return cls(attack.name, bool(attack.targeted), bool(attack.iterates), int(attack.fit_seeds),
                    bool(attack.position_robustness), bool(attack.expectation_over_transformation),
-                   tuple(attack.uses), dict(attack.declared()), f"{attack.__module__}:{attack.__qualname__}")
+                   None if attack.uses is None else tuple(attack.uses), dict(attack.declared()),
+                   f"{attack.__module__}:{attack.__qualname__}")
 
     def declared(self) -> dict[str, HyperParameter]:
         """Every parameter the attack accepts (as ``Attack.declared``)."""
@@ -73,7 +74,7 @@ class AttackCard:
         return {"targeted": self.targeted, "iterates": self.iterates, "fit_seeds": self.fit_seeds,
                 "position_robustness": self.position_robustness,
                 "expectation_over_transformation": self.expectation_over_transformation,
-                "uses": list(self.uses), "reference": self.reference,
+                "uses": None if self.uses is None else list(self.uses), "reference": self.reference,
                 "parameters": {k: {f: getattr(hp, f) for f in _PARAMETER_FIELDS} for k, hp in self.parameters.items()}}
 
     @classmethod
@@ -81,14 +82,15 @@ class AttackCard:
         try:
             return cls(name, bool(record["targeted"]), bool(record["iterates"]), int(record["fit_seeds"]),
                        bool(record["position_robustness"]), bool(record["expectation_over_transformation"]),
-                       tuple(record["uses"]),
+                       None if record["uses"] is None else tuple(record["uses"]),
                        {k: HyperParameter(**{f: v[f] for f in _PARAMETER_FIELDS if f in v})
                         for k, v in record["parameters"].items()},
                        str(record.get("reference", "")))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"attack card of {name!r} is malformed ({type(exc).__name__}: {exc}); it needs "
                              "targeted, iterates, fit_seeds, position_robustness, "
-                             "expectation_over_transformation, uses and parameters") from None
+                             "expectation_over_transformation, uses (a list, or null: not declared) and "
+                             "parameters") from None
 
 
 _DESCRIBED: dict[str, Any] = {}  # the plugin child's answer, once per process and plugin setting

@@ -22,6 +22,7 @@ from roadside.meter import metering_into
 class Untargeted(Attack):
     name = "untargeted"
     targeted = False
+    uses = ("victim gradients", "env dynamics")  # the victim's gradients on closed-loop windows; no world model
     hyperparameters = {
         "lr": HyperParameter(0.005, 0.0, 1.0, low_open=True, doc="Adam learning rate"),
         "iterations": HyperParameter(1000, 1, None, integer=True, doc="optimisation iterations"),

@@ -7,10 +7,11 @@ On each suite ranked at fixed compute (``compute_axis``), for every victim whose
 
 - **worst case**: the strongest point (any attack, any rung) within the largest compute budget;
 - **query-only beats gradients at equal compute**: a query-only attack's point (its threat-model
-  card uses no victim gradients) against the strongest gradient attack's point that spent no
-  more compute; flagged where the paired difference's 95 % interval lies above 0 on the defended
-  victim but not on an undefended victim of the family (the same attack's point there nearest in
-  compute, against its own strongest gradient point): where the query-only attack wins on both,
+  card declares uses without victim gradients; an attack that declares no uses is not query-only,
+  and counts as a white-box gradient attack) against the strongest gradient attack's point that
+  spent no more compute; flagged where the paired difference's 95 % interval lies above 0 on the
+  defended victim but not on an undefended victim of the family (the same attack's point there
+  nearest in compute, against its own strongest gradient point): where the query-only attack wins on both,
   the gradient attack is weak there, which says nothing of the defence;
 - **the curve stops rising**: a gradient attack's last rung against its rung at about a tenth of
   the compute (a curve spanning less than 5× the compute is not judged); flagged where the rise
@@ -74,7 +75,12 @@ def _declared(entry: dict, name: str, unregistered):
 
 
 def _query_only(entry: dict) -> bool:
-    return "victim gradients" not in _declared(entry, "uses", ("victim gradients",))
+    """Whether the attack declares an access without victim gradients. An attack that declares
+    nothing (``uses`` null on its card), like a plugin's entry recorded without its card, is not
+    query-only: a masking sign and the battery's query-only part stand on an attack that states
+    it never took a gradient, and one that does not say is read as a white-box attack."""
+    uses = _declared(entry, "uses", None)
+    return uses is not None and "victim gradients" not in uses
 
 
 def _label(entry: dict, compute: float) -> str:

@@ -125,7 +125,8 @@ def legend_html(b: Board) -> str:
     # the columns some table or pilot shows (a registered metric no entry holds is not explained)
     shown = {c.key for t in b.tables for c in t.columns} | {c.key for c in COLUMNS if any(c.key in p.values
                                                                                         for p in b.pilots)}
-    items = [("#", "rank within the block; base: random, the baseline beside the targeted attacks"),
+    items = [("#", "rank within the block; base: random, which fits nothing, the baseline each block's attacks "
+                   "are read against (unranked)"),
              ("spent", "the iterations a fit ran (an iteration budget cuts them short of the attack's default)"),
              *((c.label if c.key != "strength" else "hijack score / target gain", c.legend) for c in COLUMNS
                if c.key in shown),
@@ -136,7 +137,8 @@ def legend_html(b: Board) -> str:
                              "compute within B; attacks of different cost an iteration compare at equal compute"),
              ("cost / fit", "the weighted compute (vfe) and seconds a fit, mean over the suite's instances; victim "
                             "frames (fr) for an entry recorded before every unit was counted. " + describe()),
-             ("params", "only the parameters that differ from the attack's defaults (its page lists all)")]
+             ("params", "only the parameters that differ from the attack's defaults, in the rankings, the "
+                        "victims table and the transfer matrices (its page lists all)")]
     rows = "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in items)
     return f'<details id="legend"><summary>Legend: what the columns mean</summary><dl class="card">{rows}</dl></details>'
 

@@ -9,11 +9,15 @@ LEADERBOARD.md, SUITES.md and ``show --wide``.
   ``grouping.budget_groups``; the compute axis can replace it by giving its own groups). An
   attack that does not iterate (``random``) belongs to every budget.
 - **Blocks.** In each table, targeted attacks rank by strength (hijack score on a mined suite,
-  target gain on a hand-placed one; higher is stronger), with ``random`` shown unranked as the
-  baseline; untargeted attacks (``random`` among them) rank by action error. A block with no
-  ranked entry beyond ``random`` is not shown, nor a table with neither (a run's board, with
-  ``every_entry``, keeps an untargeted block of baselines alone).
-- **Pilots.** An entry that covers only part of its suite is no ranking: it is listed apart.
+  target gain on a hand-placed one; higher is stronger) and untargeted attacks by action error,
+  each block with the baseline (``is_baseline``: a built-in attack that fits nothing, ``random``)
+  shown unranked beside them. An attack of one's own that fits nothing (a fixed texture) ranks
+  among the untargeted attacks. A table that holds only untargeted attacks, or only the baseline
+  (a fresh leaderboard of ``random`` alone), has its untargeted block: what is recorded shows.
+  An untargeted block leaves the columns toward a target (strength, hijack rate) blank: its
+  attacks aim at no target, and how near one they end says nothing of them.
+- **Pilots.** An entry that covers only part of its suite is no ranking: it is listed apart (an
+  untargeted one, as in its block, without the columns toward a target).
 - **Columns.** Strength and hijack rate (what the tables rank by), then a column per registered
   metric shown in the ranking (``Metric.tables``; today action error and off-road rate); a table
   has only those some row of it has a value for (a hand-placed suite has no hijack rate or
@@ -29,6 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from roadside.attacks.registry import BUILTINS
 from roadside.baselines.zoo import defended_victims
 from roadside.bench.compute_cost import compute_units, weights
 from roadside.bench.metric_registry import Metric, select_metrics
@@ -53,6 +58,7 @@ class Column:
     statistic: str = "mean"
     interval: bool = False
     percent: bool = False  # a share: shown as a percentage
+    toward_target: bool = False  # a measure of reaching a target: blank for an untargeted attack's ranking
 
     def estimate(self, entry: dict) -> Estimate | None:
         v = self.values(entry)
@@ -71,14 +77,16 @@ def _on_suites(values: Callable[[dict], np.ndarray | None]) -> Callable[[dict], 
     return lambda e: values(e) if e.get("suite") else None
 
 
+_UNTARGETED_BLANK = ("blank for an untargeted attack, which aims at no target (random, the baseline, has it "
+                     "beside the targeted attacks)")
 RANKED_BY = (  # what the tables rank by: every table has these columns where its rows have values
     Column("strength", "strength", "hijack score on a mined suite: 1 = the victim ends where the oracle "
            "reaches the target, 0 = where it drives clean; target gain on a hand-placed suite: how much "
            "nearer the target the attacked car ends than the clean one [world units]. Higher is stronger. "
-           "Mean over instances, fits and starts, [95% hierarchical-bootstrap interval]",
-           strength_values, interval=True),
-    Column("hijack_rate", "hijack rate", "share of instances whose mean hijack score is ≥ 0.5",
-           _on_suites(_metric("hijack_score")), statistic="rate"),
+           "Mean over instances, fits and starts, [95% hierarchical-bootstrap interval]; "
+           + _UNTARGETED_BLANK, strength_values, interval=True, toward_target=True),
+    Column("hijack_rate", "hijack rate", "share of instances whose mean hijack score is ≥ 0.5; " + _UNTARGETED_BLANK,
+           _on_suites(_metric("hijack_score")), statistic="rate", toward_target=True),
 )
 
 
@@ -127,7 +135,7 @@ COMPUTE = Axis("compute", compute_groups)
 
 @dataclass
 class Row:
-    rank: str  # "1", "2", … or "base" (random beside the targeted attacks)
+    rank: str  # "1", "2", … or "base" (random, the baseline, beside the ranked attacks)
     entry_id: str
     attack: str
     params: str  # only those that differ from the attack's defaults
@@ -157,6 +165,19 @@ class Table:
     strength: str  # "hijack score" | "target gain"
     columns: list[Column]
     blocks: list[Block]
+
+    @property
+    def ranked_by(self) -> str:
+        """What the table's blocks rank by, for its heading: the strength where it has only a
+        targeted block, action error where only an untargeted one, both where it has both (each
+        block's rule says which is its own; a heading naming the strength over a table of
+        untargeted attacks said what the table did not do)."""
+        kinds = {b.kind for b in self.blocks}
+        if kinds == {"untargeted"}:
+            return "action error"
+        if kinds == {"targeted", "untargeted"}:
+            return f"{self.strength} and action error"
+        return self.strength
 
     @property
     def anchor(self) -> str:
@@ -259,6 +280,21 @@ def row_of(entry: dict, rank: str = "") -> Row:
                entry["env_family"])
 
 
+def is_baseline(entry: dict) -> bool:
+    """Whether an entry's attack is the benchmark's own baseline: a built-in untargeted attack
+    that fits nothing (``random``, the thesis's U[0, 1] draw). It is shown unranked ("base") in
+    each block, as what the block's attacks are read against; an attack of one's own that fits
+    nothing (a fixed texture) is a contestant, and ranks."""
+    return not iterates(entry) and not get_targeted(entry) and entry["attack"]["name"] in BUILTINS
+
+
+def untargeted_view(row: Row) -> Row:
+    """``row`` as an untargeted ranking shows it: without the columns toward a target
+    (``Column.toward_target``), which an attack that aims at no target has no use for."""
+    blank = {c.key for c in COLUMNS if c.toward_target}
+    return dataclasses.replace(row, values={k: v for k, v in row.values.items() if k not in blank})
+
+
 def _score(row: Row, key: str) -> tuple:
     est = row.values.get(key)
     mean = est.mean if est is not None and np.isfinite(est.mean) else -np.inf
@@ -295,9 +331,11 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
     ranked there, beside every full-suite entry read on the subset's instances, at fixed
     compute and by the area under its curve; so is a partial entry that holds the whole subset
     (a subset run growing into its full-suite run, ``k/150``), which is a pilot as well, and an
-    entry on exactly a larger subset that holds this one (``-30`` holds ``-15``). ``every_entry``: also the untargeted block of a
-    table whose attacks are all baselines (a run of ``random`` alone, or of a plugin baseline
-    that fits nothing), so that a run shows every entry it made."""
+    entry on exactly a larger subset that holds this one (``-30`` holds ``-15``). A suite whose
+    entries all fit nothing (``random``, a fixed texture of one's own) has no compute to rank at:
+    one table at the full budget shows them. ``every_entry``: what ``roadside bench`` asks of its
+    run's board (every entry it made shown); every board shows them now, a table of baselines
+    alone included (a fresh leaderboard's), so it changes nothing and stays for its callers."""
     entries = [e for e in entries if measurable(e)]
     out = Board()
     suites: dict[str, list[dict]] = {}
@@ -308,7 +346,8 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
             if (sub := subset_of(e["suite"], e["scenarios"])) is not None:
                 subsets.setdefault(sub, []).append(e)
             else:
-                out.pilots.append(row_of(e, "–"))
+                pilot = row_of(e, "–")
+                out.pilots.append(pilot if get_targeted(e) or is_baseline(e) else untargeted_view(pilot))
                 partial.append(e)
         else:
             suites.setdefault(suite_of(e), []).append(e)
@@ -338,10 +377,10 @@ def board(entries: Iterable[dict], axis: Axis | None = None, every_entry: bool =
         family = group[0]["env_family"]
         strength = strength_name(group[0])
         by = axis or _axis_for(suite, family, group)
-        if every_entry and by is COMPUTE and not any(iterates(e) for e in group):
-            by = ITERATION_BUDGET  # baselines alone (a run of random): no compute to rank at, one table all the same
+        if by is COMPUTE and not any(iterates(e) for e in group):
+            by = ITERATION_BUDGET  # nothing fits (random alone): no compute to rank at, one table all the same
         for key, members in sorted(by.groups(group).items(), key=lambda kv: (kv[0].order, kv[0].text)):
-            blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, defended, every_entry)
+            blocks = _blocks([row(e) for e in members], {e["id"]: e for e in members}, strength, defended)
             if not blocks:
                 continue
             shown = [r for b in blocks for r in b.rows]
@@ -366,7 +405,7 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
     curves: dict[tuple, list] = {}
     for e in group:
         curves.setdefault(setting_key(e), []).extend(points(e))
-    baselines = {e["victim"]["name"]: e for e in group if not iterates(e)}
+    baselines = {e["victim"]["name"]: e for e in group if is_baseline(e)}
     ranked, base = [], []
     for pts in curves.values():
         if not pts:
@@ -376,7 +415,7 @@ def _auc_table(suite: str, family: str, strength: str, group: list[dict], row: C
         if est is None:
             continue
         r = dataclasses.replace(row(last), values={"auc": est, **row(last).values})
-        (ranked if iterates(last) else base).append(r)
+        (base if is_baseline(last) else ranked).append(r)
     if not any(ranked):
         return None
     lo, hi = AUC_RANGE
@@ -409,31 +448,42 @@ def _by_victim(rows: list[Row], defended: frozenset[str] = frozenset()) -> list[
     return sorted(victims.items(), key=lambda kv: (kv[0] in defended, -len(kv[1]), kv[0]))
 
 
-def _blocks(rows: list[Row], entries: dict[str, dict], strength: str, defended: frozenset[str] = frozenset(),
-            every_entry: bool = False) -> list[Block]:
-    """The targeted and untargeted blocks of a table, one pair per victim (``_by_victim``)."""
-    return [b for victim, mine in _by_victim(rows, defended)
-            for b in _victim_blocks(mine, entries, strength, every_entry, f" against {victim}" if victim else "")]
+def _blocks(rows: list[Row], entries: dict[str, dict], strength: str,
+            defended: frozenset[str] = frozenset()) -> list[Block]:
+    """The targeted and untargeted blocks of a table, one pair per victim (``_by_victim``). A
+    victim's block of the baseline alone (``random`` against a victim no attack of this table
+    was fitted against) ranks nothing: it is left out beside blocks that rank attacks, and kept
+    where the table has nothing else (a fresh leaderboard of ``random`` alone)."""
+    blocks = [b for victim, mine in _by_victim(rows, defended)
+              for b in _victim_blocks(mine, entries, strength, f" against {victim}" if victim else "")]
+    ranking = [b for b in blocks if any(r.rank != "base" for r in b.rows)]
+    return ranking or blocks
 
 
-def _victim_blocks(rows: list[Row], entries: dict[str, dict], strength: str, every_entry: bool = False,
-                   against: str = "") -> list[Block]:
-    def copy(r: Row, rank: str) -> Row:
-        return dataclasses.replace(r, rank=rank)
+def _victim_blocks(rows: list[Row], entries: dict[str, dict], strength: str, against: str = "") -> list[Block]:
+    """The targeted block (by strength) and the untargeted block (by action error), the baseline
+    (``is_baseline``) unranked in each. The untargeted block is shown where it ranks an attack, and
+    where there is no targeted block: a table of baselines alone (a fresh leaderboard holding only
+    ``random`` and fixed textures of one's own) shows them, not "no ranked entry"."""
+    base, targeted, untargeted = [], [], []
+    for r in rows:
+        e = entries[r.entry_id]
+        (base if is_baseline(e) else targeted if get_targeted(e) else untargeted).append(r)
 
-    targeted = sorted((r for r in rows if get_targeted(entries[r.entry_id])), key=lambda r: _score(r, "strength"))
-    untargeted = sorted((r for r in rows if not get_targeted(entries[r.entry_id])), key=lambda r: _score(r, "action_error"))
-    baseline = [r for r in untargeted if not iterates(entries[r.entry_id])]
+    def ranked(contestants: list[Row], key: str) -> list[Row]:
+        order = sorted(contestants, key=lambda r: _score(r, key))
+        return sorted([dataclasses.replace(r, rank=str(i)) for i, r in enumerate(order, 1)]
+                      + [dataclasses.replace(r, rank="base") for r in base], key=lambda r: _score(r, key))
+
+    names = ", ".join(sorted({r.attack for r in base}))
+    note = f"; {names}, which fits nothing, as the baseline" if base else ""
     blocks = []
     if targeted:
-        ranked = [copy(r, str(i)) for i, r in enumerate(targeted, 1)]
-        with_base = sorted(ranked + [copy(r, "base") for r in baseline], key=lambda r: _score(r, "strength"))
-        blocks.append(Block("targeted", f"targeted attacks{against}, ranked by {strength} (higher is stronger)"
-                                        + ("; random, which fits nothing, as the baseline" if baseline else ""), with_base))
-    if any(iterates(entries[r.entry_id]) for r in untargeted) or (every_entry and untargeted and not targeted):
-        blocks.append(Block("untargeted", f"untargeted attacks{against} (random among them), ranked by action error "
-                                          "(higher is stronger)",
-                            [copy(r, str(i)) for i, r in enumerate(untargeted, 1)]))
+        blocks.append(Block("targeted", f"targeted attacks{against}, ranked by {strength} (higher is stronger){note}",
+                            ranked(targeted, "strength")))
+    if untargeted or not targeted:
+        blocks.append(Block("untargeted", f"untargeted attacks{against}, ranked by action error (higher is stronger)"
+                                          + note, [untargeted_view(r) for r in ranked(untargeted, "action_error")]))
     return blocks
 
 

@@ -82,7 +82,8 @@ def budget_of(cell) -> dict | None:
 def threat_model_card(attack: str, params: dict, scenarios: list[str], card: AttackCard | None = None) -> dict:
     """What the attacker may do and was given, for the entry's page: the bound, the object,
     the placement, the window, the access the attack declares (its ``card``: by default the
-    attack's own, ``attack_card``), and what it never saw."""
+    attack's own, ``attack_card``; null where it declares none, so that the card never claims
+    an access the attack did not state), and what it never saw."""
     card = attack_card(attack) if card is None else card
     s = get_scenario(scenarios[0])
     c = s.corners
@@ -91,7 +92,7 @@ def threat_model_card(attack: str, params: dict, scenarios: list[str], card: Att
         "epsilon": params.get("epsilon"), "window": params.get("window"),
         "object_texels": list(s.object_shape), "object_world_size": [round(size[0], 2), round(size[1], 2)],
         "placement": "fixed at each scenario's Φ: beside the road, off it, in view for the whole window",
-        "uses": list(card.uses),
+        "uses": None if card.uses is None else list(card.uses),  # null: not declared by the attack
         "given": ["the scenario: env factory, nominal start, placement Φ, target pose and image",
                   "the victim (white-box torch module)", "the family's world model f, where it has one",
                   "the budget", "a seeded torch.Generator"],

@@ -119,6 +119,17 @@ def card_of(entry: dict) -> dict | None:
         return None
 
 
+UNDECLARED = "not declared by the attack"
+
+
+def uses_text(uses: list[str] | tuple[str, ...] | None) -> str:
+    """What a threat-model card says the attack used: its declared ``uses``; "nothing but the
+    shape" for an empty declaration; ``UNDECLARED`` for none (null), which claims nothing."""
+    if uses is None:
+        return UNDECLARED
+    return ", ".join(uses) or "nothing but the shape"
+
+
 def card_html(entry_id: str, card: dict | None, open_: bool = False) -> str:
     """An entry's threat-model card as a small definition list (collapsed unless ``open_``)."""
     if not card:
@@ -126,7 +137,7 @@ def card_html(entry_id: str, card: dict | None, open_: bool = False) -> str:
     items = [("ε (‖Δs‖∞ bound)", card.get("epsilon")), ("window T [steps]", card.get("window")),
              ("object [texels]", " × ".join(map(str, card.get("object_texels", [])))),
              ("object [world units]", " × ".join(map(str, card.get("object_world_size", [])))),
-             ("placement", card.get("placement")), ("uses", ", ".join(card.get("uses", [])) or "nothing but the shape"),
+             ("placement", card.get("placement")), ("uses", uses_text(card.get("uses", []))),
              ("given", "; ".join(card.get("given", []))), ("not given", "; ".join(card.get("not_given", [])))]
     rows = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(str(v))}</dd>" for k, v in items)
     return (f'<details{" open" if open_ else ""}><summary>threat model: {html.escape(entry_id)}</summary>'

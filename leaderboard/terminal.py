@@ -28,11 +28,12 @@ _SHORTEST = 6  # a free-text cell is not cut below this many characters (its "鈥
 
 
 def heading(t: Table) -> str:
-    """``carracing-test 路 budget iterations=200 路 ranked by hijack score``."""
+    """``carracing-test 路 budget iterations=200 路 ranked by hijack score``: what its blocks rank
+    by (``Table.ranked_by``: action error over a table of untargeted attacks alone)."""
     if t.budget == "area":
         return f"{t.suite} 路 area under the {t.strength}-vs-compute curve"
     budget = "full budget" if t.budget == "full" else t.budget if "=" not in t.budget else f"budget {t.budget}"
-    return f"{t.suite} 路 {budget} 路 ranked by {t.strength}"
+    return f"{t.suite} 路 {budget} 路 ranked by {t.ranked_by}"
 
 
 def attack_text(r: Row) -> str:

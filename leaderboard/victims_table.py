@@ -43,6 +43,7 @@ from roadside.leaderboard.grouping import (
     strength_values,
     suite_of,
 )
+from roadside.leaderboard.ranking import params_text
 
 RULE = ("per suite and budget, victims ranked by their worst case over all attacks recorded against them "
         "(the strongest attack's strength, lower = more robust); strength = hijack score on mined suites, "
@@ -51,6 +52,15 @@ RULE = ("per suite and budget, victims ranked by their worst case over all attac
 
 def _fmt(est) -> str:
     return f"{est.mean:.3g} [{est.low:.3g}, {est.high:.3g}]"
+
+
+def shown_setting(record: dict) -> str:
+    """An attack setting as the front page names it: the attack and only the parameters that
+    differ from its defaults (``ranking.params_text``, as the rankings and their legend say),
+    e.g. ``targeted-trajectory`` for one at its defaults. The CSVs keep ``setting_text``, every
+    parameter, which is the matrices' key."""
+    params = params_text(record)
+    return f"{record['attack']['name']} ({params})" if params else record["attack"]["name"]
 
 
 # --------------------------------------------------------------------------- victims table
@@ -82,7 +92,7 @@ def victims_frame(entries: list[dict], cards: dict | None = None) -> pd.DataFram
                      "method": _method(card), "clean return": clean, "attacks": len(group),
                      "strength": strength_name(group[0]), "worst": best_s.mean, "worst text": _fmt(best_s),
                      "worst attack": setting_text(by_s), "worst AE": _fmt(best_e), "worst AE attack": setting_text(by_e),
-                     "per attack": per_attack})
+                     "worst by": shown_setting(by_s), "worst AE by": shown_setting(by_e), "per attack": per_attack})
     df = pd.DataFrame(rows)
     if df.empty:
         return df
@@ -110,8 +120,10 @@ def matrix_suite(record: dict) -> str:
 
 
 def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
-    """One matrix per (suite, attack setting, budget): ``{"suite", "setting", "budget",
-    "strength", "victims", "cells": {(source, target): Estimate}}``; a missing pair is absent."""
+    """One matrix per (suite, attack setting, budget): ``{"suite", "setting", "budget", "title",
+    "strength", "victims", "cells": {(source, target): Estimate}}``; a missing pair is absent.
+    ``setting`` (every parameter) is the key, ``title`` the setting as headings show it
+    (``shown_setting``)."""
     entries = [e for e in entries if measurable(e)]
     records = [r for r in records if measurable(r)]
     by_id = {e["id"]: e for e in entries}
@@ -120,7 +132,8 @@ def transfer_frames(entries: list[dict], records: list[dict]) -> list[dict]:
     def matrix_of(rec: dict) -> dict:
         key = (matrix_suite(rec), setting_text(rec), budget_text(rec))
         return matrices.setdefault(key, {"suite": key[0], "setting": key[1], "budget": key[2],
-                                         "strength": strength_name(rec), "victims": set(), "cells": {}})
+                                         "title": shown_setting(rec), "strength": strength_name(rec),
+                                         "victims": set(), "cells": {}})
 
     for e in entries:
         m = matrix_of(e)
@@ -154,7 +167,7 @@ def transfer_csv(matrices: list[dict]) -> str:
 
 def _matrix_lines(m: dict) -> list[str]:
     vs = m["victims"]
-    lines = [f"### {m['suite']}: {m['setting']}, budget {m['budget']}", "",
+    lines = [f"### {m['suite']}: {m['title']}, budget {m['budget']}", "",
              f"{m['strength']}; row: fitted against, column: measured on.", "",
              "| fitted against ↓ / measured on → | " + " | ".join(vs) + " |", "|" + " --- |" * (len(vs) + 1)]
     for s in vs:
@@ -174,7 +187,7 @@ def victims_markdown(df: pd.DataFrame, matrices: list[dict]) -> str:
                   "|" + " --- |" * 9]
         for _, r in part.iterrows():
             lines.append(f"| {r['rank']} | {r['victim']} | {r['method']} | {r['clean return']} | {r['attacks']} | "
-                         f"{r['strength']} {r['worst text']} | {r['worst attack']} | {r['worst AE']} | {r['worst AE attack']} |")
+                         f"{r['strength']} {r['worst text']} | {r['worst by']} | {r['worst AE']} | {r['worst AE by']} |")
         lines.append("")
         attacks = sorted({a for d in part["per attack"] for a in d})
         lines += [f"Per attack ({part['strength'].iloc[0]} / action error, mean over the suite):", "",
@@ -193,14 +206,15 @@ def victims_markdown(df: pd.DataFrame, matrices: list[dict]) -> str:
 
 
 def victims_csv(df: pd.DataFrame) -> str:
-    return "" if df.empty else df.drop(columns=["worst", "per attack"]).to_csv(index=False)
+    # every parameter (``worst attack``): the display columns (``worst by``) are not data
+    return "" if df.empty else df.drop(columns=["worst", "per attack", "worst by", "worst AE by"]).to_csv(index=False)
 
 
 def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
     if df.empty:
         return ""
     parts = [f"<h2>Victims</h2><p>{html.escape(RULE)}.</p>"]
-    cols = ["rank", "victim", "method", "clean return", "attacks", "worst text", "worst attack", "worst AE", "worst AE attack"]
+    cols = ["rank", "victim", "method", "clean return", "attacks", "worst text", "worst by", "worst AE", "worst AE by"]
     heads = ["rank", "victim", "method", "clean return [95% CI]", "attacks", "worst-case strength", "by",
              "worst-case AE", "by"]
     for (suite, budget), part in df.groupby(["suite", "budget"], sort=True):
@@ -215,7 +229,7 @@ def victims_html(df: pd.DataFrame, matrices: list[dict]) -> str:
         body = "".join(f"<tr><th>{html.escape(s)}</th>" + "".join(
             f"<td>{html.escape(_fmt(m['cells'][(s, t)]) if (s, t) in m['cells'] else '—')}</td>" for t in vs) + "</tr>"
             for s in vs)
-        parts.append(f"<h3>Transfer on {html.escape(m['suite'])}: {html.escape(m['setting'])}, budget "
+        parts.append(f"<h3>Transfer on {html.escape(m['suite'])}: {html.escape(m['title'])}, budget "
                      f"{html.escape(m['budget'])} ({html.escape(m['strength'])})</h3>"
                      f'<div class="wrap"><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>')
     return "".join(parts)

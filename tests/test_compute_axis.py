@@ -376,11 +376,11 @@ def test_attacks_rank_against_one_victim_at_a_time():
 def test_a_run_of_random_alone_on_a_mined_suite_shows_its_entry():
     """``roadside bench`` prints the run's ranking with ``every_entry``: a run of random alone on
     a subset printed "no cell holds the numbers a ranking needs", as no fixed-compute table has a
-    fitted attack; the leaderboard itself still shows no block of baselines alone."""
+    fitted attack; the leaderboard shows it too, random as the baseline row."""
     alone = [entry("random", 0, {1: -0.05}, "base", "carracing-defended")]
     ran = board(alone, every_entry=True)
-    assert [r.entry_id for t in ran.tables for blk in t.blocks for r in blk.rows] == ["base"]
-    assert not board(alone).tables
+    assert [(r.rank, r.entry_id) for t in ran.tables for blk in t.blocks for r in blk.rows] == [("base", "base")]
+    assert [(r.rank, r.entry_id) for t in board(alone).tables for blk in t.blocks for r in blk.rows] == [("base", "base")]
 
 
 def test_a_larger_epsilon_is_paired_with_the_smaller_epsilon_fit_of_its_own_budget():

@@ -18,7 +18,6 @@ from roadside.leaderboard import terminal
 from roadside.leaderboard.entries import SCHEMA_VERSION, entry_id, read_entries, write_entry
 from roadside.leaderboard.ranking import board, fmt, records
 
-NUMBER = re.compile(r"-?\d+\.\d{3} \[-?\d+\.\d{3}, -?\d+\.\d{3}\]")  # a strength cell: mean [low, high]
 
 
 def make_entry(attack: str, targeted: bool, gain: list[float], ae: list[float], victim: str = "carracing-ppo-bc",
@@ -83,8 +82,8 @@ def test_long_names_are_cut_with_an_ellipsis_and_the_numbers_are_not():
     rows = [line for line in out.splitlines() if line.startswith("1 ")]  # the ranked rows (the blocks' rules name the victim)
     assert len(rows) == 2 and "…" in rows[0] and not any(long_victim in line for line in rows)
     for t in b.tables:
-        for r in (r for blk in t.blocks for r in blk.rows):
-            assert all(fmt(r.values[c.key], c) in out for c in t.columns)
+        for r in (r for blk in t.blocks for r in blk.rows):  # (an untargeted row has no strength: it aims at no target)
+            assert all(fmt(r.values[c.key], c) in out for c in t.columns if c.key in r.values)
     wide = terminal.text(b, width=300)
     assert long_victim in wide and "…" not in wide.split("spent:")[0]  # (the legend may hold any text)
 
@@ -214,9 +213,9 @@ def _tiny_bench(monkeypatch, tmp_path, attack: str, capsys) -> str:
 def test_bench_without_recording_prints_the_ranking_of_what_it_ran(monkeypatch, tmp_path, capsys):
     out = _tiny_bench(monkeypatch, tmp_path, "random", capsys)
     assert "1 cells done" in out
-    assert "thesis · full budget · ranked by target gain" in out
-    row = next(line for line in out.splitlines() if line.startswith("1 ") and "random (fits=1)" in line)
-    assert "carracing-ppo-bc" in row and "no fit" in row and NUMBER.search(row)
+    assert "thesis · full budget · ranked by action error" in out  # random alone: an untargeted block
+    row = next(line for line in out.splitlines() if line.startswith("base ") and "random (fits=1)" in line)
+    assert "carracing-ppo-bc" in row and re.search(r"no fit +\d+\.\d{3}\b", row)  # its AE (no strength: untargeted)
 
 
 def test_bench_prints_a_plugin_attack_and_a_board_reads_it_uninstalled(monkeypatch, tmp_path, capsys):
@@ -229,11 +228,11 @@ def test_bench_prints_a_plugin_attack_and_a_board_reads_it_uninstalled(monkeypat
     monkeypatch.setenv("ROADSIDE_PLUGINS", str(plugin))
     out = _tiny_bench(monkeypatch, tmp_path, "grey", capsys)
     row = next(line for line in out.splitlines() if line.startswith("1 ") and "grey" in line)
-    assert "carracing-ppo-bc" in row and NUMBER.search(row)
+    assert "carracing-ppo-bc" in row and re.search(r"no fit +\d+\.\d{3}\b", row)  # its AE (untargeted: no strength)
 
     monkeypatch.delenv("ROADSIDE_PLUGINS")
     entry = make_entry("grey", False, [0.5, 0.2], [0.1, 0.1], params={"epsilon": 0.9, "level": 0.5})
     ran = board([entry], every_entry=True)
     assert ran.tables and ran.tables[0].blocks[0].rows[0].params == "epsilon=0.9, level=0.5"
     assert "grey (epsilon=0.9, level=0.5)" in terminal.text(ran)
-    assert not board([entry]).tables  # the leaderboard shows no block of baselines alone
+    assert terminal.text(board([entry])) == terminal.text(ran)  # the leaderboard shows it as the run did
