@@ -15,14 +15,15 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import torch
-
-from roadside.baselines.victim import Victim
 from roadside.envs.family import get_family
 from roadside.files import verified_path, write_text_atomic
+
+if TYPE_CHECKING:  # torch and stable-baselines3 load in load_victim only: reading the cards (the
+    from roadside.baselines.victim import Victim  # victims table, the ranking) must start fast
 
 ZOO_DIR = Path(__file__).resolve().parent / "zoo"
 INDEX_NAME = "index.json"
@@ -88,12 +89,54 @@ def zoo_dirs() -> list[Path]:
     return [ZOO_DIR, *extra]
 
 
+class ZooIndexError(ValueError):
+    """A zoo index that does not read as victims' cards; the message is one line naming the
+    file, the victim and what it lacks, since a new victim is added by hand-editing an index."""
+
+
+def _needed(cls) -> list[str]:
+    """The fields of a card's dataclass that have no default (what every index entry must give)."""
+    return [f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING]
+
+
+def _card(e, path: Path, i: int, zoo: Path) -> ZooEntry:
+    """``victims[i]`` of the index at ``path`` as a card, or a ``ZooIndexError`` saying which
+    field of which victim is missing or malformed."""
+    if not isinstance(e, dict):
+        raise ZooIndexError(f"zoo index {path}: victims[{i}] must be an object (a victim's card), "
+                            f"got {type(e).__name__}")
+    who = f"victim {e['name']!r}" if isinstance(e.get("name"), str) else f"victims[{i}] (it has no name)"
+    missing = [k for k in _needed(ZooEntry) if k not in e]
+    if missing:
+        raise ZooIndexError(f"{who} in zoo index {path} lacks the field{'s' * (len(missing) > 1)} "
+                            f"{', '.join(missing)}; a card needs {', '.join(_needed(ZooEntry))}")
+    unknown = sorted(set(e) - {f.name for f in fields(ZooEntry)})
+    if unknown:
+        raise ZooIndexError(f"{who} in zoo index {path} has unknown field(s) {', '.join(unknown)}; "
+                            f"known: {', '.join(f.name for f in fields(ZooEntry) if f.name != 'zoo_dir')}")
+    stats = e["test_return"]
+    lacks = [k for k in _needed(ReturnStats) if not isinstance(stats, dict) or k not in stats]
+    if lacks:
+        raise ZooIndexError(f"{who} in zoo index {path} lacks test_return.{', test_return.'.join(lacks)}; "
+                            f"test_return needs {', '.join(_needed(ReturnStats))}")
+    try:
+        return ZooEntry.from_json({**e, "zoo_dir": str(zoo)})
+    except (TypeError, ValueError) as exc:
+        raise ZooIndexError(f"{who} in zoo index {path} is malformed ({type(exc).__name__}: {exc})") from None
+
+
 def _read_one(zoo: Path) -> dict[str, ZooEntry]:
     path = Path(zoo) / INDEX_NAME
     if not path.is_file():
         return {}
-    raw = json.loads(path.read_text())
-    return {e["name"]: ZooEntry.from_json({**e, "zoo_dir": str(zoo)}) for e in raw["victims"]}
+    try:
+        raw = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ZooIndexError(f"zoo index {path} is not valid JSON ({exc})") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("victims"), list):
+        raise ZooIndexError(f"zoo index {path} must be an object whose 'victims' is a list of victims' cards")
+    cards = [_card(e, path, i, zoo) for i, e in enumerate(raw["victims"])]
+    return {c.name: c for c in cards}
 
 
 def read_index(zoo_dir: Path | None = None) -> dict[str, ZooEntry]:
@@ -141,6 +184,10 @@ def load_victim(name: str, zoo_dir: Path | None = None) -> Victim:
     message containing "checksum" and the file's path) when the file is missing or
     differs from the index.
     """
+    import torch  # lazy: only loading weights needs torch (see the imports)
+
+    from roadside.baselines.victim import Victim
+
     entry = get_entry(name, zoo_dir)
     check_observation(entry)
     path = verified_path(Path(entry.zoo_dir) / entry.file, entry.sha256, f"victim {name!r}")

@@ -4,19 +4,23 @@ interval, and whether it is significant (the 95% interval excludes 0).
 The metrics are the registered ones that ``compare`` shows (``Metric.tables``: "compare" for
 hand-placed scenarios, "suite-compare" on a suite), in the registry's order, where both
 entries hold them; a row says which entry is the stronger attack where the difference is
-significant (``Metric.direction``)."""
+significant (``Metric.direction``). It ends with one verdict (``verdict``) on the metric the
+ranking itself ranks the two by, paired by instance."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 from roadside.bench.metric_registry import get_metric, select_metrics
 from roadside.bench.metrics import difference
 from roadside.bench.suite_stats import instance_values, paired_difference
-from roadside.envs.scenarios import get_scenario
 from roadside.files import atomic_path
-from roadside.leaderboard.compute_axis import at_rung
-from roadside.leaderboard.figures import KIND_COLORS, _plt
+from roadside.leaderboard.compute_axis import at_rung, restrict
+from roadside.leaderboard.grouping import iterates, metric_values, strength_name, strength_values
 
 
 def resolve(entries: list[dict], key: str) -> dict:
@@ -130,6 +134,46 @@ def compare_on_suite(a: dict, b: dict, metrics: tuple[str, ...] | None = None) -
     return rows
 
 
+def ranking_metric(a: dict, b: dict) -> tuple[str, Callable[[dict], np.ndarray]]:
+    """The metric the ranking orders ``a`` and ``b`` by, and its ``(instances, fits, starts)``
+    values: strength where both are targeted or a baseline beside targeted attacks (``random``,
+    which fits nothing) — the hijack score on a mined suite, the target gain (the clean car's
+    target distance less the attacked one's) on the hand-placed scenarios; action error where an
+    untargeted attack that fits is one of them. Higher is stronger for each."""
+    targeted = [bool(e["attack"]["targeted"]) for e in (a, b)]
+    if any(targeted) and all(t or not iterates(e) for t, e in zip(targeted, (a, b))):
+        return strength_name(a), strength_values
+    return "action error", lambda e: metric_values(e, "action_error")
+
+
+def verdict(a: dict, b: dict) -> str:
+    """One line: which entry is the stronger attack on the ranking's own metric
+    (``ranking_metric``), by how much, with the 95% interval of the difference, paired over the
+    instances both hold (hierarchical bootstrap: the same instances drawn for both, fits and
+    starts within each); "not enough evidence" where that interval holds 0."""
+    name, values = ranking_metric(a, b)
+    common = sorted(set(a["scenarios"]) & set(b["scenarios"]))
+    if not common:
+        return (f"verdict: none: A and B share no instance (A: {_where(a)}, B: {_where(b)}); "
+                "a verdict pairs the two by instance")
+    try:
+        est = paired_difference(values(restrict(a, common)), values(restrict(b, common)))
+    except KeyError as exc:
+        return f"verdict: none: {name} needs {exc.args[0]!r} on every shared instance, and one of them lacks it"
+    n = f"paired over {len(common)} instance{'s' * (len(common) != 1)}"
+    if not all(math.isfinite(x) for x in (est.mean, est.low, est.high)):
+        return f"verdict: none: {name} is undefined on these instances ({n})"
+    if est.low <= 0.0 <= est.high:
+        return (f"verdict ({name}): not enough evidence; A − B = {est.mean:.3g} [{est.low:.3g}, {est.high:.3g}] "
+                f"holds 0, {n}")
+    who, by, low, high = ("A", est.mean, est.low, est.high) if est.mean > 0 else ("B", -est.mean, -est.high, -est.low)
+    return f"verdict ({name}): {who} is stronger by {by:.3g} [{low:.3g}, {high:.3g}], {n}"
+
+
+def _where(entry: dict) -> str:
+    return f"suite {entry['suite']!r}" if entry.get("suite") else f"scenarios {', '.join(sorted(entry['scenarios']))}"
+
+
 PLOTTED = (("hijack_score", "hijack score"), ("target_distance", "final distance to the target"))
 
 
@@ -140,6 +184,9 @@ def plot_on_suite(a: dict, b: dict, path, kinds: dict[str, str] | None = None):
     kind (default: each instance's scenario's ``expected``). Returns the PNG's path."""
     if not (a.get("suite") and a.get("suite") == b.get("suite")):
         raise ValueError(f"a plot needs two entries on one suite; got suites {a.get('suite')!r} and {b.get('suite')!r}")
+    from roadside.envs.scenarios import get_scenario  # lazy: only a plot reads the scenarios and draws
+    from roadside.leaderboard.figures import KIND_COLORS, _plt
+
     common, a_shared, b_shared = on_shared_instances(a, b)
     if kinds is None:
         kinds = {n: get_scenario(n).expected for n in common}

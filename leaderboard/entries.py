@@ -5,7 +5,10 @@ rest still build; recording into it is refused (``EntryUnreadable``), never take
 absent entry — and written atomically (temporary file, then rename). Numbers are stored
 as JSON numbers, never strings. Each scenario lists its fitted textures (``textures``: fit
 seed, file, sha256), stored losslessly as ``.npy`` in a folder named by the entry's id
-beside its JSON file; reading an entry checks that every listed file is there and matches.
+beside its JSON file; reading an entry checks that every listed file is there and matches,
+except where the reader prints numbers only (``read_entries(textures=False)``: ``show`` and
+``compare``, which read a large folder through an index kept in the cache, see
+``read_entries``); ``verify``, recording and ``build`` check them.
 
 A scenario may hold ``rungs``, its anytime fits' textures at a ladder of iteration counts,
 ascending: per rung ``iterations``, ``compute`` (per fit, mean over fits, up to the rung),
@@ -22,21 +25,26 @@ registered stays valid, and one recorded after it carries it.
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
+import marshal
 import math
+import os
 import re
 import shlex
+import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from roadside.attacks.base import Limits
 from roadside.attacks.card import AttackCard, attack_card
+from roadside.attacks.declared import Limits
 from roadside.attacks.registry import BUILTINS
 from roadside.bench.metric_registry import select_metrics
-from roadside.files import sha256_of, write_text_atomic
-from roadside.paths import entries_dir
+from roadside.files import sha256_of, write_bytes_atomic, write_text_atomic
+from roadside.paths import entries_dir, index_dir
 
 SCHEMA_VERSION = 1
 
@@ -394,11 +402,12 @@ class Skipped:
 _CONFLICT_MARKER = re.compile(r"^(<{7}|>{7})( |$)", re.MULTILINE)
 
 
-def read_entry(path: Path, directory: Path | None = None) -> dict | None:
+def read_entry(path: Path, directory: Path | None = None, textures: bool = True) -> dict | None:
     """The entry in ``path``, validated (with its texture files, under ``directory``, by default
-    the file's folder); ``None`` when there is no such file. A file that is there but does not
-    read raises ``EntryUnreadable`` saying what to do: whoever writes the entry next must not
-    take a damaged file for a missing one."""
+    the file's folder; ``textures=False``: its numbers only, no texture file opened); ``None``
+    when there is no such file. A file that is there but does not read raises ``EntryUnreadable``
+    saying what to do: whoever writes the entry next must not take a damaged file for a missing
+    one."""
     path = Path(path)
     directory = path.parent if directory is None else Path(directory)
     try:
@@ -416,6 +425,8 @@ def read_entry(path: Path, directory: Path | None = None) -> dict | None:
         raise EntryUnreadable(path, f"invalid JSON (JSONDecodeError: {exc})", _restore(path)) from exc
     except EntryError as exc:
         raise EntryUnreadable(path, f"not a valid entry (EntryError: {exc})", _restore(path)) from exc
+    if not textures:
+        return entry
     try:
         validate_textures(entry, directory)
     except EntryError as exc:
@@ -430,17 +441,145 @@ def _restore(path: Path, *more: Path) -> str:
     return f"restore it from git (`git checkout -- {files}`) or delete it to record afresh"
 
 
-def read_entries(directory: Path | None = None) -> tuple[list[dict], list[Skipped]]:
+def read_entries(directory: Path | None = None, textures: bool = True) -> tuple[list[dict], list[Skipped]]:
     """Every valid entry, and the files skipped with the reason: the tables build from the rest.
-    Whoever is about to write an entry reads its file with ``read_entry`` instead, which raises."""
-    directory = entries_dir() if directory is None else directory
+    Whoever is about to write an entry reads its file with ``read_entry`` instead, which raises.
+
+    ``textures=False``: for a reader that prints numbers only (``show``, ``compare``): no texture
+    file is opened (the shipped folder lists some 14k; ``verify`` checks them, recording and
+    ``build`` do), and a folder of more than ``INDEX_FROM_BYTES`` of JSON is read through its
+    index in the cache (``_read_indexed``), re-reading only the files changed since."""
+    directory = entries_dir() if directory is None else Path(directory)
+    paths = sorted(directory.glob("*.json"))
+    if not textures:
+        return _read_indexed(directory, paths)
+    return _read_files(paths, directory, textures)
+
+
+def _read_files(paths: Sequence[Path], directory: Path, textures: bool) -> tuple[list[dict], list[Skipped]]:
     entries, skipped = [], []
-    for path in sorted(Path(directory).glob("*.json")):
+    for path in paths:
         try:
-            entry = read_entry(path, directory)
+            entry = read_entry(path, directory, textures)
         except EntryUnreadable as exc:
             skipped.append(Skipped(path, f"{exc.problem}; {exc.remedy}"))
             continue
         if entry is not None:  # None: removed since the folder was listed
             entries.append(entry)
+    return entries, skipped
+
+
+def read_leaderboards(folders: Sequence[Path], textures: bool = True) -> tuple[list[dict], list[Skipped]]:
+    """The entries of several leaderboard folders (each one's ``entries/``) read as one, so that a
+    private run ranks and compares with the shipped entries without being copied in. An id read
+    from an earlier folder is skipped in a later one, saying where it was read: ids name an
+    attack setting, and a table ranks a setting once (two runs of one setting: ``compare`` them
+    by file, ``verify`` either)."""
+    entries, skipped, seen = [], [], {}
+    for folder in folders:
+        directory = Path(folder) / "entries"
+        if not directory.is_dir():
+            raise FileNotFoundError(f"--leaderboard {folder}: no entries/ folder there (a leaderboard folder "
+                                    "holds entries/, as the checkout's leaderboard/ does)")
+        found, bad = read_entries(directory, textures)
+        skipped += bad
+        for e in found:
+            if e["id"] in seen:
+                skipped.append(Skipped(directory / f"{e['id']}.json", f"entry {e['id']!r} is read from "
+                                       f"{seen[e['id']]} (the first folder given wins); compare the two by file"))
+                continue
+            seen[e["id"]] = directory / f"{e['id']}.json"
+            entries.append(e)
+    return entries, skipped
+
+
+# --------------------------------------------------------------------------- the index
+# What ``show`` and ``compare`` read instead of parsing and validating ~40 MB of JSON: every
+# entry of one folder as validated, with each file's size and mtime, in the cache (never in
+# the repository). A file whose size or mtime changed is read again; the index is only as good
+# as the validation that admitted its entries, so it also carries the reader's fingerprint
+# (this module's and the schema's sources, the registered metrics, the Python that wrote it:
+# marshal's format is Python's own), and one that does not match, or whose checksum fails, is
+# rebuilt, never trusted. marshal, not pickle: its loads builds plain data and runs no code.
+INDEX_FROM_BYTES = 4 << 20  # a folder with less JSON than this reads in well under a second: no index
+_INDEX_MAGIC = b"roadside entries index 1\n"
+
+
+def index_path(directory: Path) -> Path:
+    """The index of the entries folder ``directory`` (one per folder, named by its path)."""
+    key = hashlib.sha256(str(Path(directory).resolve()).encode()).hexdigest()[:24]
+    return index_dir() / f"{key}.marshal"
+
+
+def _reader_fingerprint() -> str:
+    h = hashlib.sha256(_INDEX_MAGIC + sys.version.encode())
+    for name in (__name__, "roadside.attacks.card", "roadside.attacks.declared", "roadside.bench.metric_registry"):
+        h.update(Path(sys.modules[name].__file__).read_bytes())
+    h.update(repr([(m.name, m.required, m.families, m.needs_oracle) for m in select_metrics()]).encode())
+    return h.hexdigest()
+
+
+def _load_index(path: Path, reader: str) -> dict:
+    """The index's records (file name → (size, mtime_ns, entry or None, reason skipped or None)),
+    or {} where it is absent, corrupt or another reader's."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return {}
+    head, digest, payload = data[:len(_INDEX_MAGIC)], data[len(_INDEX_MAGIC):len(_INDEX_MAGIC) + 32], \
+        data[len(_INDEX_MAGIC) + 32:]
+    if head != _INDEX_MAGIC or hashlib.sha256(payload).digest() != digest:
+        return {}
+    collecting = gc.isenabled()
+    gc.disable()  # millions of new containers, no cycle among them: the collector would triple the load
+    try:
+        index = marshal.loads(payload)
+    except (EOFError, ValueError, TypeError):
+        return {}
+    finally:
+        if collecting:
+            gc.enable()
+    if not isinstance(index, dict) or index.get("reader") != reader or not isinstance(index.get("files"), dict):
+        return {}
+    return index["files"]
+
+
+def _write_index(path: Path, reader: str, records: dict) -> None:
+    payload = marshal.dumps({"reader": reader, "files": records})
+    try:
+        write_bytes_atomic(path, _INDEX_MAGIC + hashlib.sha256(payload).digest() + payload)
+    except OSError:  # a read-only cache: the next read parses the files again, nothing is lost
+        pass
+
+
+def _read_indexed(directory: Path, paths: Sequence[Path]) -> tuple[list[dict], list[Skipped]]:
+    """``read_entries(directory, textures=False)`` through the folder's index: a file whose
+    (size, mtime) the index holds is taken from it, any other is read and validated (its numbers,
+    no textures), and the index is rewritten where anything changed."""
+    stats = {}
+    for path in paths:
+        try:
+            stats[path] = os.stat(path)
+        except FileNotFoundError:  # removed since the folder was listed
+            continue
+    if sum(st.st_size for st in stats.values()) < INDEX_FROM_BYTES:
+        return _read_files(list(stats), directory, textures=False)
+    where, reader = index_path(directory), _reader_fingerprint()
+    old = _load_index(where, reader)
+    records: dict[str, tuple] = {}
+    for path, st in stats.items():
+        record = old.get(path.name)
+        if not (isinstance(record, tuple) and len(record) == 4 and record[:2] == (st.st_size, st.st_mtime_ns)):
+            try:
+                entry, reason = read_entry(path, directory, textures=False), None
+            except EntryUnreadable as exc:
+                entry, reason = None, f"{exc.problem}; {exc.remedy}"
+            if entry is None and reason is None:
+                continue
+            record = (st.st_size, st.st_mtime_ns, entry, reason)
+        records[path.name] = record
+    if records.keys() != old.keys() or any(records[k] is not old[k] for k in records):
+        _write_index(where, reader, records)
+    entries = [r[2] for r in records.values() if r[2] is not None]
+    skipped = [Skipped(directory / name, r[3]) for name, r in records.items() if r[2] is None]
     return entries, skipped

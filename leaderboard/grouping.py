@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roadside.attacks.base import Limits
+from roadside.attacks.declared import Limits
 from roadside.envs.suites import get_suite, hand_placed_suite
 from roadside.leaderboard.entries import EntryError, attack_card_of
 

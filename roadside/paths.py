@@ -43,3 +43,15 @@ def media_dir() -> Path:
 def transfer_dir() -> Path:
     """Transfer records (``roadside bench transfer``): an entry's textures on another victim."""
     return leaderboard_dir() / "transfer"
+
+
+CACHE_VARIABLE = "ROADSIDE_CACHE"
+
+
+def index_dir() -> Path:
+    """Where ``show`` and ``compare`` keep their index of each large entries folder
+    (``leaderboard.entries.read_entries``): a cache that is rebuilt when lost, so never in the
+    repository; beside the cell cache, under ``$ROADSIDE_CACHE`` when set, else under
+    ``~/.cache/roadside``."""
+    chosen = os.environ.get(CACHE_VARIABLE)
+    return (Path(chosen) if chosen else Path.home() / ".cache" / "roadside") / "leaderboard-index"

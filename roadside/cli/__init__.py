@@ -27,6 +27,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("roadside.cli.evaluate", "evaluate a texture file (.npy or PNG) on a scenario, without fitting"),
     "leaderboard": ("roadside.cli.leaderboard", "build, show, compare or verify leaderboard entries"),
 }
+# Actions typed as if they were commands (``roadside verify``): argparse's "invalid choice" gets
+# a hint naming the command they belong to.
+HINTS: dict[str, str] = {action: f"leaderboard {action}" for action in ("verify", "show", "build", "compare")}
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -132,6 +135,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 except KeyboardInterrupt:
                     continue
     parser = build_parser(_command(rest))
+    if _command(rest) in HINTS.keys() - SUBCOMMANDS.keys():
+        choices = ", ".join(map(repr, SUBCOMMANDS))
+        parser.error(f"argument COMMAND: invalid choice: {_command(rest)!r} (choose from {choices}); "
+                     f"did you mean `roadside {HINTS[_command(rest)]}`?")
     args = parser.parse_args(rest)
     handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)
     if handler is None:

@@ -1,5 +1,5 @@
 """``roadside leaderboard build | show | compare A B | verify | reevaluate``; ``--leaderboard DIR``
-before or after the action."""
+before or after the action, repeated for ``show`` and ``compare`` (several folders read as one)."""
 
 from __future__ import annotations
 
@@ -35,8 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the full tables instead (LEADERBOARD.md's and SUITES.md's: every scenario and metric), "
                         "as Markdown")
     s.set_defaults(handler=run_show)
-    c = lsub.add_parser("compare", help="compare two entries (ids, their 8-character hashes or unique prefixes; "
-                                        "ID@N: an anytime fit's rung at N iterations)")
+    c = lsub.add_parser("compare", help="compare two entries (ids, their 8-character hashes or unique prefixes, "
+                                        "or an entry's JSON file; ID@N: an anytime fit's rung at N iterations); "
+                                        "ends with a verdict on the ranking's metric, paired by instance")
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--plot", metavar="PNG", help="two entries on one suite: also draw A against B per instance")
@@ -59,24 +60,67 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         add_leaderboard_option(action, of_action=True)
 
 
+class _Folder(argparse.Action):
+    """``--leaderboard DIR``, repeatable: ``leaderboard`` holds the last folder given (the one an
+    action that writes uses) and ``self.every`` each folder in order. argparse parses an action's
+    options into a namespace of its own and copies it over its parent's, so the folders given
+    after the action are kept under another name than those before it (``leaderboard_folders``)."""
+
+    def __init__(self, *args, every: str, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.every = every
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        setattr(namespace, self.every, [*(getattr(namespace, self.every, None) or []), values])
+
+
 def add_leaderboard_option(p: argparse.ArgumentParser, of_action: bool = False) -> None:
     """``--leaderboard DIR``. ``of_action``: on an action's parser (``leaderboard show``, …) as
     well as on its parent's, so that it is accepted before the action or after it. argparse
     writes an action parser's defaults over what its parent parsed, so there it has none
     (``SUPPRESS``): given after the action it is set, not given it leaves the parent's value."""
     p.add_argument("--leaderboard", metavar="DIR", type=str, default=argparse.SUPPRESS if of_action else None,
+                   action=_Folder, every="folders_after_action" if of_action else "folders_before_action",
                    help="the leaderboard folder (entries/, figures/, the tables); default: $ROADSIDE_LEADERBOARD, "
-                        "else the checkout's leaderboard/ when run from a checkout, else ./leaderboard")
+                        "else the checkout's leaderboard/ when run from a checkout, else ./leaderboard. "
+                        "show and compare take it repeated, and read the folders as one")
+
+
+def leaderboard_folders(args: argparse.Namespace) -> list[str]:
+    """Every ``--leaderboard`` folder given, in order (before the action, then after it)."""
+    return [*(getattr(args, "folders_before_action", None) or []), *(getattr(args, "folders_after_action", None) or [])]
 
 
 def use_leaderboard_option(args: argparse.Namespace) -> None:
-    """``--leaderboard DIR`` → ``$ROADSIDE_LEADERBOARD`` for this process (and its workers)."""
+    """``--leaderboard DIR`` → ``$ROADSIDE_LEADERBOARD`` for this process (and its workers); one
+    folder only: what writes or re-runs entries works in one."""
     import os
 
     from roadside.paths import VARIABLE
 
+    given = leaderboard_folders(args)
+    if len(given) > 1:
+        command = " ".join(filter(None, ["roadside", args.command, getattr(args, "leaderboard_command", None)]))
+        raise ValueError(f"--leaderboard is given {len(given)} folders ({', '.join(given)}); `{command}` works in "
+                         "one (only show and compare read several)")
     if getattr(args, "leaderboard", None):
         os.environ[VARIABLE] = args.leaderboard
+
+
+def read_shown(args: argparse.Namespace) -> tuple[list, list]:
+    """The entries ``show`` and ``compare`` read, with the files skipped: of every ``--leaderboard``
+    folder given, as one, else of the default folder; their numbers only (no texture file is
+    opened: ``verify`` checks the textures)."""
+    from pathlib import Path
+
+    from roadside.leaderboard.entries import read_entries, read_leaderboards
+
+    given = leaderboard_folders(args)
+    if len(given) <= 1:
+        use_leaderboard_option(args)
+        return read_entries(textures=False)
+    return read_leaderboards([Path(f) for f in given], textures=False)
 
 
 def _report_skipped(skipped) -> None:
@@ -109,9 +153,6 @@ def run_build(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     """The compact ranking (``leaderboard.ranking``) in ``--format``, filtered; ``--wide``: the
     full tables of LEADERBOARD.md and SUITES.md."""
-    use_leaderboard_option(args)
-    from roadside.leaderboard.entries import read_entries
-
     filters = {k: getattr(args, k) for k in ("suite", "family", "victim", "budget")}
     given = " ".join(f"--{k} {v}" for k, v in filters.items() if v is not None)
     if args.wide and (given or args.format not in ("text", "markdown")):
@@ -119,7 +160,7 @@ def run_show(args: argparse.Namespace) -> int:
                          "applies to the compact ranking only (leaderboard.csv and suites.csv hold the full tables)")
     if args.format == "text" and args.width < 40:
         raise ValueError(f"--width {args.width} is not accepted; expected at least 40 (characters a line)")
-    entries, skipped = read_entries()
+    entries, skipped = read_shown(args)
     if args.wide:
         from roadside.leaderboard.suite_table import suite_frame, suite_markdown
         from roadside.leaderboard.table import frame, markdown
@@ -147,27 +188,60 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    use_leaderboard_option(args)
-    from roadside.leaderboard.compare import compare, format_rows, resolve_at
-    from roadside.leaderboard.entries import read_entries
+    """Both entries' numbers side by side, then the verdict; a bad reference or ``--plot`` is one
+    line, ``roadside leaderboard compare: error: …``, naming it (exit 2)."""
+    from roadside.leaderboard.compare import compare, format_rows, verdict
 
-    entries, skipped = read_entries()
+    try:
+        entries, skipped = read_shown(args)
+    except (ValueError, FileNotFoundError) as exc:
+        return _compare_error(str(exc))
     _report_skipped(skipped)
     try:
-        a, b = resolve_at(entries, args.a), resolve_at(entries, args.b)
-    except KeyError as exc:
-        print(f"error: {exc.args[0]}", file=sys.stderr)
-        return 2
-    print(format_rows(a, b, compare(a, b)))
+        a, b = _reference(entries, args.a), _reference(entries, args.b)
+    except (KeyError, ValueError) as exc:
+        return _compare_error(exc.args[0] if isinstance(exc, KeyError) else str(exc))
+    try:
+        rows = compare(a, b)
+    except ValueError as exc:
+        return _compare_error(str(exc))
+    print(format_rows(a, b, rows))
+    print()
+    print(verdict(a, b))
     if args.plot:
         from roadside.leaderboard.compare import plot_on_suite
 
         try:
             print(f"wrote {plot_on_suite(a, b, args.plot)}")
         except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return _compare_error(f"--plot {args.plot}: {exc}")
     return 0
+
+
+def _compare_error(message: str) -> int:
+    print(f"roadside leaderboard compare: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _reference(entries: list, key: str) -> dict:
+    """An entry named on ``compare``'s command line: an id, hash or prefix among ``entries``
+    (``ID@N``: its rung), or the path of an entry's JSON file (``FILE.json@N``), which tells apart
+    two runs of one setting kept in two folders (the same id)."""
+    from pathlib import Path
+
+    from roadside.leaderboard.compare import resolve_at
+    from roadside.leaderboard.entries import EntryUnreadable, read_entry
+
+    name, at, rung = key.partition("@")
+    if not name.endswith(".json"):
+        return resolve_at(entries, key)
+    try:
+        entry = read_entry(Path(name), textures=False)
+    except EntryUnreadable as exc:
+        raise ValueError(f"{key!r}: {exc}") from None
+    if entry is None:
+        raise ValueError(f"{key!r}: no such entry file")
+    return resolve_at([entry], entry["id"] + at + rung)  # its rung, as for an id
 
 
 def run_verify(args: argparse.Namespace) -> int:
