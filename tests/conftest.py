@@ -11,7 +11,8 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # gymnasium's reference CarRa
 
 import pytest
 
-_PROCESS_VARIABLES = ("ROADSIDE_LEADERBOARD", "ROADSIDE_SCENARIOS", "ROADSIDE_CACHE")
+_PROCESS_VARIABLES = ("ROADSIDE_LEADERBOARD", "ROADSIDE_SCENARIOS", "ROADSIDE_CACHE", "ROADSIDE_PLUGINS",
+                      "ROADSIDE_FIT_NUMERICS")  # the last two: --plugin and --fit-numerics set them
 
 
 @pytest.fixture(autouse=True)
