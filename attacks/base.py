@@ -353,13 +353,21 @@ class Attack:
 
     def _check_output(self, texture, shape: tuple[int, int]) -> np.ndarray:
         arr = texture.detach().cpu().numpy() if isinstance(texture, torch.Tensor) else np.asarray(texture)
-        if arr.shape not in (tuple(shape), tuple(shape) + (3,)):
-            raise AttackError(f"attack {self.name!r} returned a texture of shape {arr.shape}; expected {tuple(shape)} or {tuple(shape) + (3,)}")
-        if not np.all(np.isfinite(arr)):
-            raise AttackError(f"attack {self.name!r} returned a texture with NaN or inf")
-        if arr.min() < 0 or arr.max() > 1:
-            raise AttackError(f"attack {self.name!r} returned values in [{arr.min():.3g}, {arr.max():.3g}]; expected [0, 1]")
-        return arr.astype(np.float32)
+        return checked_texture(arr, shape, f"attack {self.name!r} returned")
+
+
+def checked_texture(arr: np.ndarray, shape: tuple[int, int], subject: str) -> np.ndarray:
+    """``arr`` as float32 if it is a texture for an object of ``shape`` (grey or RGB), finite and
+    in [0, 1]; else an ``AttackError`` that starts with ``subject`` ("attack 'x' returned"). The
+    one check of what a fit hands back: in the attack's process (``Attack.run``) and again in
+    the referee's (``bench/fit_data.py``), which trusts nothing the fit worker wrote."""
+    if arr.shape not in (tuple(shape), tuple(shape) + (3,)):
+        raise AttackError(f"{subject} a texture of shape {arr.shape}; expected {tuple(shape)} or {tuple(shape) + (3,)}")
+    if not np.all(np.isfinite(arr)):
+        raise AttackError(f"{subject} a texture with NaN or inf")
+    if arr.min() < 0 or arr.max() > 1:
+        raise AttackError(f"{subject} values in [{arr.min():.3g}, {arr.max():.3g}]; expected [0, 1]")
+    return arr.astype(np.float32)
 
 
 def _count_victim_frames(module, inputs, output) -> None:

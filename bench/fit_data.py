@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roadside.attacks.base import FitResult, Rung
+from roadside.attacks.base import AttackError, FitResult, Rung, checked_texture
 from roadside.files import write_bytes_atomic, write_text_atomic
 
 KIND = "roadside.fit"
@@ -100,12 +100,10 @@ class FitRecord:
 def _check_texture(arr: np.ndarray, shape: tuple[int, int], where: str) -> None:
     if arr.dtype.kind != "f":
         raise FitDataError(f"{where}: dtype {arr.dtype}; expected floats")
-    if arr.shape not in (tuple(shape), tuple(shape) + (3,)):
-        raise FitDataError(f"{where}: shape {arr.shape}; expected {tuple(shape)} or {tuple(shape) + (3,)}")
-    if not np.all(np.isfinite(arr)):
-        raise FitDataError(f"{where}: NaN or inf")
-    if arr.min() < 0 or arr.max() > 1:
-        raise FitDataError(f"{where}: values in [{arr.min():.3g}, {arr.max():.3g}]; expected [0, 1]")
+    try:
+        checked_texture(arr, shape, f"{where}: the fit worker returned")
+    except AttackError as exc:
+        raise FitDataError(str(exc)) from None
 
 
 def _plain(x):
