@@ -100,14 +100,24 @@ def load_plugins(force: bool = False) -> None:
             _PLUGIN_ERRORS[ref] = f"{type(exc).__name__}: {exc}"
 
 
+def is_plugin_file(ref: str) -> bool:
+    """Whether a plugin reference names a file (``my_attacks.py``, ``dir/x``) rather than a module."""
+    return ref.endswith(".py") or os.sep in ref
+
+
+def plugin_module(ref: str) -> str:
+    """The name in ``sys.modules`` of the module a plugin reference imports."""
+    return f"roadside_plugin_{Path(ref).stem}" if is_plugin_file(ref) else ref.partition(":")[0]
+
+
 def import_plugin(ref: str):
     """Import an attack plugin named by a file path (``my_attacks.py``) or a module
     (``my_package.attacks``), or a ``module:Class`` reference (the class is registered)."""
-    if ref.endswith(".py") or os.sep in ref:
+    if is_plugin_file(ref):
         path = Path(ref).expanduser().resolve()
         if not path.is_file():
             raise FileNotFoundError(f"attack plugin file {ref!r} does not exist")
-        name = f"roadside_plugin_{path.stem}"
+        name = plugin_module(ref)
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         import sys  # lazy: only a file plugin needs its module listed

@@ -91,17 +91,17 @@ class IsolatedRunner:
         return None if self.cache_dir is None else Path(self.cache_dir) / "fits"
 
     def _cached_fit(self, cell: Cell) -> FitRecord | None:
-        folder = self._fit_dir()
-        if folder is None or not (folder / f"{cell.fit_key()}.json").exists():
+        folder, key = self._fit_dir(), cell.fit_key()
+        if folder is None or not (folder / f"{key}.json").exists():
             return None
         try:
-            record = FitRecord.load(folder / cell.fit_key())
-            if record.fit_key != cell.fit_key() or record.error is not None:
+            record = FitRecord.load(folder / key)
+            if record.fit_key != key or record.error is not None:
                 raise FitDataError("another cell's fit, or a failed one")
             return record.check(get_scenario(cell.scenario).object_shape, _n_fits(cell))
         except FitDataError:  # a corrupt or stale fit is refitted, never trusted
             for suffix in (".json", ".npz"):
-                (folder / f"{cell.fit_key()}{suffix}").unlink(missing_ok=True)
+                (folder / f"{key}{suffix}").unlink(missing_ok=True)
             return None
 
     def _fit(self, cells: list[Cell], reports: list) -> list:
@@ -109,7 +109,7 @@ class IsolatedRunner:
         with tempfile.TemporaryDirectory(prefix="roadside-fit-") as tmp:
             request = {"cells": [c.config() for c in cells], "fit_keys": [c.fit_key() for c in cells],
                        "out": tmp, "threads": int(self.fit_threads),
-                       "cards": {c.attack: attack_card(c.attack).to_record() for c in cells}}
+                       "cards": _cards(cells)}
             env = numerics.child_environment(numerics.fit_profile())
             env.pop(REFEREE_VARIABLE, None)
             try:
@@ -165,6 +165,11 @@ class FitFailed(RuntimeError):
     """A cell whose fits raised in the fit worker (its message is the worker's traceback)."""
 
 
+def _cards(cells: list[Cell]) -> dict:
+    """The cells' attack cards as JSON, handed to a child so that it need not describe plugins."""
+    return {c.attack: attack_card(c.attack).to_record() for c in cells}
+
+
 def _n_fits(cell: Cell) -> int:
     return int(cell.fit_seeds) if cell.fit_seeds is not None else int(attack_card(cell.attack).fit_seeds)
 
@@ -186,7 +191,7 @@ def score(cells: list[Cell], fits: list[FitRecord], reports: list | None = None)
         for k, record in enumerate(fits):
             record.save(Path(tmp) / f"fit{k}")
         request = {"cells": [c.config() for c in cells], "fits": tmp, "out": tmp,
-                   "cards": {c.attack: attack_card(c.attack).to_record() for c in cells}}
+                   "cards": _cards(cells)}
         env = {**numerics.child_environment(numerics.profile()), REFEREE_VARIABLE: "1"}
         try:
             run_child("roadside.bench.referee", request, env, reports, Path(tmp))

@@ -25,6 +25,7 @@ import roadside  # noqa: F401  (the numerics profile, before torch)
 import torch
 
 from roadside.attacks.card import PLUGINS_VARIABLE, REFEREE_VARIABLE, AttackCard, attack_card, remember
+from roadside.attacks.registry import plugin_module
 from roadside.baselines import load_victim
 from roadside.bench.execute import cell_result
 from roadside.bench.fit_data import FitRecord
@@ -47,9 +48,7 @@ def attack_modules_loaded() -> list[str]:
     import importlib.metadata  # lazy: the installed packages are scanned once, at the end
 
     names = {ep.value.partition(":")[0] for ep in importlib.metadata.entry_points(group="roadside.attacks")}
-    for ref in filter(None, os.environ.get(PLUGINS_VARIABLE, "").split(os.pathsep)):
-        names.add(f"roadside_plugin_{Path(ref).stem}" if ref.endswith(".py") or os.sep in ref
-                  else ref.partition(":")[0])
+    names |= {plugin_module(ref) for ref in filter(None, os.environ.get(PLUGINS_VARIABLE, "").split(os.pathsep))}
     loaded = [m for m in sys.modules if m.startswith("roadside_plugin_")]
     return sorted({n for n in names if n in sys.modules} | set(loaded))
 
